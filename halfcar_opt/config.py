@@ -1,0 +1,431 @@
+"""YAML config -> frozen, validated dataclasses.
+
+Validation happens once, here, at load: every error names the key path and the reason
+(``vehicle.mass: must be > 0, got -5``), unknown keys are rejected with the legal ones
+listed, and nothing downstream re-checks. All numbers are SI (m, s, kg, N, rad).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import types
+import typing
+from dataclasses import MISSING, dataclass, field, fields, is_dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .names import DEFAULT_OBJECTIVES, DESIGN_NAMES, METRICS, OBJECTIVE_METRICS
+
+MODEL_KINDS = ("rigid", "tyre")
+ROAD_KINDS = ("circular_hump", "cosine_hump", "step", "table")
+PARETO_METHODS = ("epsilon", "weighted_sum")
+
+
+class ConfigError(ValueError):
+    """A config value is missing, unknown, mistyped or physically impossible.
+
+    Parameters
+    ----------
+    path : str
+        Dotted key path of the offending value (``road.kind``).
+    reason : str
+        What is wrong, in one line.
+    """
+
+    def __init__(self, path: str, reason: str) -> None:
+        self.path = path
+        self.reason = reason
+        super().__init__(f"{path}: {reason}" if path else reason)
+
+
+def _f(default: Any = MISSING, *, unit: str = "", doc: str = "", check: str | None = None,
+       factory: Any = MISSING) -> Any:
+    """A dataclass field carrying its unit, meaning and value check ('>0', '>=0')."""
+    meta = {"unit": unit, "doc": doc, "check": check}
+    if factory is not MISSING:
+        return field(default_factory=factory, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    """Sprung body, suspension (per corner) and, for the tyre model, wheels and tyres."""
+
+    mass: float = _f(unit="kg", doc="sprung (body) mass", check=">0")
+    Iyy: float = _f(unit="kg m^2", doc="body pitch inertia about the CG", check=">0")
+    Lf: float = _f(unit="m", doc="CG to front axle, horizontal", check=">0")
+    Lr: float = _f(unit="m", doc="CG to rear axle, horizontal", check=">0")
+    Kf: float = _f(unit="N/m", doc="front spring rate, per corner", check=">0")
+    Kr: float = _f(unit="N/m", doc="rear spring rate, per corner", check=">0")
+    Cf: float = _f(unit="N s/m", doc="front damping coefficient, per corner", check=">=0")
+    Cr: float = _f(unit="N s/m", doc="rear damping coefficient, per corner", check=">=0")
+    muf: float | None = _f(None, unit="kg", doc="front unsprung mass, per corner (tyre model)",
+                           check=">0")
+    mur: float | None = _f(None, unit="kg", doc="rear unsprung mass, per corner (tyre model)",
+                           check=">0")
+    kt: float | None = _f(None, unit="N/m", doc="tyre vertical stiffness, per corner", check=">0")
+    ct: float = _f(0.0, unit="N s/m", doc="tyre vertical damping, per corner", check=">=0")
+
+    @property
+    def design(self) -> dict[str, float]:
+        """The vehicle's own suspension design ``{Kf, Kr, Cf, Cr}`` (per corner, SI)."""
+        return {k: float(getattr(self, k)) for k in DESIGN_NAMES}
+
+
+@dataclass(frozen=True)
+class RoadConfig:
+    """Road profile under the front wheel; the rear wheel meets it a wheelbase later."""
+
+    kind: str = _f(doc="one of " + ", ".join(ROAD_KINDS))
+    speed: float = _f(unit="m/s", doc="forward speed (15 km/h = 4.1667 m/s)", check=">0")
+    t_start: float = _f(0.0, unit="s", doc="time the front wheel reaches s = 0", check=">=0")
+    length: float | None = _f(None, unit="m", doc="hump chord length (humps)", check=">0")
+    height: float | None = _f(None, unit="m", doc="hump or step height (humps, step)")
+    ramp: float | None = _f(None, unit="m", doc="length over which a step rises (step; "
+                            "default 0.05)", check=">0")
+    file: str | None = _f(None, doc="CSV with columns s, h in m (table); relative to the config")
+
+
+@dataclass(frozen=True)
+class MomentConfig:
+    """Pitch moment on the body, a step ``M0`` from ``t_on`` (positive nose down)."""
+
+    M0: float = _f(0.0, unit="N m", doc="step height, positive nose down")
+    t_on: float = _f(0.0, unit="s", doc="time the moment steps on", check=">=0")
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """Simulation window ``[0, T]`` and the fixed RK4 step."""
+
+    T: float = _f(unit="s", doc="horizon", check=">0")
+    dt: float = _f(0.002, unit="s", doc="RK4 step (the grid also lands on every kink "
+                   "of the inputs)", check=">0")
+
+
+@dataclass(frozen=True)
+class Limit:
+    """Lower and/or upper limit on a metric, in the metric's unit."""
+
+    min: float | None = _f(None, doc="lower limit")
+    max: float | None = _f(None, doc="upper limit")
+
+
+def _default_bounds() -> dict[str, tuple[float, float]]:
+    return {"Kf": (15000.0, 80000.0), "Kr": (15000.0, 80000.0),
+            "Cf": (500.0, 8000.0), "Cr": (500.0, 8000.0)}
+
+
+def _default_constraints() -> dict[str, Limit]:
+    return {"d_max": Limit(max=0.10), "static_defl_f": Limit(max=0.15),
+            "static_defl_r": Limit(max=0.15)}
+
+
+@dataclass(frozen=True)
+class OptimizeConfig:
+    """The design problem: objective weights, design box, metric limits, IPOPT options."""
+
+    weights: dict[str, float] = _f(factory=lambda: dict.fromkeys(DEFAULT_OBJECTIVES, 1 / 3),
+                                   doc="objective weights by metric name (>= 0); each "
+                                   "metric is divided by its value for the vehicle's design")
+    bounds: dict[str, tuple[float, float]] = _f(factory=_default_bounds, unit="N/m, N s/m",
+                                                doc="[lower, upper] per design variable")
+    constraints: dict[str, Limit | None] = _f(factory=_default_constraints,
+                                       doc="metric limits, merged onto the defaults; "
+                                       "null removes one")
+    start: dict[str, float] | None = _f(None, doc="initial design (default: the vehicle's)")
+    ipopt: dict[str, Any] = _f(factory=dict, doc="IPOPT options, merged onto ours")
+
+
+@dataclass(frozen=True)
+class ParetoConfig:
+    """A Pareto-front sweep over two or three metrics."""
+
+    objectives: tuple[str, ...] = _f(DEFAULT_OBJECTIVES, doc="2 or 3 metric names")
+    method: str = _f("epsilon", doc="epsilon (default) or weighted_sum")
+    points: int = _f(25, doc="number of front points to compute (>= 2)", check=">0")
+
+
+@dataclass(frozen=True)
+class Config:
+    """A whole study: vehicle, model, scenario inputs, design problem, sweep."""
+
+    vehicle: VehicleConfig = _f(doc="vehicle data")
+    road: RoadConfig = _f(doc="road profile and speed")
+    scenario: ScenarioConfig = _f(doc="time window and step")
+    name: str = _f("study", doc="study name; results go to <output>/<name>/")
+    model: str = _f("rigid", doc="rigid (2 DOF) or tyre (4 DOF)")
+    moment: MomentConfig = _f(factory=MomentConfig, doc="pitch-moment input")
+    output: str = _f("results", doc="results root, relative to the working directory")
+    optimize: OptimizeConfig = _f(factory=OptimizeConfig, doc="design problem")
+    pareto: ParetoConfig | None = _f(None, doc="Pareto sweep (optional)")
+
+    @property
+    def wheelbase(self) -> float:
+        """Wheelbase ``L = Lf + Lr`` in m."""
+        return self.vehicle.Lf + self.vehicle.Lr
+
+
+# --------------------------------------------------------------------------- coercion
+
+_SCI = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)[eE][+-]?\d+$")
+
+
+def _float(v: Any, path: str) -> float:
+    # PyYAML (YAML 1.1) reads 1e-3 as a string; accept exactly that spelling.
+    if isinstance(v, str) and _SCI.match(v.strip()):
+        v = float(v)
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ConfigError(path, f"expected a number, got {type(v).__name__} {v!r}")
+    if not math.isfinite(v):
+        raise ConfigError(path, f"must be finite, got {v}")
+    return float(v)
+
+
+def _check(value: float, check: str | None, path: str) -> None:
+    if check == ">0" and not value > 0:
+        raise ConfigError(path, f"must be > 0, got {value:g}")
+    if check == ">=0" and not value >= 0:
+        raise ConfigError(path, f"must be >= 0, got {value:g}")
+
+
+def _coerce(tp: Any, v: Any, path: str, check: str | None = None) -> Any:
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if origin in (typing.Union, types.UnionType):
+        if v is None and type(None) in args:
+            return None
+        (inner,) = [a for a in args if a is not type(None)]
+        return _coerce(inner, v, path, check)
+    if tp is float:
+        out = _float(v, path)
+        _check(out, check, path)
+        return out
+    if tp is int:
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise ConfigError(path, f"expected an integer, got {type(v).__name__} {v!r}")
+        _check(v, check, path)
+        return v
+    if tp is str:
+        if not isinstance(v, str):
+            raise ConfigError(path, f"expected a string, got {type(v).__name__} {v!r}")
+        return v
+    if tp is typing.Any:
+        if not isinstance(v, str | int | float | bool):
+            raise ConfigError(path, f"expected a number or string, got {type(v).__name__}")
+        return v
+    if is_dataclass(tp):
+        return _build(tp, v, path)
+    if origin is tuple:
+        if not isinstance(v, list | tuple):
+            raise ConfigError(path, f"expected a list, got {type(v).__name__} {v!r}")
+        if len(args) == 2 and args[1] is not Ellipsis and len(v) != 2:
+            raise ConfigError(path, f"expected a list of 2 values, got {len(v)}")
+        item = args[0]
+        return tuple(_coerce(item, x, f"{path}[{i}]", check) for i, x in enumerate(v))
+    if origin is dict:
+        if not isinstance(v, dict):
+            raise ConfigError(path, f"expected a mapping, got {type(v).__name__} {v!r}")
+        return {str(k): _coerce(args[1], x, f"{path}.{k}", check) for k, x in v.items()}
+    raise TypeError(f"unsupported config type {tp!r}")  # a bug in this module, not input
+
+
+def _build(cls: type, data: Any, path: str) -> Any:
+    if not isinstance(data, dict):
+        raise ConfigError(path or "<top>", f"expected a mapping, got {type(data).__name__}")
+    hints = typing.get_type_hints(cls)
+    legal = [f.name for f in fields(cls)]
+    for key in data:
+        if key not in legal:
+            raise ConfigError(_join(path, str(key)),
+                              f"unknown key, expected one of {', '.join(legal)}")
+    kwargs = {}
+    for f in fields(cls):
+        sub = _join(path, f.name)
+        if f.name in data:
+            kwargs[f.name] = _coerce(hints[f.name], data[f.name], sub, f.metadata.get("check"))
+        elif f.default is MISSING and f.default_factory is MISSING:
+            raise ConfigError(sub, "missing required key")
+    return cls(**kwargs)
+
+
+def _join(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
+
+
+# --------------------------------------------------------------------------- semantics
+
+
+def _choice(value: str, legal: tuple[str, ...], path: str) -> None:
+    if value not in legal:
+        raise ConfigError(path, f"unknown {value!r}, expected one of {', '.join(legal)}")
+
+
+def _validate_road(r: RoadConfig, base: Path | None) -> RoadConfig:
+    _choice(r.kind, ROAD_KINDS, "road.kind")
+    needs = {"circular_hump": ("length", "height"), "cosine_hump": ("length", "height"),
+             "step": ("height",), "table": ("file",)}[r.kind]
+    allowed = {"circular_hump": needs, "cosine_hump": needs, "step": ("height", "ramp"),
+               "table": ("file",)}[r.kind]
+    for key in ("length", "height", "ramp", "file"):
+        val = getattr(r, key)
+        if key in needs and val is None:
+            raise ConfigError(f"road.{key}", f"missing required key for kind {r.kind}")
+        if key not in allowed and val is not None:
+            raise ConfigError(f"road.{key}", f"not used by kind {r.kind} "
+                              f"(it takes {', '.join(allowed)})")
+    if r.kind.endswith("hump"):
+        if not r.height > 0:
+            raise ConfigError("road.height", f"must be > 0 for a hump, got {r.height:g}")
+        if r.kind == "circular_hump" and r.height > r.length / 2:
+            raise ConfigError("road.height", f"a circular hump is at most a half circle: "
+                              f"height <= length/2 = {r.length / 2:g}, got {r.height:g}")
+    if r.kind == "step":
+        if r.height == 0:
+            raise ConfigError("road.height", "must be non-zero for a step")
+        if r.ramp is None:
+            r = replace(r, ramp=0.05)
+    if r.kind == "table":
+        p = Path(r.file)
+        if not p.is_absolute() and base is not None:
+            p = base / p
+        if not p.is_file():
+            raise ConfigError("road.file", f"no such file {str(p)!r}")
+        r = replace(r, file=str(p.resolve()))
+    return r
+
+
+def _validate_vehicle(v: VehicleConfig, model: str) -> None:
+    if model == "tyre":
+        for key in ("muf", "mur", "kt"):
+            if getattr(v, key) is None:
+                raise ConfigError(f"vehicle.{key}", "missing required key for model tyre")
+
+
+def _validate_optimize(o: OptimizeConfig, v: VehicleConfig) -> OptimizeConfig:
+    for k, w in o.weights.items():
+        _choice(k, OBJECTIVE_METRICS, "optimize.weights")
+        if w < 0:
+            raise ConfigError(f"optimize.weights.{k}", f"must be >= 0, got {w:g}")
+    if not sum(o.weights.values()) > 0:
+        raise ConfigError("optimize.weights", "at least one weight must be > 0")
+    bounds = _default_bounds()
+    for k, (lo, hi) in o.bounds.items():
+        _choice(k, DESIGN_NAMES, "optimize.bounds")
+        if not 0 < lo < hi:
+            raise ConfigError(f"optimize.bounds.{k}", f"need 0 < lower < upper, got [{lo:g}, "
+                              f"{hi:g}]")
+        bounds[k] = (lo, hi)
+    cons = _default_constraints()
+    for k, lim in o.constraints.items():
+        _choice(k, tuple(METRICS), "optimize.constraints")
+        if lim is None:
+            cons.pop(k, None)
+            continue
+        if lim.min is None and lim.max is None:
+            raise ConfigError(f"optimize.constraints.{k}", "give min, max or both")
+        if lim.min is not None and lim.max is not None and lim.min > lim.max:
+            raise ConfigError(f"optimize.constraints.{k}", f"min {lim.min:g} > max {lim.max:g}")
+        cons[k] = lim
+    start = o.start
+    if start is not None:
+        for k, val in start.items():
+            _choice(k, DESIGN_NAMES, "optimize.start")
+            lo, hi = bounds[k]
+            if not lo <= val <= hi:
+                raise ConfigError(f"optimize.start.{k}", f"{val:g} outside bounds [{lo:g}, {hi:g}]")
+        start = {**v.design, **start}
+    return replace(o, bounds=bounds, constraints=cons, start=start)
+
+
+def _validate_pareto(p: ParetoConfig) -> None:
+    _choice(p.method, PARETO_METHODS, "pareto.method")
+    if len(p.objectives) not in (2, 3) or len(set(p.objectives)) != len(p.objectives):
+        raise ConfigError("pareto.objectives", f"need 2 or 3 distinct metrics, got "
+                          f"{list(p.objectives)}")
+    for k in p.objectives:
+        _choice(k, OBJECTIVE_METRICS, "pareto.objectives")
+    if p.points < 2:
+        raise ConfigError("pareto.points", f"must be >= 2, got {p.points}")
+
+
+def config_from_dict(data: Any, base: Path | None = None, name: str = "study") -> Config:
+    """Validate a parsed YAML document and return the resolved :class:`Config`.
+
+    Parameters
+    ----------
+    data : Any
+        The document as ``yaml.safe_load`` returns it.
+    base : Path, optional
+        Folder that relative file paths (``road.file``) are taken from.
+    name : str
+        Study name used when the document has no ``name`` key.
+
+    Raises
+    ------
+    ConfigError
+        On the first bad value, naming its key path.
+    """
+    if isinstance(data, dict) and "name" not in data:
+        data = {**data, "name": name}
+    cfg: Config = _build(Config, data, "")
+    _choice(cfg.model, MODEL_KINDS, "model")
+    if not re.fullmatch(r"[A-Za-z0-9_.-]+", cfg.name):
+        raise ConfigError("name", f"use letters, digits, '_', '-', '.' only, got {cfg.name!r}")
+    _validate_vehicle(cfg.vehicle, cfg.model)
+    road = _validate_road(cfg.road, base)
+    if cfg.scenario.dt > cfg.scenario.T:
+        raise ConfigError("scenario.dt", f"step {cfg.scenario.dt:g} s exceeds the horizon "
+                          f"T = {cfg.scenario.T:g} s")
+    opt = _validate_optimize(cfg.optimize, cfg.vehicle)
+    for k, val in cfg.vehicle.design.items():
+        lo, hi = opt.bounds[k]
+        if not lo <= val <= hi and cfg.optimize.start is None:
+            # the default start is the vehicle's design, and it must lie in the box
+            raise ConfigError(f"vehicle.{k}", f"{val:g} outside optimize.bounds.{k} "
+                              f"[{lo:g}, {hi:g}]; widen the bounds or give optimize.start")
+    if cfg.pareto is not None:
+        _validate_pareto(cfg.pareto)
+    return replace(cfg, road=road, optimize=opt)
+
+
+def load_config(path: str | Path) -> Config:
+    """Read and validate a YAML config file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The YAML file. The study name defaults to the file's stem.
+
+    Raises
+    ------
+    ConfigError
+        If the file is missing or not YAML, or any value is bad.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(str(path), f"cannot read config: {exc.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        where = getattr(exc, "problem_mark", None)
+        line = f" at line {where.line + 1}" if where is not None else ""
+        raise ConfigError(str(path), f"invalid YAML{line}: "
+                          f"{getattr(exc, 'problem', None) or exc}") from None
+    return config_from_dict(data, base=path.parent, name=path.stem)
+
+
+def config_to_dict(cfg: Any) -> Any:
+    """The resolved config as plain JSON/YAML-ready data (tuples become lists)."""
+    if is_dataclass(cfg):
+        return {f.name: config_to_dict(getattr(cfg, f.name)) for f in fields(cfg)}
+    if isinstance(cfg, dict):
+        return {k: config_to_dict(v) for k, v in cfg.items()}
+    if isinstance(cfg, tuple | list):
+        return [config_to_dict(v) for v in cfg]
+    return cfg

@@ -1,0 +1,123 @@
+"""Every figure of the package. Agg backend; each function returns its figure.
+
+Figures take the time-series columns of :meth:`halfcar_opt.study.Study.timeseries`
+(``{name: (unit, values)}``) or plain arrays, never solver objects, so they can also be
+redrawn from a bundle's CSV files. Library code never calls ``plt.show()``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+Columns = dict[str, tuple[str, np.ndarray]]
+STYLE = {"baseline": {"color": "0.45", "lw": 1.2}, "optimum": {"color": "C3", "lw": 1.4}}
+
+
+def save(fig: Figure, path: Path) -> Path:
+    """Save a figure as PNG (120 dpi) and close it."""
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _panel(ax, runs: dict[str, Columns], name: str, label: str, scale: float = 1.0,
+           unit: str | None = None) -> None:
+    for run, cols in runs.items():
+        style = STYLE.get(run, {})
+        ax.plot(cols["t"][1], cols[name][1] * scale, label=run if len(runs) > 1 else None,
+                **style)
+    ax.set_ylabel(f"{label} [{unit or next(iter(runs.values()))[name][0]}]")
+    ax.grid(alpha=0.3)
+    if len(runs) > 1:
+        ax.legend(loc="upper left", fontsize=8)
+
+
+def _figure(runs: dict[str, Columns], panels: Sequence[tuple], title: str) -> Figure:
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.4 * len(panels) + 0.6),
+                             sharex=True, layout="constrained")
+    for ax, panel in zip(np.atleast_1d(axes), panels, strict=True):
+        _panel(ax, runs, *panel)
+    np.atleast_1d(axes)[-1].set_xlabel("time [s]")
+    fig.suptitle(title)
+    return fig
+
+
+def inputs(cols: Columns) -> Figure:
+    """Road height under each wheel and the pitch moment (paper Figs. 4-5)."""
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.4), sharex=True, layout="constrained")
+    t = cols["t"][1]
+    a1.plot(t, cols["h_f"][1] * 1e3, label="front wheel")
+    a1.plot(t, cols["h_r"][1] * 1e3, "--", label="rear wheel")
+    a1.set_ylabel("road height [mm]")
+    a1.legend(fontsize=8)
+    a2.plot(t, cols["M"][1], color="C2")
+    a2.set_ylabel("pitch moment [N m]")
+    a2.set_xlabel("time [s]")
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+    fig.suptitle("Inputs: road profile and pitch moment")
+    return fig
+
+
+def wheel_forces(runs: dict[str, Columns]) -> Figure:
+    """Dynamic wheel reaction forces, front and rear (paper Figs. 7-8)."""
+    return _figure(runs, [("T_f", "front wheel force", 1e-3, "kN"),
+                          ("T_r", "rear wheel force", 1e-3, "kN")],
+                   "Dynamic wheel reaction force (road on wheel, from static)")
+
+
+def body_rates(runs: dict[str, Columns]) -> Figure:
+    """Bounce rate and pitch rate of the body (paper Figs. 10-11)."""
+    return _figure(runs, [("zd", "bounce rate"), ("thetad", "pitch rate")],
+                   "Body bounce rate and pitch rate (pitch positive nose down)")
+
+
+def deflections(runs: dict[str, Columns], limit: float | None = None) -> Figure:
+    """Suspension deflection at each axle, with the deflection limit if any."""
+    fig = _figure(runs, [("d_f", "front deflection", 1e3, "mm"),
+                         ("d_r", "rear deflection", 1e3, "mm")],
+                  "Suspension deflection (wheel minus body point, + = compression)")
+    if limit is not None:
+        for ax in fig.axes:
+            for s in (1, -1):
+                ax.axhline(s * limit * 1e3, color="k", ls=":", lw=0.8)
+    return fig
+
+
+def body_acceleration(runs: dict[str, Columns]) -> Figure:
+    """Body heave and pitch acceleration."""
+    return _figure(runs, [("zdd", "heave acceleration"), ("thetadd", "pitch acceleration")],
+                   "Body accelerations")
+
+
+def zoom(fig: Figure, t0: float, t1: float) -> Figure:
+    """Limit every axis of a time-history figure to ``[t0, t1]`` s."""
+    for ax in fig.axes:
+        ax.set_xlim(t0, t1)
+        ax.relim(visible_only=True)
+    return fig
+
+
+def convergence(history: dict[str, Sequence[float]]) -> Figure:
+    """Objective and constraint violation per IPOPT iteration."""
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True, layout="constrained")
+    it = np.arange(len(history["obj"]))
+    a1.plot(it, history["obj"], "o-", ms=3)
+    a1.set_ylabel("objective J")
+    a2.semilogy(it, np.maximum(history["inf_pr"], 1e-16), "o-", ms=3, label="primal inf.")
+    a2.semilogy(it, np.maximum(history["inf_du"], 1e-16), "s-", ms=3, label="dual inf.")
+    a2.set_ylabel("infeasibility")
+    a2.set_xlabel("IPOPT iteration")
+    a2.legend(fontsize=8)
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+    fig.suptitle("IPOPT convergence")
+    return fig

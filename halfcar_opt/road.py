@@ -1,0 +1,231 @@
+"""Road profiles and the exogenous input history ``u(t) = [h_f, hd_f, h_r, hd_r, M]``.
+
+A profile ``h(s)`` (m, over distance ``s`` in m from where the front wheel meets it) is
+smooth between its *breaks*, where its slope (or curvature) jumps. A fixed-step
+integrator must (i) put grid points on the instants a wheel passes a break and (ii)
+evaluate each step on the smooth piece it lies on, i.e. take one-sided limits at the
+step's ends, or RK4 falls to first order (MODEL.md, "Road input"). So every profile
+evaluates ``h`` and ``h'`` *on a named piece*, extended to the piece's closed ends.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .config import Config, ConfigError, MomentConfig, RoadConfig
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A piecewise-smooth road profile.
+
+    Attributes
+    ----------
+    breaks : ndarray
+        Increasing distances (m) where the profile is not smooth. Piece ``i`` is
+        ``[breaks[i-1], breaks[i]]``; piece 0 lies before the first break.
+    """
+
+    breaks: np.ndarray
+
+    def piece(self, s: np.ndarray) -> np.ndarray:
+        """Index of the piece that contains each ``s`` (a break belongs to the right)."""
+        return np.searchsorted(self.breaks, s, side="right")
+
+    def eval_on(self, s: np.ndarray, piece: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Height (m) and slope (-) of the given pieces' formulas at ``s``."""
+        raise NotImplementedError
+
+    def __call__(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Height and slope at ``s``, right-hand limits at the breaks."""
+        s = np.asarray(s, dtype=float)
+        return self.eval_on(s, self.piece(s))
+
+
+@dataclass(frozen=True)
+class CircularHump(Profile):
+    """Circular-arc hump of chord ``length`` and ``height`` (UK road-hump shape)."""
+
+    length: float
+    height: float
+
+    @property
+    def radius(self) -> float:
+        """Arc radius ``R = (Lh^2/4 + H^2) / (2H)`` in m."""
+        return (self.length**2 / 4 + self.height**2) / (2 * self.height)
+
+    def eval_on(self, s: np.ndarray, piece: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        R, c = self.radius, self.length / 2
+        on = piece == 1
+        # clip: at the chord ends the radicand is 0 up to rounding
+        root = np.sqrt(np.clip(R**2 - (s - c) ** 2, 0.0, None))
+        h = np.where(on, root - (R - self.height), 0.0)
+        dh = np.where(on, -(s - c) / np.where(on, root, 1.0), 0.0)
+        return h, dh
+
+
+@dataclass(frozen=True)
+class CosineHump(Profile):
+    """Smooth hump ``h = H/2 (1 - cos(2 pi s / Lh))``: slope continuous, curvature jumps."""
+
+    length: float
+    height: float
+
+    def eval_on(self, s: np.ndarray, piece: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        on = piece == 1
+        w = 2 * np.pi / self.length
+        h = np.where(on, self.height / 2 * (1 - np.cos(w * s)), 0.0)
+        dh = np.where(on, self.height / 2 * w * np.sin(w * s), 0.0)
+        return h, dh
+
+
+@dataclass(frozen=True)
+class Step(Profile):
+    """A kerb of ``height`` reached over a linear ``ramp`` (m): a true step would make
+    the road velocity a Dirac impulse, which the rigid model's damper passes to the body."""
+
+    height: float
+    ramp: float
+
+    def eval_on(self, s: np.ndarray, piece: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        slope = self.height / self.ramp
+        h = np.select([piece == 0, piece == 1], [0.0 * s, slope * s], self.height + 0.0 * s)
+        dh = np.where(piece == 1, slope, 0.0)
+        return h, dh
+
+
+@dataclass(frozen=True)
+class Table(Profile):
+    """Measured profile: linear interpolation of ``(s, h)`` samples, held flat outside."""
+
+    s_knots: np.ndarray
+    h_knots: np.ndarray
+
+    def eval_on(self, s: np.ndarray, piece: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = len(self.s_knots)
+        inside = (piece >= 1) & (piece <= n - 1)
+        i = np.clip(piece - 1, 0, n - 2)
+        s0, s1 = self.s_knots[i], self.s_knots[i + 1]
+        h0, h1 = self.h_knots[i], self.h_knots[i + 1]
+        slope = (h1 - h0) / (s1 - s0)
+        h_in = h0 + slope * (s - s0)
+        h_out = np.where(piece == 0, self.h_knots[0], self.h_knots[-1])
+        return np.where(inside, h_in, h_out), np.where(inside, slope, 0.0)
+
+
+def read_table(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """Read a CSV road table with a header row ``s,h`` (m, m).
+
+    The heights are shifted so that the table starts at ``h = 0``: the states are
+    deviations from static equilibrium on the road where the run starts.
+
+    Raises
+    ------
+    ConfigError
+        If the table is malformed (names ``road.file`` and the line).
+    """
+    rows: list[tuple[float, float]] = []
+    with open(path, newline="", encoding="utf-8") as fh:
+        reader = csv.reader(fh)
+        header = [c.strip() for c in next(reader, [])]
+        if header[:2] != ["s", "h"]:
+            raise ConfigError("road.file", f"{path}: header must be 's,h', got {','.join(header)}")
+        for lineno, row in enumerate(reader, start=2):
+            if not row or all(not c.strip() for c in row):
+                continue
+            try:
+                rows.append((float(row[0]), float(row[1])))
+            except (ValueError, IndexError):
+                raise ConfigError("road.file", f"{path}:{lineno}: expected two numbers, "
+                                  f"got {','.join(row)}") from None
+    if len(rows) < 2:
+        raise ConfigError("road.file", f"{path}: need at least 2 rows of (s, h)")
+    s, h = np.array(rows).T
+    if not np.all(np.isfinite(s)) or not np.all(np.isfinite(h)):
+        raise ConfigError("road.file", f"{path}: values must be finite")
+    if np.any(np.diff(s) <= 0):
+        raise ConfigError("road.file", f"{path}: s must be strictly increasing")
+    return s, h - h[0]
+
+
+def make_profile(r: RoadConfig) -> Profile:
+    """Build the profile a validated :class:`RoadConfig` describes."""
+    if r.kind == "circular_hump":
+        return CircularHump(np.array([0.0, r.length]), r.length, r.height)
+    if r.kind == "cosine_hump":
+        return CosineHump(np.array([0.0, r.length]), r.length, r.height)
+    if r.kind == "step":
+        return Step(np.array([0.0, r.ramp]), r.height, r.ramp)
+    if r.kind == "table":
+        s, h = read_table(r.file)
+        return Table(s.copy(), s, h)
+    raise ValueError(f"unknown road kind {r.kind!r}")  # config validation prevents this
+
+
+@dataclass(frozen=True)
+class RoadInput:
+    """The exogenous inputs of a scenario, as functions of time.
+
+    Attributes
+    ----------
+    profile : Profile
+        ``h(s)`` under the front wheel.
+    speed : float
+        Forward speed (m/s).
+    t_start : float
+        Time the front wheel reaches ``s = 0`` (s).
+    wheelbase : float
+        ``L = Lf + Lr`` (m): the rear wheel sees ``h(s_f - L)``.
+    moment : MomentConfig
+        Pitch-moment step.
+    """
+
+    profile: Profile
+    speed: float
+    t_start: float
+    wheelbase: float
+    moment: MomentConfig
+
+    def kinks(self, T: float) -> np.ndarray:
+        """Instants in ``(0, T)`` where the input is not smooth, sorted (s).
+
+        Each axle's passing of every profile break, and the moment step.
+        """
+        b = self.profile.breaks
+        t = np.concatenate([self.t_start + b / self.speed,
+                            self.t_start + (b + self.wheelbase) / self.speed,
+                            [self.moment.t_on] if self.moment.M0 != 0 else []])
+        return np.unique(t[(t > 0) & (t < T)])
+
+    def evaluate(self, t: np.ndarray, t_ref: np.ndarray | None = None) -> np.ndarray:
+        """Inputs ``u`` at times ``t``, shape ``(5, len(t))``.
+
+        Parameters
+        ----------
+        t : ndarray
+            Times (s).
+        t_ref : ndarray, optional
+            For each ``t``, a time inside the smooth piece to evaluate on (an RK4 step's
+            midpoint). Default: ``t`` itself, i.e. right-hand limits at the kinks.
+        """
+        t = np.asarray(t, dtype=float)
+        t_ref = t if t_ref is None else np.broadcast_to(np.asarray(t_ref, dtype=float), t.shape)
+        v, L = self.speed, self.wheelbase
+        rows = []
+        for shift in (0.0, L):  # front wheel, then rear a wheelbase behind
+            s = v * (t - self.t_start) - shift
+            piece = self.profile.piece(v * (t_ref - self.t_start) - shift)
+            h, dh = self.profile.eval_on(s, piece)
+            rows += [h, v * dh]
+        M = np.where(t_ref >= self.moment.t_on, self.moment.M0, 0.0)
+        return np.vstack([*rows, M])
+
+
+def road_input(cfg: Config) -> RoadInput:
+    """The :class:`RoadInput` of a validated config."""
+    return RoadInput(make_profile(cfg.road), cfg.road.speed, cfg.road.t_start,
+                     cfg.wheelbase, cfg.moment)

@@ -1,0 +1,140 @@
+"""Half-car dynamics as CasADi SX functions (MODEL.md "rigid" and "tyre" models).
+
+Conventions: ``z`` up, ``theta`` nose down, everything measured from static
+equilibrium; body points above the axles ``z_bf = z - Lf theta``, ``z_br = z + Lr theta``.
+Each axle has two identical corners, so a per-corner rate ``K`` acts as ``2K`` per axle.
+
+Both models take the same three inputs:
+
+``x``
+    state (:data:`RIGID_STATES` or :data:`TYRE_STATES`),
+``p``
+    per-corner design ``[Kf, Kr, Cf, Cr]`` (N/m, N s/m), symbolic so that the
+    optimiser can differentiate through it,
+``u``
+    exogenous input ``[h_f, hd_f, h_r, hd_r, M]`` (:data:`INPUT_NAMES`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from .config import VehicleConfig
+
+G = 9.81  # m/s^2, MODEL.md
+
+RIGID_STATES: tuple[tuple[str, str], ...] = (
+    ("z", "m"), ("zd", "m/s"), ("theta", "rad"), ("thetad", "rad/s"))
+TYRE_STATES: tuple[tuple[str, str], ...] = RIGID_STATES + (
+    ("z_uf", "m"), ("zd_uf", "m/s"), ("z_ur", "m"), ("zd_ur", "m/s"))
+INPUT_NAMES: tuple[tuple[str, str], ...] = (
+    ("h_f", "m"), ("hd_f", "m/s"), ("h_r", "m"), ("hd_r", "m/s"), ("M", "N m"))
+#: Outputs of :attr:`HalfCarModel.outputs`, in order. ``T_*`` are dynamic tyre loads of
+#: an axle (road on wheel, up); ``d_*`` suspension deflections (wheel minus body point).
+OUTPUT_NAMES: tuple[tuple[str, str], ...] = (
+    ("zdd", "m/s^2"), ("thetadd", "rad/s^2"), ("F_f", "N"), ("F_r", "N"),
+    ("T_f", "N"), ("T_r", "N"), ("d_f", "m"), ("d_r", "m"))
+NU = len(INPUT_NAMES)
+NY = len(OUTPUT_NAMES)
+
+
+@dataclass(frozen=True)
+class HalfCarModel:
+    """A half-car model: dynamics and outputs as CasADi functions plus its static data.
+
+    Attributes
+    ----------
+    kind : str
+        ``"rigid"`` or ``"tyre"``.
+    vehicle : VehicleConfig
+        The data it was built from.
+    state_names, state_units : tuple of str
+        Labels of ``x``.
+    ode : casadi.Function
+        ``(x, p, u) -> xdot``.
+    outputs : casadi.Function
+        ``(x, p, u) -> y`` with ``y`` as :data:`OUTPUT_NAMES`.
+    static_tyre_load : tuple of float
+        Static load of the front and rear axle on the road (N): the sprung weight, plus
+        the unsprung weight in the tyre model. Handling metrics are relative to it.
+    sprung_weight : tuple of float
+        ``W_f = m g Lr / L``, ``W_r = m g Lf / L`` (N).
+    """
+
+    kind: str
+    vehicle: VehicleConfig
+    state_names: tuple[str, ...]
+    state_units: tuple[str, ...]
+    ode: ca.Function
+    outputs: ca.Function
+    static_tyre_load: tuple[float, float]
+    sprung_weight: tuple[float, float]
+
+    @property
+    def nx(self) -> int:
+        """Number of states."""
+        return len(self.state_names)
+
+
+def sprung_axle_weights(v: VehicleConfig) -> tuple[float, float]:
+    """Static sprung weight per axle ``(W_f, W_r)`` in N (moment balance about the CG)."""
+    L = v.Lf + v.Lr
+    return v.mass * G * v.Lr / L, v.mass * G * v.Lf / L
+
+
+def build_model(v: VehicleConfig, kind: str) -> HalfCarModel:
+    """Build the symbolic half-car model.
+
+    Parameters
+    ----------
+    v : VehicleConfig
+        Body, geometry and (for ``kind="tyre"``) unsprung masses and tyre data.
+    kind : {"rigid", "tyre"}
+        ``rigid``: massless wheels, road enters at the spring base (2 DOF).
+        ``tyre``: unsprung masses on tyre springs (4 DOF).
+
+    Returns
+    -------
+    HalfCarModel
+    """
+    states = {"rigid": RIGID_STATES, "tyre": TYRE_STATES}[kind]
+    x = ca.SX.sym("x", len(states))
+    p = ca.SX.sym("p", 4)
+    u = ca.SX.sym("u", NU)
+    Kf, Kr, Cf, Cr = ca.vertsplit(p)
+    h_f, hd_f, h_r, hd_r, M = ca.vertsplit(u)
+    z, zd, th, thd = x[0], x[1], x[2], x[3]
+    z_bf, z_br = z - v.Lf * th, z + v.Lr * th
+    zd_bf, zd_br = zd - v.Lf * thd, zd + v.Lr * thd
+    W_f, W_r = sprung_axle_weights(v)
+
+    if kind == "rigid":
+        # massless wheel on the road: the spring base moves with the road
+        w_f, wd_f, w_r, wd_r = h_f, hd_f, h_r, hd_r
+    else:
+        w_f, wd_f, w_r, wd_r = x[4], x[5], x[6], x[7]
+    F_f = 2 * Kf * (w_f - z_bf) + 2 * Cf * (wd_f - zd_bf)
+    F_r = 2 * Kr * (w_r - z_br) + 2 * Cr * (wd_r - zd_br)
+    zdd = (F_f + F_r) / v.mass
+    thdd = (-v.Lf * F_f + v.Lr * F_r + M) / v.Iyy
+    xdot = [zd, zdd, thd, thdd]
+
+    if kind == "rigid":
+        T_f, T_r = F_f, F_r  # a massless wheel passes the suspension force to the road
+        static = (W_f, W_r)
+    else:
+        T_f = 2 * v.kt * (h_f - w_f) + 2 * v.ct * (hd_f - wd_f)
+        T_r = 2 * v.kt * (h_r - w_r) + 2 * v.ct * (hd_r - wd_r)
+        xdot += [wd_f, (T_f - F_f) / (2 * v.muf), wd_r, (T_r - F_r) / (2 * v.mur)]
+        static = (W_f + 2 * v.muf * G, W_r + 2 * v.mur * G)
+
+    y = ca.vertcat(zdd, thdd, F_f, F_r, T_f, T_r, w_f - z_bf, w_r - z_br)
+    ode = ca.Function("halfcar_ode", [x, p, u], [ca.vertcat(*xdot)], ["x", "p", "u"], ["xdot"])
+    outputs = ca.Function("halfcar_outputs", [x, p, u], [y], ["x", "p", "u"], ["y"])
+    return HalfCarModel(
+        kind=kind, vehicle=v,
+        state_names=tuple(n for n, _ in states), state_units=tuple(s for _, s in states),
+        ode=ode, outputs=outputs, static_tyre_load=(float(static[0]), float(static[1])),
+        sprung_weight=(W_f, W_r))
