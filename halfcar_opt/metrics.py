@@ -17,7 +17,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .vehicle import G, OUTPUT_NAMES, HalfCarModel
+from .vehicle import OUTPUT_NAMES, G, HalfCarModel
 
 _Y = {name: i for i, (name, _) in enumerate(OUTPUT_NAMES)}
 

@@ -27,8 +27,8 @@ G = 9.81  # m/s^2, MODEL.md
 
 RIGID_STATES: tuple[tuple[str, str], ...] = (
     ("z", "m"), ("zd", "m/s"), ("theta", "rad"), ("thetad", "rad/s"))
-TYRE_STATES: tuple[tuple[str, str], ...] = RIGID_STATES + (
-    ("z_uf", "m"), ("zd_uf", "m/s"), ("z_ur", "m"), ("zd_ur", "m/s"))
+TYRE_STATES: tuple[tuple[str, str], ...] = (
+    *RIGID_STATES, ("z_uf", "m"), ("zd_uf", "m/s"), ("z_ur", "m"), ("zd_ur", "m/s"))
 INPUT_NAMES: tuple[tuple[str, str], ...] = (
     ("h_f", "m"), ("hd_f", "m/s"), ("h_r", "m"), ("hd_r", "m/s"), ("M", "N m"))
 #: Outputs of :attr:`HalfCarModel.outputs`, in order. ``T_*`` are dynamic tyre loads of

@@ -1,0 +1,126 @@
+"""An independent reference for the tests: MODEL.md's equations in plain numpy,
+integrated by scipy's adaptive DOP853 at tight tolerances, piecewise between the
+instants where the inputs are not smooth. It shares no code with halfcar_opt."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+G = 9.81
+
+
+def hump(s, piece, Lh, H):
+    """Circular hump height and slope; piece 1 is the arc."""
+    R = (Lh**2 / 4 + H**2) / (2 * H)
+    if piece != 1:
+        return 0.0 * s, 0.0 * s
+    r = np.sqrt(np.maximum(R**2 - (s - Lh / 2) ** 2, 0.0))
+    return r - (R - H), -(s - Lh / 2) / r
+
+
+def ramp_step(s, piece, Hs, ramp):
+    if piece == 0:
+        return 0.0 * s, 0.0 * s
+    if piece == 1:
+        return Hs * s / ramp, Hs / ramp + 0.0 * s
+    return Hs + 0.0 * s, 0.0 * s
+
+
+class Reference:
+    """Reference simulation of one config dict (as in configs/*.yaml)."""
+
+    def __init__(self, cfg: dict):
+        v, r, m = cfg["vehicle"], cfg["road"], cfg.get("moment", {})
+        self.v, self.kind = v, cfg["model"]
+        self.T = cfg["scenario"]["T"]
+        self.L = v["Lf"] + v["Lr"]
+        self.speed, self.t0 = r["speed"], r["t_start"]
+        if r["kind"] == "circular_hump":
+            self.breaks = [0.0, r["length"]]
+            self.prof = lambda s, k: hump(s, k, r["length"], r["height"])
+        elif r["kind"] == "step":
+            ramp = r.get("ramp", 0.05)
+            self.breaks = [0.0, ramp]
+            self.prof = lambda s, k: ramp_step(s, k, r["height"], ramp)
+        else:
+            raise NotImplementedError(r["kind"])
+        self.M0, self.tM = m.get("M0", 0.0), m.get("t_on", 0.0)
+        W = v["mass"] * G
+        self.Wf, self.Wr = W * v["Lr"] / self.L, W * v["Lf"] / self.L
+        if self.kind == "tyre":
+            self.Tsf = self.Wf + 2 * v["muf"] * G
+            self.Tsr = self.Wr + 2 * v["mur"] * G
+        else:
+            self.Tsf, self.Tsr = self.Wf, self.Wr
+
+    def kinks(self):
+        t = [self.t0 + b / self.speed for b in self.breaks]
+        t += [self.t0 + (b + self.L) / self.speed for b in self.breaks]
+        if self.M0:
+            t.append(self.tM)
+        return sorted(x for x in set(t) if 0 < x < self.T)
+
+    def road(self, t, tref):
+        out = []
+        for shift in (0.0, self.L):
+            s = self.speed * (t - self.t0) - shift
+            sref = self.speed * (tref - self.t0) - shift
+            piece = int(np.searchsorted(self.breaks, sref, side="right"))
+            h, dh = self.prof(s, piece)
+            out += [h, self.speed * dh]
+        M = self.M0 if tref >= self.tM else 0.0
+        return out, M
+
+    def forces(self, X, t, tref, p):
+        v = self.v
+        Kf, Kr, Cf, Cr = p
+        (hf, hdf, hr, hdr), M = self.road(t, tref)
+        z, zd, th, thd = X[0], X[1], X[2], X[3]
+        zbf, zbr = z - v["Lf"] * th, z + v["Lr"] * th
+        zdbf, zdbr = zd - v["Lf"] * thd, zd + v["Lr"] * thd
+        if self.kind == "rigid":
+            wf, wdf, wr, wdr = hf, hdf, hr, hdr
+        else:
+            wf, wdf, wr, wdr = X[4], X[5], X[6], X[7]
+        Ff = 2 * Kf * (wf - zbf) + 2 * Cf * (wdf - zdbf)
+        Fr = 2 * Kr * (wr - zbr) + 2 * Cr * (wdr - zdbr)
+        zdd = (Ff + Fr) / v["mass"]
+        thdd = (-v["Lf"] * Ff + v["Lr"] * Fr + M) / v["Iyy"]
+        if self.kind == "rigid":
+            Tf, Tr = Ff, Fr
+        else:
+            ct = v.get("ct", 0.0)
+            Tf = 2 * v["kt"] * (hf - wf) + 2 * ct * (hdf - wdf)
+            Tr = 2 * v["kt"] * (hr - wr) + 2 * ct * (hdr - wdr)
+        return dict(zdd=zdd, thdd=thdd, Ff=Ff, Fr=Fr, Tf=Tf, Tr=Tr, df=wf - zbf, dr=wr - zbr,
+                    wdf=wdf, wdr=wdr)
+
+    def rhs(self, t, X, tref, p):
+        f = self.forces(X, t, tref, p)
+        d = [X[1], f["zdd"], X[3], f["thdd"]]
+        if self.kind == "tyre":
+            d += [X[5], (f["Tf"] - f["Ff"]) / (2 * self.v["muf"]),
+                  X[7], (f["Tr"] - f["Fr"]) / (2 * self.v["mur"])]
+        q = [f["zdd"] ** 2, ((f["Tf"] / self.Tsf) ** 2 + (f["Tr"] / self.Tsr) ** 2) / 2]
+        return np.array(d + q)
+
+    def metrics(self, p, samples_per_s=20000):
+        nx = 4 if self.kind == "rigid" else 8
+        X = np.zeros(nx + 2)
+        edges = [0.0, *self.kinks(), self.T]
+        d_max, peak_zdd, min_load = 0.0, 0.0, np.inf
+        for a, b in itertools.pairwise(edges):
+            tref = (a + b) / 2
+            sol = solve_ivp(self.rhs, (a, b), X, method="DOP853", rtol=1e-11, atol=1e-13,
+                            dense_output=True, args=(tref, p))
+            ts = np.linspace(a, b, max(3, int((b - a) * samples_per_s)))
+            f = self.forces(sol.sol(ts), ts, tref, p)
+            d_max = max(d_max, np.abs(f["df"]).max(), np.abs(f["dr"]).max())
+            peak_zdd = max(peak_zdd, np.abs(f["zdd"]).max())
+            min_load = min(min_load, (self.Tsf + f["Tf"]).min(), (self.Tsr + f["Tr"]).min())
+            X = sol.y[:, -1]
+        return {"a_rms": np.sqrt(X[nx] / self.T), "l_rms": np.sqrt(X[nx + 1] / self.T),
+                "d_max": d_max, "peak_zdd": peak_zdd, "min_tyre_load": min_load}

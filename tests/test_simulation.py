@@ -1,0 +1,171 @@
+"""The forward simulator against exact solutions, an adaptive reference and theory."""
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+import pytest
+from conftest import CONFIGS, config_dict
+from reference import Reference
+from scipy.linalg import expm
+
+from halfcar_opt.config import config_from_dict, load_config
+from halfcar_opt.integrate import Grid, Simulator, grid_times, make_grid
+from halfcar_opt.metrics import design_metrics, modal_analysis
+from halfcar_opt.road import CircularHump, road_input
+from halfcar_opt.study import Study, design_vector
+from halfcar_opt.vehicle import build_model
+
+CASES = ["avalon_paper", "avalon", "sldemo"]
+COMPARED = ["a_rms", "l_rms", "d_max", "peak_zdd", "min_tyre_load"]
+
+
+def _quiet_config(name, **scenario):
+    """A config whose road and moment never act inside the window."""
+    d = config_dict(name)
+    d["road"]["t_start"] = 1e3
+    d["moment"] = {"M0": 0.0, "t_on": 0.0}
+    d["scenario"].update(scenario)
+    return config_from_dict(d)
+
+
+@pytest.mark.parametrize(("name", "dts"), [("avalon_paper", (0.02, 0.01, 0.005)),
+                                         ("avalon", (0.004, 0.002, 0.001))])
+def test_rk4_global_error_falls_16x_when_dt_halves(name, dts):
+    # free response from an initial offset: exact solution expm(A t) x0 of the linear model;
+    # the tyre model's 11 Hz wheel hop needs smaller steps to be in the asymptotic range
+    errors = []
+    for dt in dts:
+        cfg = _quiet_config(name, T=2.0, dt=dt)
+        st = Study(cfg)
+        p = design_vector(cfg.vehicle.design)
+        x0 = np.zeros(st.model.nx)
+        x0[0], x0[2] = 0.02, 0.01
+        tr = st.simulator.run(p, x0)
+        x = ca.SX.sym("x", st.model.nx)
+        A = np.array(ca.Function("A", [x], [ca.jacobian(st.model.ode(x, p, np.zeros(5)), x)])(
+            np.zeros(st.model.nx)))
+        exact = np.column_stack([expm(A * t) @ x0 for t in tr.t])
+        errors.append(np.max(np.abs(tr.x - exact)))
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    # RK4 is 4th order: ratio 2^4 = 16 in the asymptotic range
+    assert np.all((ratios > 14) & (ratios < 18)), ratios
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_metrics_agree_with_adaptive_reference(name):
+    cfg = load_config(CONFIGS / f"{name}.yaml")
+    d = config_dict(name)
+    ref = Reference(d).metrics(design_vector(cfg.vehicle.design))
+    ours = Study(cfg).metrics(design_vector(cfg.vehicle.design))
+    for k in COMPARED:
+        assert ours[k] == pytest.approx(ref[k], rel=1e-3), k
+
+
+@pytest.mark.parametrize("name", ["avalon_paper", "avalon"])
+def test_aligned_grid_keeps_fourth_order_at_coarse_steps(name):
+    # MODEL.md: with the grid on the kinks and one-sided road values, a 5 ms step stays
+    # close to the reference on the integral metrics (not aligned it is ~1 % off)
+    cfg = load_config(CONFIGS / f"{name}.yaml")
+    cfg = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, dt=0.005))
+    ref = Reference(config_dict(name)).metrics(design_vector(cfg.vehicle.design))
+    ours = Study(cfg).metrics(design_vector(cfg.vehicle.design))
+    for k in ("a_rms", "l_rms"):
+        assert ours[k] == pytest.approx(ref[k], rel=1e-4), k
+
+
+@pytest.mark.parametrize("name", ["avalon_paper", "avalon"])
+def test_at_rest_without_input_stays_at_rest(name):
+    cfg = _quiet_config(name)
+    tr = Study(cfg).simulator.run(design_vector(cfg.vehicle.design))
+    assert np.all(tr.x == 0.0)
+    assert np.all(tr.q == 0.0)
+
+
+def test_natural_frequencies_of_a_decoupled_vehicle_match_closed_forms():
+    d = config_dict("avalon_paper")
+    v = d["vehicle"]
+    # decoupled: Kf Lf = Kr Lr and Cf Lf = Cr Lr, so bounce and pitch are separate 1-DOF
+    v["Kr"] = v["Kf"] * v["Lf"] / v["Lr"]
+    v["Cr"] = v["Cf"] * v["Lf"] / v["Lr"]
+    cfg = config_from_dict(d)
+    model = build_model(cfg.vehicle, "rigid")
+    p = design_vector(cfg.vehicle.design)
+    kb = 2 * (v["Kf"] + v["Kr"])
+    kp = 2 * (v["Kf"] * v["Lf"] ** 2 + v["Kr"] * v["Lr"] ** 2)
+    cb = 2 * (v["Cf"] + v["Cr"])
+    cp = 2 * (v["Cf"] * v["Lf"] ** 2 + v["Cr"] * v["Lr"] ** 2)
+    fb, fp = np.sqrt(kb / v["mass"]) / (2 * np.pi), np.sqrt(kp / v["Iyy"]) / (2 * np.pi)
+    dm = np.array(design_metrics(model)(p)).ravel()
+    assert dm[2] == pytest.approx(fb, rel=1e-12)
+    assert dm[3] == pytest.approx(fp, rel=1e-12)
+    modes = modal_analysis(model, p)
+    # a damped 1-DOF oscillator: |lambda| = omega_n, zeta = c / (2 sqrt(k m))
+    assert modes["bounce"]["f_Hz"] == pytest.approx(fb, rel=1e-9)
+    assert modes["pitch"]["f_Hz"] == pytest.approx(fp, rel=1e-9)
+    assert modes["bounce"]["zeta"] == pytest.approx(cb / (2 * np.sqrt(kb * v["mass"])), rel=1e-9)
+    assert modes["pitch"]["zeta"] == pytest.approx(cp / (2 * np.sqrt(kp * v["Iyy"])), rel=1e-9)
+
+
+def test_tyre_model_has_wheel_hop_modes_near_the_unsprung_frequency():
+    cfg = load_config(CONFIGS / "avalon.yaml")
+    v = cfg.vehicle
+    modes = modal_analysis(build_model(v, "tyre"), design_vector(v.design))
+    # an axle on its suspension and tyre springs with the body held still
+    f_hop = np.sqrt((v.Kf + v.kt) / v.muf) / (2 * np.pi)
+    assert modes["wheel_hop_front"]["f_Hz"] == pytest.approx(f_hop, rel=0.1)
+
+
+def test_rear_input_lags_the_front_by_wheelbase_over_speed():
+    cfg = load_config(CONFIGS / "avalon_paper.yaml")
+    road = road_input(cfg)
+    lag = cfg.wheelbase / cfg.road.speed
+    assert lag == pytest.approx(0.6912, abs=1e-4)  # MODEL.md: 0.691 s at 15 km/h
+    t = np.linspace(5.9, 6.4, 501)
+    front = road.evaluate(t)
+    rear = road.evaluate(t + lag)
+    np.testing.assert_allclose(rear[2:4], front[0:2], atol=1e-12)
+
+
+def test_circular_hump_geometry_matches_model_md():
+    hump = CircularHump(np.array([0.0, 0.9]), 0.9, 0.1)
+    assert hump.radius == pytest.approx(1.0625, abs=1e-12)
+    h, slope = hump(np.array([0.0, 0.45, 0.9]))
+    np.testing.assert_allclose(h, [0.0, 0.1, 0.0], atol=1e-12)
+    assert slope[0] == pytest.approx(0.4675, abs=1e-4)
+    assert np.degrees(np.arctan(slope[0])) == pytest.approx(25.06, abs=0.01)
+    cfg = load_config(CONFIGS / "avalon_paper.yaml")
+    assert 0.9 / cfg.road.speed == pytest.approx(0.216, abs=1e-12)
+    # the road velocity jumps by 2 * 0.4675 * v = 1.95 m/s at entry
+    u = road_input(cfg).evaluate(np.array([6.0, 6.0]), np.array([5.999, 6.001]))
+    assert u[1, 1] - u[1, 0] == pytest.approx(1.948, abs=1e-3)
+
+
+def test_grid_lands_on_every_kink_and_steps_stay_near_dt():
+    cfg = load_config(CONFIGS / "avalon_paper.yaml")
+    road = road_input(cfg)
+    g = make_grid(road, cfg.scenario.T, cfg.scenario.dt)
+    for k in road.kinks(cfg.scenario.T):
+        assert np.min(np.abs(g.t - k)) == 0.0
+    assert g.h.min() >= cfg.scenario.dt / 3 - 1e-15
+    assert g.h.max() <= cfg.scenario.dt * 4 / 3 + 1e-15
+    t = grid_times(1.0, 0.1, np.array([0.55, 0.501]))
+    assert 0.55 in t and 0.501 in t and 0.5 not in t
+
+
+def test_one_sided_inputs_on_each_step():
+    cfg = load_config(CONFIGS / "avalon_paper.yaml")
+    g = make_grid(road_input(cfg), cfg.scenario.T, cfg.scenario.dt)
+    k = int(np.flatnonzero(g.t == 6.0)[0])
+    # the step ending at hump entry sees the flat road; the one starting there the arc
+    assert g.u_end[1, k - 1] == 0.0
+    assert g.u_start[1, k] == pytest.approx(0.4675 * cfg.road.speed, abs=1e-3)
+
+
+def test_simulator_reuses_its_build_for_other_designs():
+    cfg = load_config(CONFIGS / "avalon_paper.yaml")
+    st = Study(cfg)
+    a = st.metrics(design_vector(cfg.vehicle.design))
+    b = st.metrics(design_vector(cfg.vehicle.design) * np.array([1.2, 1.2, 0.5, 0.5]))
+    assert a["a_rms"] != b["a_rms"]
+    assert isinstance(st.grid, Grid) and isinstance(st.simulator, Simulator)
