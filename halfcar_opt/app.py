@@ -5,13 +5,15 @@ This is the one module that knows every stage; the stages themselves know nothin
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
 from . import plots
 from .config import Config
 from .names import DESIGN_NAMES, DESIGN_UNITS, METRICS
-from .results import provenance, write_bundle, write_json, write_timeseries
+from .problem import Solution
+from .results import provenance, write_bundle, write_json, write_timeseries, write_yaml
 from .study import Evaluation, Study
 
 REPORTED = ("a_rms", "l_rms", "d_max", "peak_zdd", "peak_thetadd", "min_tyre_load",
@@ -56,14 +58,21 @@ def write_evaluation(folder: Path, study: Study, ev: Evaluation, meta: dict) -> 
         plots.save(plots.zoom(plots.wheel_forces(runs), *win), folder / "wheel_forces_zoom.png")
 
 
-def metric_table(columns: dict[str, dict[str, float]], names: tuple[str, ...]) -> str:
-    """A small text table: one row per design variable / metric, one column per run."""
+def metric_table(columns: dict[str, dict[str, float]], names: tuple[str, ...],
+                 change: bool = False) -> str:
+    """A small text table: one row per design variable / metric, one column per run.
+
+    With ``change``, a last column gives the change from the first run to the last (%).
+    """
     heads = list(columns)
-    lines = [f"{'':24s}" + "".join(f"{h:>14s}" for h in heads)]
+    lines = [f"{'':24s}" + "".join(f"{h:>14s}" for h in heads)
+             + (f"{'change':>10s}" if change else "")]
     for n in names:
-        unit = DESIGN_UNITS.get(n) or METRICS[n].unit
+        unit = DESIGN_UNITS.get(n) or (METRICS[n].unit if n in METRICS else "-")
         row = [columns[h].get(n) for h in heads]
         cells = "".join(f"{v:14.5g}" if v is not None else f"{'-':>14s}" for v in row)
+        if change and row[0] and row[-1] is not None:
+            cells += f"{100 * (row[-1] - row[0]) / abs(row[0]):+9.1f}%"
         lines.append(f"{n + ' [' + unit + ']':24s}{cells}")
     return "\n".join(lines)
 
@@ -81,4 +90,84 @@ def simulate(cfg: Config, out: Path | None, quiet: bool = False) -> int:
     return 0
 
 
-COMMANDS: dict[str, Callable[..., int]] = {"run": simulate, "simulate": simulate}
+def _pct(before: dict[str, float], after: dict[str, float]) -> dict[str, float | None]:
+    return {k: (100 * (after[k] - v) / abs(v) if v else None) for k, v in before.items()}
+
+
+def optimization_summary(study: Study, base: Evaluation, sol: Solution, opt: Evaluation,
+                         meta: dict) -> dict:
+    """``summary.json``: baseline and optimum (or last iterate), solver, active limits."""
+    J_base = study.objective(base.metrics, base.metrics)
+    J_opt = study.objective(opt.metrics, base.metrics)
+    prob = study.problem()
+    key = "optimum" if sol.success else "last_iterate"
+    return {
+        "result": "optimal" if sol.success else f"failed: {sol.status}",
+        "baseline": {"design": base.design, "metrics": base.metrics, "J": J_base},
+        key: {"design": opt.design, "metrics": opt.metrics, "J": J_opt},
+        "change_pct": {"design": _pct(base.design, opt.design),
+                       "metrics": _pct(base.metrics, opt.metrics)},
+        "solver": {**sol.stats, "J_nlp": sol.J, "metrics_nlp": sol.metrics,
+                   "variables": prob.n_var, "constraints": prob.n_con,
+                   "shooting_intervals": prob.K, "rk4_steps": study.grid.N,
+                   "steps_per_interval": prob.steps},
+        "active": sol.active,
+        "problem": {"weights": study.cfg.optimize.weights,
+                    "normalised_by": {k: base.metrics[k] for k in study.cfg.optimize.weights},
+                    "limits": study.limits, "bounds": study.cfg.optimize.bounds},
+        **meta}
+
+
+def write_optimization(folder: Path, study: Study, base: Evaluation, sol: Solution,
+                       opt: Evaluation, meta: dict) -> None:
+    """The main job's bundle: summary, optimum fragment, both runs, overlays, convergence."""
+    write_json(folder / "summary.json", optimization_summary(study, base, sol, opt, meta))
+    state = "optimum" if sol.success else f"LAST ITERATE of a FAILED solve ({sol.status})"
+    write_yaml(folder / "optimum.yaml", {"vehicle": opt.design},
+               header=f"# {study.cfg.name}: {state}, halfcar-opt {meta['version']}.\n"
+               "# Per-corner springs (N/m) and dampers (N s/m); merge into a config's vehicle:.")
+    for name, ev in (("baseline", base), ("optimum", opt)):
+        (folder / name).mkdir()
+        write_evaluation(folder / name, study, ev, meta)
+    runs = {"baseline": study.timeseries(base), "optimum": study.timeseries(opt)}
+    d_lim = study.limits.get("d_max", (None, None))[1]
+    plots.save(plots.body_acceleration(runs), folder / "compare_body_acceleration.png")
+    plots.save(plots.wheel_forces(runs), folder / "compare_wheel_forces.png")
+    plots.save(plots.deflections(runs, d_lim), folder / "compare_deflections.png")
+    win = hump_window(study)
+    if win is not None:
+        for name, fig in (("body_acceleration", plots.body_acceleration(runs)),
+                          ("deflections", plots.deflections(runs, d_lim))):
+            plots.save(plots.zoom(fig, *win), folder / f"compare_{name}_zoom.png")
+    if sol.history["obj"]:
+        plots.save(plots.convergence(sol.history), folder / "convergence.png")
+
+
+def run(cfg: Config, out: Path | None, quiet: bool = False) -> int:
+    """``halfcar-opt CONFIG``: baseline, optimum, re-simulation -> ``<out>/<name>/``."""
+    study = Study(cfg)
+    base = study.evaluate(cfg.vehicle.design)
+    _say(quiet, f"{cfg.name}: {cfg.model} model, {study.grid.N} RK4 steps; optimising "
+         f"{', '.join(DESIGN_NAMES)} ...")
+    sol = study.optimize(base)
+    opt = study.evaluate(sol.design)  # the forward simulator re-scores the optimum
+    dest = _default_dest(cfg, out)
+    meta = provenance(cfg)
+    write_bundle(dest, lambda d: write_optimization(d, study, base, sol, opt, meta))
+    J = {"J": 1.0}
+    cols = {"baseline": {**base.design, **base.metrics, **J},
+            "optimum" if sol.success else "last iterate":
+            {**opt.design, **opt.metrics, "J": study.objective(opt.metrics, base.metrics)}}
+    _say(quiet, metric_table(cols, (*DESIGN_NAMES, *REPORTED, "J"), change=True))
+    _say(quiet, f"IPOPT: {sol.status}, {sol.iterations} iterations, build {sol.build_s:.1f} s, "
+         f"solve {sol.solve_s:.1f} s; active: {', '.join(sol.active) or 'none'}")
+    _say(quiet, f"wrote {dest}")
+    if not sol.success:
+        print(f"halfcar-opt: optimisation failed: IPOPT status {sol.status}"
+              + (" (the limits cannot all be met)" if "Infeasible" in sol.status else ""),
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+COMMANDS: dict[str, Callable[..., int]] = {"run": run, "simulate": simulate}

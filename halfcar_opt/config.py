@@ -138,6 +138,9 @@ class OptimizeConfig:
                                        "null removes one")
     start: dict[str, float] | None = _f(None, doc="initial design (default: the vehicle's)")
     ipopt: dict[str, Any] = _f(factory=dict, doc="IPOPT options, merged onto ours")
+    shooting_steps: int = _f(10, doc="RK4 steps of the simulation grid per shooting "
+                             "interval (the discretisation is the same for any value; "
+                             "more steps, fewer NLP variables)", check=">0")
 
 
 @dataclass(frozen=True)

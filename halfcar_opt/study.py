@@ -14,6 +14,7 @@ from .config import Config
 from .integrate import Grid, Simulator, Trajectory, make_grid
 from .metrics import metrics_from_samples, modal_analysis, static_quantities
 from .names import DESIGN_NAMES
+from .problem import DesignProblem, Solution
 from .road import RoadInput, road_input
 from .vehicle import INPUT_NAMES, OUTPUT_NAMES, HalfCarModel, build_model
 
@@ -68,6 +69,66 @@ class Study:
         self.road: RoadInput = road_input(cfg)
         self.grid: Grid = make_grid(self.road, cfg.scenario.T, cfg.scenario.dt)
         self.simulator = Simulator(self.model, self.grid)
+        self._problem: DesignProblem | None = None
+
+    @property
+    def used_metrics(self) -> tuple[str, ...]:
+        """Metrics the objective, the constraints or the Pareto sweep use."""
+        o = self.cfg.optimize
+        names = [k for k, w in o.weights.items() if w > 0] + list(o.constraints)
+        if self.cfg.pareto is not None:
+            names += list(self.cfg.pareto.objectives)
+        return tuple(dict.fromkeys(names))
+
+    def problem(self, extra_metrics: tuple[str, ...] = ()) -> DesignProblem:
+        """The design NLP, built on first use and then reused.
+
+        Scaling comes from a simulation of the vehicle's own design. ``extra_metrics``
+        (say a sweep's objectives) are built in too; asking for more than the cached
+        problem has rebuilds it.
+        """
+        names = tuple(dict.fromkeys(self.used_metrics + tuple(extra_metrics)))
+        if self._problem is None or not set(names) <= set(self._problem.metrics):
+            p0 = design_vector(self.cfg.vehicle.design)
+            self._problem = DesignProblem(self.model, self.grid, self.cfg.scenario.T, names,
+                                          self.simulator.run(p0), p0, self.cfg.optimize.ipopt,
+                                          self.cfg.optimize.shooting_steps)
+        return self._problem
+
+    @property
+    def limits(self) -> dict[str, tuple[float | None, float | None]]:
+        """The config's metric limits as ``{name: (min, max)}``."""
+        return {k: (v.min, v.max) for k, v in self.cfg.optimize.constraints.items()}
+
+    def optimize(self, baseline: Evaluation, weights: dict[str, float] | None = None,
+                 limits: dict[str, tuple[float | None, float | None]] | None = None,
+                 start: dict[str, float] | None = None) -> Solution:
+        """Solve the design problem from a simulated start (all shooting gaps closed).
+
+        Parameters
+        ----------
+        baseline : Evaluation
+            The vehicle's own design: its metrics normalise the objective.
+        weights, limits : dict, optional
+            Override the config's objective weights and metric limits.
+        start : dict, optional
+            Initial design (default ``optimize.start``, else the vehicle's design).
+        """
+        o = self.cfg.optimize
+        weights = o.weights if weights is None else weights
+        limits = self.limits if limits is None else limits
+        start = start or o.start or self.cfg.vehicle.design
+        prob = self.problem(tuple(weights) + tuple(limits))
+        p = design_vector(start)
+        w0 = prob.initial_guess(self.simulator.run(p), p)
+        return prob.solve(weights=weights, f_norm=baseline.metrics, limits=limits,
+                          bounds=o.bounds, w0=w0)
+
+    def objective(self, metrics: dict[str, float], baseline: dict[str, float],
+                  weights: dict[str, float] | None = None) -> float:
+        """``J = sum_i w_i f_i / f_i(baseline)`` from metric values."""
+        weights = self.cfg.optimize.weights if weights is None else weights
+        return float(sum(w * metrics[k] / baseline[k] for k, w in weights.items() if w))
 
     def metrics(self, p: np.ndarray) -> dict[str, float]:
         """All metrics of design ``p`` by forward simulation (cheap: no modal analysis)."""

@@ -1,0 +1,376 @@
+"""The design NLP: RK4 direct multiple shooting, solved by IPOPT with exact Hessians.
+
+Decision variables, per grid node ``k = 0..N``, form one *lifted* shooting state
+
+    w_k = [x_k / x_ref,  q_k / q_ref,  p_k / p_ref,  S_k / S_ref]
+
+with ``x`` the vehicle state, ``q`` the running-metric quadratures, ``p`` the design and
+``S`` the epigraph bounds of the peak metrics in use. ``p`` and ``S`` are copied from
+node to node (``p_{k+1} = p_k``), and ``q`` accumulates like a state, so every
+constraint couples two neighbouring nodes only and every metric is a function of the
+last node alone (or the first, for design metrics). That keeps the KKT matrix banded:
+IPOPT's cost grows linearly with the number of intervals, where the textbook form (one
+shared design vector, the objective a function of a sum over all intervals) fills the
+Hessian and grows with its square.
+
+The problem is built once per model, grid and set of metrics in use. The objective
+weights, metric limits and design bounds are solve-time data, so a Pareto sweep reuses
+one build.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .integrate import Grid, Trajectory, rk4_step
+from .metrics import (
+    CONTINUOUS,
+    DESIGN,
+    FLOOR,
+    PEAK,
+    RUNNING,
+    SIGNAL_ROWS,
+    design_metrics,
+    sample_signals,
+)
+from .names import DESIGN_NAMES
+from .vehicle import NU, HalfCarModel
+
+DEFAULT_IPOPT: dict[str, Any] = {
+    "tol": 1e-9, "constr_viol_tol": 1e-9, "max_iter": 500, "print_level": 0, "sb": "yes",
+    "linear_solver": "mumps", "mu_strategy": "adaptive", "nlp_scaling_method": "none",
+}
+ACTIVE_RTOL = 1e-6  # a limit is active where the value is this close to it
+
+
+@dataclass(frozen=True)
+class Solution:
+    """Outcome of one IPOPT solve.
+
+    Attributes
+    ----------
+    success : bool
+        IPOPT converged to a (locally) optimal point.
+    status : str
+        IPOPT's return status (``Solve_Succeeded``, ``Infeasible_Problem_Detected``...).
+    message : str
+        One line for people.
+    iterations : int
+        IPOPT iterations.
+    build_s, solve_s : float
+        Wall time to build the NLP and solver (s; 0 when a build was reused) and to solve.
+    design : dict
+        ``{Kf, Kr, Cf, Cr}`` of the returned (last) iterate, per corner.
+    J : float
+        Objective value.
+    metrics : dict
+        The metrics in use, as the NLP computes them at the returned iterate.
+    active : list of str
+        Design bounds and metric limits that hold with equality.
+    history : dict
+        Per iteration: ``obj``, ``inf_pr``, ``inf_du``.
+    w, lam_g, lam_x : ndarray
+        Last iterate and its multipliers (kept on failure too; used for warm starts).
+    """
+
+    success: bool
+    status: str
+    message: str
+    iterations: int
+    build_s: float
+    solve_s: float
+    design: dict[str, float]
+    J: float
+    metrics: dict[str, float]
+    active: list[str]
+    history: dict[str, list[float]] = field(repr=False)
+    w: np.ndarray = field(repr=False)
+    lam_g: np.ndarray = field(repr=False)
+    lam_x: np.ndarray = field(repr=False)
+
+    @property
+    def stats(self) -> dict[str, Any]:
+        """Solver statistics for result files."""
+        return {"success": self.success, "status": self.status, "message": self.message,
+                "iterations": self.iterations, "build_s": self.build_s,
+                "solve_s": self.solve_s}
+
+
+def _floor(a: np.ndarray, lo: float) -> np.ndarray:
+    return np.maximum(np.abs(np.asarray(a, dtype=float)), lo)
+
+
+class DesignProblem:
+    """The multiple-shooting NLP of one model on one grid.
+
+    Parameters
+    ----------
+    model : HalfCarModel
+        The dynamics.
+    grid : Grid
+        Kink-aligned grid with the stage inputs.
+    T : float
+        Horizon (s), for the RMS metrics.
+    metrics : sequence of str
+        Every metric the objective or a constraint may use (now or in a later solve).
+    reference : Trajectory
+        A simulation (of the vehicle's design) that sets the variable scaling.
+    p_ref : ndarray
+        Design that scales the design variables (the vehicle's own).
+    ipopt : dict, optional
+        IPOPT options over :data:`DEFAULT_IPOPT`.
+    threads : int
+        Threads that evaluate the intervals (default: up to 2 cores); 1 in worker
+        processes that already run in parallel.
+    steps : int
+        RK4 steps of the grid per shooting interval. The steps are the simulator's own
+        (same ``h``, same one-sided inputs), unrolled inside the interval, so the NLP
+        and the forward simulation share one discretisation whatever ``steps`` is.
+    """
+
+    def __init__(self, model: HalfCarModel, grid: Grid, T: float, metrics: tuple[str, ...],
+                 reference: Trajectory, p_ref: np.ndarray,
+                 ipopt: dict[str, Any] | None = None, steps: int = 1,
+                 threads: int | None = None) -> None:
+        t0 = time.perf_counter()
+        self.threads = min(2, os.cpu_count() or 1) if threads is None else int(threads)
+        self.model, self.grid, self.T, self.steps = model, grid, T, int(steps)
+        self.metrics = tuple(dict.fromkeys(metrics))
+        unknown = [m for m in self.metrics if m not in RUNNING + PEAK + FLOOR + DESIGN]
+        if unknown:
+            raise ValueError(f"unknown metrics {unknown}")
+        self.peaks = [m for m in self.metrics if m in PEAK]
+        self.floors = [m for m in self.metrics if m in FLOOR]
+        self.q_idx = [RUNNING.index(m) for m in self.metrics if m in RUNNING]
+        self.nx, self.nq, self.ns = model.nx, len(self.q_idx), len(self.peaks)
+        self.nw = self.nx + self.nq + 4 + self.ns
+        self._chunk_grid()
+        # --- scaling from the reference run: every variable O(1)
+        sig = reference.s_samples
+        self.x_ref = _floor(np.max(np.abs(reference.x), axis=1), 1e-6)
+        self.q_ref = _floor(reference.q[self.q_idx], 1e-12)
+        self.p_ref = np.asarray(p_ref, dtype=float)
+        self.s_ref = np.array([_floor(np.max(np.abs(sig[SIGNAL_ROWS[m]])), 1e-9)
+                               for m in self.peaks])
+        self.f_ref = {m: _floor(np.max(np.abs(sig[SIGNAL_ROWS[m]])), 1e-9) for m in self.floors}
+        self.w_scale = np.concatenate([self.x_ref, self.q_ref, self.p_ref, self.s_ref])
+        self._build_interval()
+        self._build_nlp(ipopt or {})
+        self.build_s = time.perf_counter() - t0
+
+    # ------------------------------------------------------------------ building
+    def _chunk_grid(self) -> None:
+        """Group the grid's steps into shooting intervals of ``steps`` RK4 steps.
+
+        Before the first step with a non-zero input the vehicle is exactly at rest
+        (the states are deviations from equilibrium), so shooting starts there unless a
+        floor metric (whose static value counts) is in use. The last interval is padded
+        with zero-length steps, which RK4 maps to the identity.
+        """
+        g, M = self.grid, self.steps
+        live = np.flatnonzero(np.any(g.U != 0.0, axis=0))
+        k0 = int(live[0]) if len(live) and not self.floors else 0
+        n = g.N - k0
+        K = -(-n // M)
+        pad = K * M - n
+        U = np.hstack([g.U[:, k0:], np.repeat(g.U[:, -1:], pad, axis=1)])
+        H = np.concatenate([g.h[k0:], np.zeros(pad)])
+        self.k0, self.K = k0, K
+        self.U_chunks = U.T.reshape(K, M * U.shape[0]).T  # column k: steps of interval k
+        self.H_chunks = H.reshape(K, M).T
+        self.nodes = np.minimum(k0 + M * np.arange(K + 1), g.N)  # grid index of each node
+
+    def _split(self, w: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+        a, b, c = self.nx, self.nx + self.nq, self.nx + self.nq + 4
+        sc = self.w_scale
+        return w[:a] * sc[:a], w[a:b] * sc[a:b], w[b:c] * sc[b:c], w[c:] * sc[c:]
+
+    def _build_interval(self) -> None:
+        """``(w_k, w_k+1, U, H) -> (gaps, path)`` for one shooting interval, in SX."""
+        m, M, nu3 = self.model, self.steps, 3 * NU
+        wk, wn = ca.SX.sym("wk", self.nw), ca.SX.sym("wn", self.nw)
+        U, H = ca.SX.sym("U", nu3 * M), ca.SX.sym("H", M)
+        x, q, p, s = self._split(wk)
+        xn, qn, pn, sn = self._split(wn)
+        step, sig = rk4_step(m), sample_signals(m)
+        starts, ends = [], []
+        for j in range(M):
+            u = U[j * nu3:(j + 1) * nu3]
+            xf, dq = step(x, p, u, H[j])
+            starts.append(sig(m.outputs(x, p, u[:NU])))   # right limits at the step's start
+            ends.append(sig(m.outputs(xf, p, u[2 * NU:])))  # left limits at its end
+            x, q = xf, q + dq[self.q_idx]
+        gaps = (ca.vertcat(x, q, p, s) - ca.vertcat(xn, qn, pn, sn)) / self.w_scale  # close gaps
+        path: list[ca.SX] = []
+        for i, name in enumerate(self.peaks):
+            rows = SIGNAL_ROWS[name]
+            samples = ends if name in CONTINUOUS else [v for pair in zip(starts, ends,
+                                                                          strict=True)
+                                                       for v in pair]
+            for smp in samples:  # epigraph: -S <= signal <= S
+                path += [(s[i] - smp[rows]) / self.s_ref[i], (s[i] + smp[rows]) / self.s_ref[i]]
+        self._floor_rows: dict[str, np.ndarray] = {}
+        for name in self.floors:
+            rows = SIGNAL_ROWS[name]
+            first = self.nw + sum(int(r.numel()) for r in path)
+            for smp in (v for pair in zip(starts, ends, strict=True) for v in pair):
+                path.append(smp[rows] / self.f_ref[name])
+            last = self.nw + sum(int(r.numel()) for r in path)
+            self._floor_rows[name] = np.arange(first, last)
+        path_v = ca.vertcat(*path) if path else ca.SX(0, 1)
+        self._interval = ca.Function("interval", [wk, wn, U, H], [gaps, path_v])
+
+    def _metric_exprs(self, w0: ca.MX, wN: ca.MX) -> list[ca.MX]:
+        """Each metric in use as a function of the first and last node."""
+        _, q, _, s = self._split(wN)
+        _, _, p, _ = self._split(w0)
+        dm = design_metrics(self.model)(p)
+        out = []
+        for name in self.metrics:
+            if name in RUNNING:
+                out.append(ca.sqrt(q[self.q_idx.index(RUNNING.index(name))] / self.T))
+            elif name in PEAK:
+                out.append(s[self.peaks.index(name)])
+            elif name in DESIGN:
+                out.append(dm[DESIGN.index(name)])
+            else:
+                out.append(ca.MX(np.nan))  # floor metrics are pointwise rows only
+        return out
+
+    def _build_nlp(self, ipopt: dict[str, Any]) -> None:
+        K = self.K
+        W = ca.MX.sym("W", self.nw, K + 1)
+        c = ca.MX.sym("c", len(self.metrics))  # objective coefficient of each metric
+        # the intervals are independent: evaluate them (and their derivatives) on threads
+        fmap = self._interval.map(K, "thread", self.threads) if self.threads > 1 else \
+            self._interval.map(K, "serial")
+        gaps, path = fmap(W[:, :K], W[:, 1:], ca.DM(self.U_chunks), ca.DM(self.H_chunks))
+        vals = self._metric_exprs(W[:, 0], W[:, K])
+        self._val_idx = [i for i, n in enumerate(self.metrics) if n not in FLOOR]
+        vals_used = ca.vertcat(*[vals[i] for i in self._val_idx])
+        f = sum(c[i] * vals[i] for i in self._val_idx)
+        # interval-interleaved rows (gaps and path rows of interval k together): banded KKT
+        g_int = ca.vertcat(gaps, path)
+        g = ca.vertcat(ca.vec(g_int), vals_used)
+        self.ng_int = g_int.shape[0]
+        self._metric_fun = ca.Function("metric_values", [ca.vec(W)], [vals_used])
+        opts = {"ipopt": {**DEFAULT_IPOPT, **ipopt}, "print_time": False,
+                "error_on_fail": False}
+        self.solver = ca.nlpsol("halfcar", "ipopt", {"x": ca.vec(W), "p": c, "f": f, "g": g},
+                                opts)
+        self.n_var, self.n_con = W.numel(), g.numel()
+
+    # ------------------------------------------------------------------ solving
+    def initial_guess(self, traj: Trajectory, p: np.ndarray) -> np.ndarray:
+        """Lifted variables from a forward simulation of design ``p``: zero gaps."""
+        nx, nq = self.nx, self.nq
+        Wp = np.zeros((self.nw, self.K + 1))
+        Wp[:nx] = traj.x[:, self.nodes]
+        # the quadratures along the nodes, from the same RK4 step as the NLP's
+        _, dq = rk4_step(self.model).map(self.grid.N)(traj.x[:, :-1], p, self.grid.U,
+                                                       self.grid.h[None, :])
+        dq = np.array(dq)[self.q_idx]
+        dq[:, :self.k0] = 0.0
+        q = np.hstack([np.zeros((nq, 1)), np.cumsum(dq, axis=1)])
+        Wp[nx:nx + nq] = q[:, self.nodes]
+        Wp[nx + nq:nx + nq + 4] = np.asarray(p, dtype=float)[:, None]
+        for i, name in enumerate(self.peaks):
+            Wp[nx + nq + 4 + i] = np.max(np.abs(traj.s_samples[SIGNAL_ROWS[name]]))
+        return (Wp / self.w_scale[:, None]).ravel(order="F")
+
+    def solve(self, *, weights: dict[str, float], f_norm: dict[str, float],
+              limits: dict[str, tuple[float | None, float | None]],
+              bounds: dict[str, tuple[float, float]], w0: np.ndarray,
+              lam_g0: np.ndarray | None = None,
+              lam_x0: np.ndarray | None = None) -> Solution:
+        """Solve for the weighted objective ``sum w_i f_i / f_norm_i`` under the limits.
+
+        Parameters
+        ----------
+        weights : dict
+            Objective weight per metric in use (absent: 0).
+        f_norm : dict
+            Normalising value of each weighted metric (its baseline value).
+        limits : dict
+            ``{metric: (min, max)}``, ``None`` for no limit.
+        bounds : dict
+            ``{Kf: (lo, hi), ...}`` design box, per corner (SI).
+        w0 : ndarray
+            Initial lifted variables (:meth:`initial_guess` or a previous ``Solution.w``).
+        lam_g0, lam_x0 : ndarray, optional
+            Initial multipliers for a warm start.
+        """
+        K, nw, ip = self.K, self.nw, self.nx + self.nq
+        for name in list(weights) + list(limits):
+            if name not in self.metrics:
+                raise ValueError(f"metric {name!r} was not built into this problem")
+        lbx = np.full((nw, K + 1), -np.inf)
+        ubx = np.full((nw, K + 1), np.inf)
+        lbx[:ip, 0] = ubx[:ip, 0] = 0.0  # start at rest, quadratures from zero
+        for j, k in enumerate(DESIGN_NAMES):
+            lbx[ip + j, 0] = bounds[k][0] / self.p_ref[j]
+            ubx[ip + j, 0] = bounds[k][1] / self.p_ref[j]
+        lbx[ip + 4:] = 0.0  # epigraph bounds are non-negative
+        lbg = np.zeros((self.ng_int, K))
+        ubg = np.zeros((self.ng_int, K))
+        ubg[nw:] = np.inf  # epigraph rows >= 0
+        for name, rows in self._floor_rows.items():
+            lo = limits.get(name, (None, None))[0]
+            lbg[rows] = -np.inf if lo is None else lo / self.f_ref[name]
+        lbv, ubv = [], []
+        for i in self._val_idx:
+            lo, hi = limits.get(self.metrics[i], (None, None))
+            lbv.append(-np.inf if lo is None else lo)
+            ubv.append(np.inf if hi is None else hi)
+        c = [weights.get(n, 0.0) / f_norm[n] if weights.get(n, 0.0) else 0.0
+             for n in self.metrics]
+        args = {"x0": w0, "p": c, "lbx": lbx.ravel(order="F"), "ubx": ubx.ravel(order="F"),
+                "lbg": np.concatenate([lbg.ravel(order="F"), lbv]),
+                "ubg": np.concatenate([ubg.ravel(order="F"), ubv])}
+        if lam_g0 is not None:
+            args.update(lam_g0=lam_g0, lam_x0=lam_x0)
+        t0 = time.perf_counter()
+        res = self.solver(**args)
+        solve_s = time.perf_counter() - t0
+        return self._solution(res, args, solve_s)
+
+    def _solution(self, res: dict, args: dict, solve_s: float) -> Solution:
+        st = self.solver.stats()
+        w = np.array(res["x"]).ravel()
+        ip = self.nx + self.nq
+        p = w[ip:ip + 4] * self.p_ref
+        vals = np.array(self._metric_fun(w)).ravel()
+        metrics = {self.metrics[i]: float(v) for i, v in zip(self._val_idx, vals, strict=True)}
+        active = []
+        for j, k in enumerate(DESIGN_NAMES):
+            lo, hi = args["lbx"][ip + j], args["ubx"][ip + j]
+            ps = w[ip + j]
+            if abs(ps - lo) <= ACTIVE_RTOL * max(abs(lo), 1.0):
+                active.append(f"{k} >= {lo * self.p_ref[j]:.6g}")
+            if abs(ps - hi) <= ACTIVE_RTOL * max(abs(hi), 1.0):
+                active.append(f"{k} <= {hi * self.p_ref[j]:.6g}")
+        n_int = self.ng_int * self.K
+        for i, (lo, hi) in zip(self._val_idx, zip(args["lbg"][n_int:], args["ubg"][n_int:],
+                                                   strict=True), strict=True):
+            v = metrics[self.metrics[i]]
+            for bound, sym in ((lo, ">="), (hi, "<=")):
+                if np.isfinite(bound) and abs(v - bound) <= ACTIVE_RTOL * max(abs(bound), 1e-12):
+                    active.append(f"{self.metrics[i]} {sym} {bound:.6g}")
+        it = st.get("iterations", {})
+        status = st["return_status"]
+        success = bool(st["success"])
+        msg = ("optimal" if success else
+               f"IPOPT stopped: {status} after {st['iter_count']} iterations")
+        return Solution(
+            success=success, status=status, message=msg, iterations=int(st["iter_count"]),
+            build_s=self.build_s, solve_s=solve_s,
+            design={k: float(v) for k, v in zip(DESIGN_NAMES, p, strict=True)},
+            J=float(res["f"]), metrics=metrics, active=active,
+            history={k: list(map(float, it.get(k, []))) for k in ("obj", "inf_pr", "inf_du")},
+            w=w, lam_g=np.array(res["lam_g"]).ravel(), lam_x=np.array(res["lam_x"]).ravel())
