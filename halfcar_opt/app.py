@@ -94,6 +94,18 @@ def _pct(before: dict[str, float], after: dict[str, float]) -> dict[str, float |
     return {k: (100 * (after[k] - v) / abs(v) if v else None) for k, v in before.items()}
 
 
+def violations(study: Study, ev: Evaluation) -> list[str]:
+    """The config's metric limits that a simulated design does not meet."""
+    out = []
+    for k, (lo, hi) in study.limits.items():
+        v = ev.metrics[k]
+        if lo is not None and v < lo:
+            out.append(f"{k} = {v:.6g} < {lo:.6g}")
+        if hi is not None and v > hi:
+            out.append(f"{k} = {v:.6g} > {hi:.6g}")
+    return out
+
+
 def optimization_summary(study: Study, base: Evaluation, sol: Solution, opt: Evaluation,
                          meta: dict) -> dict:
     """``summary.json``: baseline and optimum (or last iterate), solver, active limits."""
@@ -112,6 +124,7 @@ def optimization_summary(study: Study, base: Evaluation, sol: Solution, opt: Eva
                    "shooting_intervals": prob.K, "rk4_steps": study.grid.N,
                    "steps_per_interval": prob.steps},
         "active": sol.active,
+        "violated": violations(study, opt),
         "problem": {"weights": study.cfg.optimize.weights,
                     "normalised_by": {k: base.metrics[k] for k in study.cfg.optimize.weights},
                     "limits": study.limits, "bounds": study.cfg.optimize.bounds},
@@ -163,8 +176,10 @@ def run(cfg: Config, out: Path | None, quiet: bool = False) -> int:
          f"solve {sol.solve_s:.1f} s; active: {', '.join(sol.active) or 'none'}")
     _say(quiet, f"wrote {dest}")
     if not sol.success:
-        print(f"halfcar-opt: optimisation failed: IPOPT status {sol.status}"
-              + (" (the limits cannot all be met)" if "Infeasible" in sol.status else ""),
+        unmet = violations(study, opt)
+        why = " (the limits cannot all be met)" if "Infeasible" in sol.status else ""
+        print(f"halfcar-opt: optimisation failed: IPOPT status {sol.status}{why}"
+              + (f"; last iterate violates {'; '.join(unmet)}" if unmet else ""),
               file=sys.stderr)
         return 1
     return 0

@@ -42,9 +42,16 @@ from .metrics import (
 from .names import DESIGN_NAMES
 from .vehicle import NU, HalfCarModel
 
+#: Our IPOPT defaults. The variables are scaled to O(1) by construction, so IPOPT's own
+#: gradient scaling is off; bounds are not relaxed, so a returned design meets its
+#: limits exactly rather than to 1e-8 (a static deflection of 0.15000000099 m is not
+#: <= 0.15 m). ``expect_infeasible_problem`` lets IPOPT prove an impossible request
+#: (``d_max <= 1 mm`` over a 10 cm hump) infeasible in ~25 iterations instead of running
+#: to ``max_iter``; on feasible problems it costs a few iterations at most.
 DEFAULT_IPOPT: dict[str, Any] = {
     "tol": 1e-9, "constr_viol_tol": 1e-9, "max_iter": 500, "print_level": 0, "sb": "yes",
     "linear_solver": "mumps", "mu_strategy": "adaptive", "nlp_scaling_method": "none",
+    "bound_relax_factor": 0.0, "expect_infeasible_problem": "yes",
 }
 ACTIVE_RTOL = 1e-6  # a limit is active where the value is this close to it
 
@@ -313,6 +320,7 @@ class DesignProblem:
         lbx = np.full((nw, K + 1), -np.inf)
         ubx = np.full((nw, K + 1), np.inf)
         lbx[:ip, 0] = ubx[:ip, 0] = 0.0  # start at rest, quadratures from zero
+        lbx[self.nx:ip, K] = 0.0  # integrals of squares: keeps sqrt(q/T) real on every iterate
         for j, k in enumerate(DESIGN_NAMES):
             lbx[ip + j, 0] = bounds[k][0] / self.p_ref[j]
             ubx[ip + j, 0] = bounds[k][1] / self.p_ref[j]
