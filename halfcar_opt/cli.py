@@ -25,6 +25,16 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("config", type=Path, help="YAML study config")
     ap.add_argument("--out", type=Path, default=None,
                     help="bundle folder (default: <output>/<name>/, baseline/ for simulate)")
+    ap.add_argument("--csv-every", type=int, default=1, metavar="N",
+                    help="write every N-th grid node to timeseries.csv (the input kinks are "
+                    "always kept; default 1: all)")
+    ap.add_argument("--workers", type=int, default=None, metavar="N",
+                    help="sweep: worker processes (default: the number of cores)")
+    ap.add_argument("--dask", default=None, metavar="ADDRESS",
+                    help="sweep: run on a Dask scheduler at ADDRESS, or 'local' for a "
+                    "LocalCluster here (needs the dask extra)")
+    ap.add_argument("--resume", action="store_true",
+                    help="sweep: keep the points an interrupted run finished")
     ap.add_argument("--quiet", action="store_true", help="print only errors")
     return ap
 
@@ -44,12 +54,19 @@ def main(argv: list[str] | None = None) -> int:
     from . import app  # heavy imports (CasADi, matplotlib) only after the config is good
 
     try:
-        return app.COMMANDS[args.command](cfg, args.out, quiet=args.quiet)
+        return app.COMMANDS[args.command](cfg, args.out, quiet=args.quiet,
+                                          csv_every=max(1, args.csv_every),
+                                          workers=args.workers, dask=args.dask,
+                                          resume=args.resume)
     except ConfigError as exc:  # found while building (e.g. a malformed road table)
         print(f"halfcar-opt: error: {exc}", file=sys.stderr)
         return 2
+    except app.SweepError as exc:
+        print(f"halfcar-opt: error: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
-        print("halfcar-opt: interrupted; finished bundles are intact", file=sys.stderr)
+        print("halfcar-opt: interrupted; finished bundles are intact (a sweep continues "
+              "with --resume)", file=sys.stderr)
         return 130
 
 

@@ -17,7 +17,14 @@ from typing import Any
 
 import yaml
 
-from .names import DEFAULT_OBJECTIVES, DESIGN_NAMES, METRICS, OBJECTIVE_METRICS
+from .names import (
+    DEFAULT_OBJECTIVES,
+    DESIGN_NAMES,
+    FLOOR_METRICS,
+    METRICS,
+    OBJECTIVE_METRICS,
+    PEAK_METRICS,
+)
 
 MODEL_KINDS = ("rigid", "tyre")
 ROAD_KINDS = ("circular_hump", "cosine_hump", "step", "table")
@@ -149,7 +156,10 @@ class ParetoConfig:
 
     objectives: tuple[str, ...] = _f(DEFAULT_OBJECTIVES, doc="2 or 3 metric names")
     method: str = _f("epsilon", doc="epsilon (default) or weighted_sum")
-    points: int = _f(25, doc="number of front points to compute (>= 2)", check=">0")
+    points: int = _f(25, doc="points besides the anchors (>= 2; for 3 objectives rounded "
+                     "up to a full grid)", check=">0")
+    reference: dict[str, float] | None = _f(None, doc="hypervolume reference point by "
+                                            "objective (default: nadir + 10 % of the range)")
 
 
 @dataclass(frozen=True)
@@ -353,6 +363,9 @@ def _validate_pareto(p: ParetoConfig) -> None:
         _choice(k, OBJECTIVE_METRICS, "pareto.objectives")
     if p.points < 2:
         raise ConfigError("pareto.points", f"must be >= 2, got {p.points}")
+    if p.reference is not None and set(p.reference) != set(p.objectives):
+        raise ConfigError("pareto.reference", f"give a value for each objective "
+                          f"{', '.join(p.objectives)}, got {', '.join(p.reference) or 'none'}")
 
 
 def config_from_dict(data: Any, base: Path | None = None, name: str = "study") -> Config:
@@ -392,6 +405,13 @@ def config_from_dict(data: Any, base: Path | None = None, name: str = "study") -
                               f"[{lo:g}, {hi:g}]; widen the bounds or give optimize.start")
     if cfg.pareto is not None:
         _validate_pareto(cfg.pareto)
+    for name, lim in opt.constraints.items():
+        if name in PEAK_METRICS and lim.min is not None:
+            raise ConfigError(f"optimize.constraints.{name}.min", "a peak can only be "
+                              "limited from above (max)")
+        if name in FLOOR_METRICS and lim.max is not None:
+            raise ConfigError(f"optimize.constraints.{name}.max", "the smallest tyre load can "
+                              "only be limited from below (min)")
     return replace(cfg, road=road, optimize=opt)
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from .names import FLOOR_METRICS, PEAK_METRICS
 from .vehicle import OUTPUT_NAMES, G, HalfCarModel
 
 _Y = {name: i for i, (name, _) in enumerate(OUTPUT_NAMES)}
@@ -24,9 +25,9 @@ _Y = {name: i for i, (name, _) in enumerate(OUTPUT_NAMES)}
 #: Running metrics, in the order of the quadrature vector ``q``.
 RUNNING: tuple[str, ...] = ("a_rms", "l_rms", "rms_thetadd", "rms_defl")
 #: Peak metrics ``max |signal|``.
-PEAK: tuple[str, ...] = ("d_max", "peak_zdd", "peak_thetadd")
+PEAK: tuple[str, ...] = PEAK_METRICS
 #: Floor metrics ``min signal``.
-FLOOR: tuple[str, ...] = ("min_tyre_load",)
+FLOOR: tuple[str, ...] = FLOOR_METRICS
 #: Metrics of the design alone.
 DESIGN: tuple[str, ...] = ("static_defl_f", "static_defl_r", "f_bounce", "f_pitch")
 #: Peak/floor metrics whose signal is continuous in time (positions): nodes suffice.

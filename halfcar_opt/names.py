@@ -52,6 +52,11 @@ METRICS: dict[str, MetricInfo] = {
                           objective=False),
 }
 
+#: Metrics that are a maximum of |signal| over time (limited from above only) and the
+#: one that is a minimum (limited from below only).
+PEAK_METRICS: tuple[str, ...] = ("d_max", "peak_zdd", "peak_thetadd")
+FLOOR_METRICS: tuple[str, ...] = ("min_tyre_load",)
+
 #: The three metrics of MODEL.md's default objective, in order.
 DEFAULT_OBJECTIVES: tuple[str, ...] = ("a_rms", "l_rms", "d_max")
 OBJECTIVE_METRICS: tuple[str, ...] = tuple(k for k, v in METRICS.items() if v.objective)

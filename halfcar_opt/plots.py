@@ -121,3 +121,61 @@ def convergence(history: dict[str, Sequence[float]]) -> Figure:
         a.grid(alpha=0.3)
     fig.suptitle("IPOPT convergence")
     return fig
+
+
+def _label(name: str, units: dict[str, str]) -> str:
+    return f"{name} [{units.get(name, '-')}]"
+
+
+def pareto_pair(F_all: np.ndarray, F_front: np.ndarray, names: Sequence[str], i: int, j: int,
+                baseline: np.ndarray, knee: int, units: dict[str, str]) -> Figure:
+    """One pair of objectives: every solved point, the front, the baseline and the knee."""
+    fig, ax = plt.subplots(figsize=(6, 4.6), layout="constrained")
+    ax.plot(F_all[:, i], F_all[:, j], "o", color="0.75", ms=4, label="solved points")
+    order = np.argsort(F_front[:, i])
+    ax.plot(F_front[order, i], F_front[order, j], "o-" if F_front.shape[1] == 2 else "o",
+            color="C0", ms=5, lw=1, label="Pareto front")
+    ax.plot(baseline[i], baseline[j], "s", color="k", ms=8, label="vehicle's design")
+    if knee >= 0:
+        ax.plot(F_front[knee, i], F_front[knee, j], "*", color="C3", ms=16, label="knee")
+    ax.set_xlabel(_label(names[i], units))
+    ax.set_ylabel(_label(names[j], units))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(f"Trade-off: {names[i]} vs {names[j]}")
+    return fig
+
+
+def pareto_3d(F_front: np.ndarray, names: Sequence[str], baseline: np.ndarray, knee: int,
+              units: dict[str, str]) -> Figure:
+    """A 3-D view of a three-objective front, coloured by the third objective."""
+    fig = plt.figure(figsize=(7, 6), layout="constrained")
+    ax = fig.add_subplot(projection="3d")
+    sc = ax.scatter(*F_front.T, c=F_front[:, 2], cmap="viridis", s=30, label="Pareto front")
+    ax.scatter(*baseline, color="k", marker="s", s=60, label="vehicle's design")
+    if knee >= 0:
+        ax.scatter(*F_front[knee], color="C3", marker="*", s=250, label="knee")
+    for setter, n in zip((ax.set_xlabel, ax.set_ylabel, ax.set_zlabel), names, strict=True):
+        setter(_label(n, units))
+    fig.colorbar(sc, ax=ax, shrink=0.6, label=_label(names[2], units))
+    ax.legend(fontsize=8)
+    ax.set_title("Pareto front")
+    return fig
+
+
+def pareto_designs(X: np.ndarray, F: np.ndarray, name: str, knee: int,
+                   units: dict[str, str]) -> Figure:
+    """How each design variable moves along the front (against the first objective)."""
+    labels = (("Kf", "N/m"), ("Kr", "N/m"), ("Cf", "N s/m"), ("Cr", "N s/m"))
+    fig, axes = plt.subplots(2, 2, figsize=(8, 6), sharex=True, layout="constrained")
+    order = np.argsort(F[:, 0])
+    for k, (ax, (n, u)) in enumerate(zip(axes.ravel(), labels, strict=True)):
+        ax.plot(F[order, 0], X[order, k], "o-", ms=4)
+        if knee >= 0:
+            ax.plot(F[knee, 0], X[knee, k], "*", color="C3", ms=14)
+        ax.set_ylabel(f"{n} [{u}]")
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel(_label(name, units))
+    fig.suptitle("Design along the front (per corner; * knee)")
+    return fig

@@ -53,6 +53,12 @@ DEFAULT_IPOPT: dict[str, Any] = {
     "linear_solver": "mumps", "mu_strategy": "adaptive", "nlp_scaling_method": "none",
     "bound_relax_factor": 0.0, "expect_infeasible_problem": "yes",
 }
+#: Added for a warm start from a neighbouring solution: start from its primal-dual point
+#: and a small barrier parameter instead of pushing it back into the interior.
+WARM_IPOPT: dict[str, Any] = {
+    "warm_start_init_point": "yes", "warm_start_bound_push": 1e-9,
+    "warm_start_slack_bound_push": 1e-9, "warm_start_mult_bound_push": 1e-9, "mu_init": 1e-6,
+}
 ACTIVE_RTOL = 1e-6  # a limit is active where the value is this close to it
 
 
@@ -267,11 +273,15 @@ class DesignProblem:
         g = ca.vertcat(ca.vec(g_int), vals_used)
         self.ng_int = g_int.shape[0]
         self._metric_fun = ca.Function("metric_values", [ca.vec(W)], [vals_used])
-        opts = {"ipopt": {**DEFAULT_IPOPT, **ipopt}, "print_time": False,
-                "error_on_fail": False}
-        self.solver = ca.nlpsol("halfcar", "ipopt", {"x": ca.vec(W), "p": c, "f": f, "g": g},
-                                opts)
+        self._nlp = {"x": ca.vec(W), "p": c, "f": f, "g": g}
+        self._ipopt = {**DEFAULT_IPOPT, **ipopt}
+        self.solver = self._make_solver(self._ipopt)
+        self._warm_solver: ca.Function | None = None
         self.n_var, self.n_con = W.numel(), g.numel()
+
+    def _make_solver(self, ipopt: dict[str, Any]) -> ca.Function:
+        return ca.nlpsol("halfcar", "ipopt", self._nlp,
+                         {"ipopt": ipopt, "print_time": False, "error_on_fail": False})
 
     # ------------------------------------------------------------------ solving
     def initial_guess(self, traj: Trajectory, p: np.ndarray) -> np.ndarray:
@@ -341,15 +351,19 @@ class DesignProblem:
         args = {"x0": w0, "p": c, "lbx": lbx.ravel(order="F"), "ubx": ubx.ravel(order="F"),
                 "lbg": np.concatenate([lbg.ravel(order="F"), lbv]),
                 "ubg": np.concatenate([ubg.ravel(order="F"), ubv])}
+        solver = self.solver
         if lam_g0 is not None:
             args.update(lam_g0=lam_g0, lam_x0=lam_x0)
+            if self._warm_solver is None:  # built once, on the first warm start
+                self._warm_solver = self._make_solver({**WARM_IPOPT, **self._ipopt})
+            solver = self._warm_solver
         t0 = time.perf_counter()
-        res = self.solver(**args)
+        res = solver(**args)
         solve_s = time.perf_counter() - t0
-        return self._solution(res, args, solve_s)
+        return self._solution(solver, res, args, solve_s)
 
-    def _solution(self, res: dict, args: dict, solve_s: float) -> Solution:
-        st = self.solver.stats()
+    def _solution(self, solver: ca.Function, res: dict, args: dict, solve_s: float) -> Solution:
+        st = solver.stats()
         w = np.array(res["x"]).ravel()
         ip = self.nx + self.nq
         p = w[ip:ip + 4] * self.p_ref

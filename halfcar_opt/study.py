@@ -61,10 +61,12 @@ class Study:
     ----------
     cfg : Config
         A validated config.
+    threads : int, optional
+        Threads for the NLP's function evaluations (default: up to 2 cores).
     """
 
-    def __init__(self, cfg: Config) -> None:
-        self.cfg = cfg
+    def __init__(self, cfg: Config, threads: int | None = None) -> None:
+        self.cfg, self.threads = cfg, threads
         self.model: HalfCarModel = build_model(cfg.vehicle, cfg.model)
         self.road: RoadInput = road_input(cfg)
         self.grid: Grid = make_grid(self.road, cfg.scenario.T, cfg.scenario.dt)
@@ -92,7 +94,7 @@ class Study:
             p0 = design_vector(self.cfg.vehicle.design)
             self._problem = DesignProblem(self.model, self.grid, self.cfg.scenario.T, names,
                                           self.simulator.run(p0), p0, self.cfg.optimize.ipopt,
-                                          self.cfg.optimize.shooting_steps)
+                                          self.cfg.optimize.shooting_steps, self.threads)
         return self._problem
 
     @property
@@ -144,11 +146,23 @@ class Study:
                           static=static_quantities(self.model, design_dict(p)),
                           modes=modal_analysis(self.model, p), trajectory=tr)
 
-    def timeseries(self, ev: Evaluation) -> dict[str, tuple[str, np.ndarray]]:
+    def timeseries(self, ev: Evaluation, every: int = 1) -> dict[str, tuple[str, np.ndarray]]:
         """Columns for ``timeseries.csv`` and the figures: ``{name: (unit, values)}``.
 
         Inputs and outputs at a node are right-hand limits (the last node: left).
+        ``every > 1`` keeps every n-th node, plus the kinks and the last node.
         """
+        cols = self._columns(ev)
+        if every <= 1:
+            return cols
+        t = cols["t"][1]
+        keep = np.zeros(len(t), dtype=bool)
+        keep[::every] = True
+        keep[-1] = True
+        keep |= np.isin(t, self.road.kinks(self.cfg.scenario.T))
+        return {k: (u, v[keep]) for k, (u, v) in cols.items()}
+
+    def _columns(self, ev: Evaluation) -> dict[str, tuple[str, np.ndarray]]:
         tr, g = ev.trajectory, self.grid
         cols: dict[str, tuple[str, np.ndarray]] = {"t": ("s", tr.t)}
         for i, (name, unit) in enumerate(zip(self.model.state_names, self.model.state_units,

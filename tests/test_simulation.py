@@ -6,12 +6,12 @@ import casadi as ca
 import numpy as np
 import pytest
 from conftest import CONFIGS, config_dict
-from reference import Reference
 from scipy.linalg import expm
 
 from halfcar_opt.config import config_from_dict, load_config
 from halfcar_opt.integrate import Grid, Simulator, grid_times, make_grid
 from halfcar_opt.metrics import design_metrics, modal_analysis
+from halfcar_opt.reference import Reference
 from halfcar_opt.road import CircularHump, road_input
 from halfcar_opt.study import Study, design_vector
 from halfcar_opt.vehicle import build_model
@@ -55,8 +55,7 @@ def test_rk4_global_error_falls_16x_when_dt_halves(name, dts):
 @pytest.mark.parametrize("name", CASES)
 def test_metrics_agree_with_adaptive_reference(name):
     cfg = load_config(CONFIGS / f"{name}.yaml")
-    d = config_dict(name)
-    ref = Reference(d).metrics(design_vector(cfg.vehicle.design))
+    ref = Reference(cfg).metrics(design_vector(cfg.vehicle.design))
     ours = Study(cfg).metrics(design_vector(cfg.vehicle.design))
     for k in COMPARED:
         assert ours[k] == pytest.approx(ref[k], rel=1e-3), k
@@ -68,7 +67,7 @@ def test_aligned_grid_keeps_fourth_order_at_coarse_steps(name):
     # close to the reference on the integral metrics (not aligned it is ~1 % off)
     cfg = load_config(CONFIGS / f"{name}.yaml")
     cfg = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, dt=0.005))
-    ref = Reference(config_dict(name)).metrics(design_vector(cfg.vehicle.design))
+    ref = Reference(cfg).metrics(design_vector(cfg.vehicle.design))
     ours = Study(cfg).metrics(design_vector(cfg.vehicle.design))
     for k in ("a_rms", "l_rms"):
         assert ours[k] == pytest.approx(ref[k], rel=1e-4), k

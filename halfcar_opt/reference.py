@@ -1,6 +1,11 @@
-"""An independent reference for the tests: MODEL.md's equations in plain numpy,
-integrated by scipy's adaptive DOP853 at tight tolerances, piecewise between the
-instants where the inputs are not smooth. It shares no code with halfcar_opt."""
+"""An independent reference simulator: MODEL.md's equations in plain numpy, integrated
+by scipy's adaptive DOP853 at tight tolerances, piecewise between the instants where
+the inputs are not smooth.
+
+It shares no code with the CasADi model, road or integrator (only the validated config),
+so the tests and benchmarks use it as the accurate judge of our RK4 results. Needs
+scipy (the ``test`` extra). Supports the circular hump and the step roads.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +13,8 @@ import itertools
 
 import numpy as np
 from scipy.integrate import solve_ivp
+
+from .config import Config, config_to_dict
 
 G = 9.81
 
@@ -30,10 +37,17 @@ def ramp_step(s, piece, Hs, ramp):
 
 
 class Reference:
-    """Reference simulation of one config dict (as in configs/*.yaml)."""
+    """Reference simulation of one config.
 
-    def __init__(self, cfg: dict):
-        v, r, m = cfg["vehicle"], cfg["road"], cfg.get("moment", {})
+    Parameters
+    ----------
+    config : Config
+        A validated config (circular-hump or step road).
+    """
+
+    def __init__(self, config: Config):
+        cfg = config_to_dict(config)
+        v, r, m = cfg["vehicle"], cfg["road"], cfg["moment"]
         self.v, self.kind = v, cfg["model"]
         self.T = cfg["scenario"]["T"]
         self.L = v["Lf"] + v["Lr"]
@@ -42,12 +56,12 @@ class Reference:
             self.breaks = [0.0, r["length"]]
             self.prof = lambda s, k: hump(s, k, r["length"], r["height"])
         elif r["kind"] == "step":
-            ramp = r.get("ramp", 0.05)
+            ramp = r["ramp"]
             self.breaks = [0.0, ramp]
             self.prof = lambda s, k: ramp_step(s, k, r["height"], ramp)
         else:
             raise NotImplementedError(r["kind"])
-        self.M0, self.tM = m.get("M0", 0.0), m.get("t_on", 0.0)
+        self.M0, self.tM = m["M0"], m["t_on"]
         W = v["mass"] * G
         self.Wf, self.Wr = W * v["Lr"] / self.L, W * v["Lf"] / self.L
         if self.kind == "tyre":
@@ -92,7 +106,7 @@ class Reference:
         if self.kind == "rigid":
             Tf, Tr = Ff, Fr
         else:
-            ct = v.get("ct", 0.0)
+            ct = v["ct"]
             Tf = 2 * v["kt"] * (hf - wf) + 2 * ct * (hdf - wdf)
             Tr = 2 * v["kt"] * (hr - wr) + 2 * ct * (hdr - wdr)
         return dict(zdd=zdd, thdd=thdd, Ff=Ff, Fr=Fr, Tf=Tf, Tr=Tr, df=wf - zbf, dr=wr - zbr,
@@ -107,7 +121,12 @@ class Reference:
         q = [f["zdd"] ** 2, ((f["Tf"] / self.Tsf) ** 2 + (f["Tr"] / self.Tsr) ** 2) / 2]
         return np.array(d + q)
 
-    def metrics(self, p, samples_per_s=20000):
+    def metrics(self, p, samples_per_s: int = 20000) -> dict[str, float]:
+        """``a_rms, l_rms, d_max, peak_zdd, min_tyre_load`` of design ``p = [Kf, Kr, Cf, Cr]``.
+
+        Peaks are taken over a dense output sampled at ``samples_per_s`` and at both
+        one-sided limits of every kink.
+        """
         nx = 4 if self.kind == "rigid" else 8
         X = np.zeros(nx + 2)
         edges = [0.0, *self.kinks(), self.T]

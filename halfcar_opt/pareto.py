@@ -1,0 +1,237 @@
+"""Pareto fronts: the sweep plan (epsilon-constraint or weighted sum), the non-dominated
+filter, exact hypervolume (2 and 3 objectives) and the knee point.
+
+Only mathematics and bookkeeping live here; running the solves (serial, processes, Dask),
+the journal and resuming are :mod:`halfcar_opt.sweep`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: Weight of the other objectives in an epsilon-constraint or anchor solve, relative to
+#: the primary one (both range-normalised). It makes every point properly Pareto-optimal
+#: (not just weakly) and is too small to move a point measurably along the front.
+AUGMENT = 1e-4
+
+
+@dataclass(frozen=True)
+class PointSpec:
+    """One solve of a sweep.
+
+    Attributes
+    ----------
+    id : str
+        Stable name (``anchor-a_rms``, ``eps-007``, ``ws-012``), the journal's key.
+    kind : str
+        ``anchor``, ``epsilon`` or ``weighted_sum``.
+    weights : dict
+        Objective weight per metric; the metrics are divided by their range.
+    limits : dict
+        Upper limits on objectives (epsilon points), ``{name: value}``.
+    chain : int
+        Points of one chain are solved in order, each warm-started from the one before.
+    """
+
+    id: str
+    kind: str
+    weights: dict[str, float]
+    limits: dict[str, float] = field(default_factory=dict)
+    chain: int = 0
+
+
+def anchor_specs(objectives: tuple[str, ...]) -> list[PointSpec]:
+    """Minimise each objective alone (lightly augmented by the others)."""
+    return [PointSpec(f"anchor-{o}", "anchor",
+                      {k: (1.0 if k == o else AUGMENT) for k in objectives}, chain=-1 - i)
+            for i, o in enumerate(objectives)]
+
+
+def _levels(lo: float, hi: float, n: int) -> np.ndarray:
+    """``n`` levels strictly between ``lo`` and ``hi`` (the ends are the anchors)."""
+    return lo + (hi - lo) * np.arange(1, n + 1) / (n + 1)
+
+
+def _serpentine(rows: list[list]) -> list[list]:
+    """Reverse every other row so consecutive rows start next to where the last ended."""
+    return [r if i % 2 == 0 else r[::-1] for i, r in enumerate(rows)]
+
+
+def sweep_specs(method: str, objectives: tuple[str, ...], points: int,
+                utopia: dict[str, float], nadir: dict[str, float],
+                chain_length: int = 5) -> list[PointSpec]:
+    """The points of a sweep, grouped into warm-start chains.
+
+    Parameters
+    ----------
+    method : {"epsilon", "weighted_sum"}
+        epsilon: minimise the first objective with upper limits on the others, spread
+        evenly between utopia and nadir; weighted sum: an even grid on the simplex.
+    objectives : tuple of str
+        2 or 3 metric names.
+    points : int
+        Number of points besides the anchors (for 3 objectives, rounded up to a grid).
+    utopia, nadir : dict
+        From the anchors: best and worst value of each objective among them.
+    chain_length : int
+        Points per chain (2 objectives); for 3, a chain is one row of the grid.
+    """
+    m = len(objectives)
+    specs: list[PointSpec] = []
+    if method == "epsilon":
+        first, others = objectives[0], objectives[1:]
+        w = {k: (1.0 if k == first else AUGMENT) for k in objectives}
+        if m == 2:
+            lev = _levels(utopia[others[0]], nadir[others[0]], points)
+            cells = [{others[0]: float(e)} for e in lev]
+            rows = [cells[i:i + chain_length] for i in range(0, points, chain_length)]
+        else:
+            n = math.ceil(math.sqrt(points))
+            l2 = _levels(utopia[others[0]], nadir[others[0]], n)
+            l3 = _levels(utopia[others[1]], nadir[others[1]], n)
+            rows = _serpentine([[{others[0]: float(a), others[1]: float(b)} for b in l3]
+                                for a in l2])
+        k = 0
+        for c, row in enumerate(rows):
+            for lim in row:
+                specs.append(PointSpec(f"eps-{k:03d}", "epsilon", w, lim, chain=c))
+                k += 1
+    elif method == "weighted_sum":
+        if m == 2:
+            ws = [(a, 1 - a) for a in _levels(0.0, 1.0, points)]
+            rows = [ws[i:i + chain_length] for i in range(0, points, chain_length)]
+        else:
+            H = 3
+            while (H - 1) * (H - 2) // 2 < points:
+                H += 1
+            rows = _serpentine([[(i / H, j / H, (H - i - j) / H) for j in range(1, H - i)]
+                                for i in range(1, H - 1)])
+        k = 0
+        for c, row in enumerate(rows):
+            for wt in row:
+                specs.append(PointSpec(f"ws-{k:03d}", "weighted_sum",
+                                       dict(zip(objectives, map(float, wt), strict=True)),
+                                       chain=c))
+                k += 1
+    else:
+        raise ValueError(f"unknown method {method!r}")
+    return specs
+
+
+def utopia_nadir(F_anchor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Utopia (column minima) and nadir (column maxima) of the anchors' payoff table."""
+    return F_anchor.min(axis=0), F_anchor.max(axis=0)
+
+
+def non_dominated(F: np.ndarray) -> np.ndarray:
+    """Boolean mask of the rows of ``F`` (n, m) that no other row dominates (minimising).
+
+    Row ``j`` dominates ``i`` when it is no worse in every objective and better in one.
+    Equal rows do not dominate each other, so duplicates are all kept.
+    """
+    F = np.asarray(F, dtype=float)
+    le = np.all(F[:, None, :] <= F[None, :, :], axis=2)  # le[j, i]: j no worse than i
+    lt = np.any(F[:, None, :] < F[None, :, :], axis=2)
+    dominated = np.any(le & lt, axis=0)
+    return ~dominated
+
+
+def hypervolume(F: np.ndarray, ref: np.ndarray) -> float:
+    """Exact hypervolume dominated by ``F`` (n, m) and bounded by ``ref``, for m = 2 or 3.
+
+    Points not strictly better than ``ref`` in every objective add nothing.
+    """
+    F = np.asarray(F, dtype=float)
+    ref = np.asarray(ref, dtype=float)
+    F = F[np.all(F < ref, axis=1)]
+    if len(F) == 0:
+        return 0.0
+    if F.shape[1] == 2:
+        return _hv2(F, ref)
+    if F.shape[1] == 3:
+        # slice along the third objective: between consecutive levels, the dominated
+        # set is a prism over the 2-D front of the points at or below the level
+        F = F[np.argsort(F[:, 2])]
+        levels = np.append(F[:, 2], ref[2])
+        return float(sum(_hv2(F[:i + 1, :2], ref[:2]) * (levels[i + 1] - levels[i])
+                         for i in range(len(F))))
+    raise ValueError("hypervolume is implemented for 2 and 3 objectives")
+
+
+def _hv2(F: np.ndarray, ref: np.ndarray) -> float:
+    F = F[np.argsort(F[:, 0])]
+    hv, best_y = 0.0, ref[1]
+    for x, y in F:
+        if y < best_y:
+            hv += (ref[0] - x) * (best_y - y)
+            best_y = y
+    return float(hv)
+
+
+def knee(F: np.ndarray, utopia: np.ndarray, nadir: np.ndarray) -> int:
+    """Index of the point nearest the utopia point after scaling each objective to [0, 1]."""
+    span = np.where(nadir > utopia, nadir - utopia, 1.0)
+    return int(np.argmin(np.linalg.norm((F - utopia) / span, axis=1)))
+
+
+def default_reference(utopia: np.ndarray, nadir: np.ndarray) -> np.ndarray:
+    """Hypervolume reference: the nadir pushed out by 10 % of the front's range."""
+    return nadir + 0.1 * (nadir - utopia)
+
+
+@dataclass(frozen=True)
+class ParetoFront:
+    """A computed front.
+
+    Attributes
+    ----------
+    objectives : tuple of str
+        Metric names, the columns of ``F``.
+    ids : list of str
+        Point ids of the front, the rows of ``X`` and ``F``, sorted by the first objective.
+    X : ndarray (n, 4)
+        Designs ``[Kf, Kr, Cf, Cr]`` per corner (SI).
+    F : ndarray (n, m)
+        Objective values (SI), by forward simulation.
+    knee : int
+        Row of the suggested balanced design.
+    utopia, nadir, reference : ndarray (m,)
+        From the anchors; ``reference`` bounds the hypervolume.
+    hypervolume : float
+        Exact hypervolume of ``F`` against ``reference`` (product of the objectives' units).
+    """
+
+    objectives: tuple[str, ...]
+    ids: list[str]
+    X: np.ndarray
+    F: np.ndarray
+    knee: int
+    utopia: np.ndarray
+    nadir: np.ndarray
+    reference: np.ndarray
+    hypervolume: float
+
+
+def make_front(records: list[dict], objectives: tuple[str, ...], utopia: np.ndarray,
+               nadir: np.ndarray, reference: np.ndarray | None = None) -> ParetoFront:
+    """The non-dominated successful points of a sweep, with knee and hypervolume."""
+    ok = [r for r in records if r["success"]]
+    F = np.array([[r["metrics"][k] for k in objectives] for r in ok]).reshape(-1, len(objectives))
+    X = np.array([[r["design"][k] for k in ("Kf", "Kr", "Cf", "Cr")] for r in ok]).reshape(-1, 4)
+    keep = non_dominated(F) if len(F) else np.zeros(0, dtype=bool)
+    order = np.argsort(F[keep, 0], kind="stable")
+    ids = [r["id"] for r, k in zip(ok, keep, strict=True) if k]
+    F, X = F[keep][order], X[keep][order]
+    ids = [ids[i] for i in order]
+    ref = default_reference(utopia, nadir) if reference is None else np.asarray(reference)
+    return ParetoFront(tuple(objectives), ids, X, F, knee(F, utopia, nadir) if len(F) else -1,
+                       np.asarray(utopia), np.asarray(nadir), ref, hypervolume(F, ref))
+
+
+def pairs(objectives: tuple[str, ...]) -> list[tuple[str, str]]:
+    """Every pair of objectives, for 2-D views of a 3-objective front."""
+    return list(itertools.combinations(objectives, 2))

@@ -1,0 +1,392 @@
+"""Running a Pareto sweep: warm-started chains of solves on a serial, process-pool or Dask
+executor, a journal written point by point, and resuming from it.
+
+The chains are fixed by the sweep plan (:func:`halfcar_opt.pareto.sweep_specs`), not by
+the number of workers: each chain's points are solved in order, the first warm-started
+from the nearest anchor and each next one from the point before. So 1, 2 or 20 workers
+do the same solves from the same starts, and give the same front.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import hashlib
+import json
+import multiprocessing
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .config import Config, config_to_dict
+from .pareto import PointSpec, anchor_specs, sweep_specs, utopia_nadir
+from .study import Evaluation, Study, design_vector
+
+BLAS_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+class SweepError(RuntimeError):
+    """A sweep cannot go on (an anchor failed, or the journal is from another sweep)."""
+
+
+# ----------------------------------------------------------------------------- one point
+_CONTEXT: dict[str, tuple[Study, Evaluation]] = {}  # per process: built once, reused
+
+
+def _context(cfg: Config, threads: int | None) -> tuple[Study, Evaluation]:
+    key = config_key(cfg)
+    if key not in _CONTEXT:
+        st = Study(cfg, threads=threads)
+        base = st.evaluate(cfg.vehicle.design)
+        st.problem(tuple(cfg.pareto.objectives) if cfg.pareto else ())
+        _CONTEXT[key] = (st, base)
+    return _CONTEXT[key]
+
+
+def prime(study: Study, base: Evaluation) -> None:
+    """Let in-process solves reuse a study (and its built NLP) the caller already has."""
+    _CONTEXT[config_key(study.cfg)] = (study, base)
+
+
+def config_key(cfg: Config) -> str:
+    """A hash of everything that changes the solves (not where results are written)."""
+    d = config_to_dict(cfg)
+    d.pop("output", None)
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def solve_point(cfg: Config, spec: PointSpec, ranges: dict[str, float], warm: Any,
+                threads: int | None = None) -> tuple[dict, tuple | None]:
+    """Solve one sweep point; return its record and its warm-start data for the next.
+
+    ``warm`` is ``None`` (start from the vehicle's design), a design dict (start from its
+    simulation), or ``(w, lam_g, lam_x)`` of a neighbouring solution.
+    """
+    st, _ = _context(cfg, threads)
+    prob = st.problem(tuple(cfg.pareto.objectives) if cfg.pareto else ())
+    limits = dict(st.limits)
+    for k, eps in spec.limits.items():  # an epsilon limit tightens any configured one
+        lo, hi = limits.get(k, (None, None))
+        limits[k] = (lo, eps if hi is None else min(hi, eps))
+    lam = (None, None)
+    if isinstance(warm, tuple):
+        w0, *lam = warm
+    else:
+        p = design_vector(warm or cfg.vehicle.design)
+        w0 = prob.initial_guess(st.simulator.run(p), p)
+    t0 = time.perf_counter()
+    sol = prob.solve(weights=spec.weights, f_norm=ranges, limits=limits,
+                     bounds=cfg.optimize.bounds, w0=w0, lam_g0=lam[0], lam_x0=lam[1])
+    metrics = st.metrics(design_vector(sol.design))  # the forward simulator is the judge
+    record = {"id": spec.id, "kind": spec.kind, "chain": spec.chain, "success": sol.success,
+              "status": sol.status, "iterations": sol.iterations,
+              "time_s": time.perf_counter() - t0, "warm": isinstance(warm, tuple),
+              "weights": spec.weights, "limits": spec.limits, "design": sol.design,
+              "metrics": metrics}
+    return record, ((sol.w, sol.lam_g, sol.lam_x) if sol.success else None)
+
+
+# ----------------------------------------------------------------------------- executors
+class _Serial:
+    """Runs each task at submission; same interface as the pools."""
+
+    def submit(self, fn, *args):
+        fut: cf.Future = cf.Future()
+        try:
+            fut.set_result(fn(*args))
+        except BaseException as exc:  # handed to the caller through .result()
+            fut.set_exception(exc)
+        return fut
+
+    def wait_first(self, pending):
+        return set(pending)
+
+    def close(self) -> None:
+        pass
+
+
+class _Pool:
+    """Worker processes (spawned, BLAS pinned to one thread each)."""
+
+    def __init__(self, workers: int) -> None:
+        saved = {k: os.environ.get(k) for k in BLAS_ENV}
+        os.environ.update(dict.fromkeys(BLAS_ENV, "1"))  # inherited by the spawned workers
+        try:
+            self.pool = cf.ProcessPoolExecutor(workers,
+                                               mp_context=multiprocessing.get_context("spawn"))
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+
+    def submit(self, fn, *args):
+        return self.pool.submit(fn, *args)
+
+    def wait_first(self, pending):
+        return cf.wait(pending, return_when=cf.FIRST_COMPLETED).done
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=False, cancel_futures=True)
+
+
+class _Dask:
+    """A Dask distributed cluster: ``address`` of a scheduler, or ``local``."""
+
+    def __init__(self, address: str, workers: int) -> None:
+        try:
+            import distributed
+        except ImportError:
+            raise SweepError("--dask needs the dask extra: pip install 'halfcar-opt[dask]'"
+                             ) from None
+        self._d = distributed
+        if address == "local":
+            self.cluster = distributed.LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True,
+                dashboard_address=None, env=dict.fromkeys(BLAS_ENV, "1"))
+            self.client = distributed.Client(self.cluster)
+        else:
+            self.cluster = None
+            self.client = distributed.Client(address)
+
+    def submit(self, fn, *args):
+        return self.client.submit(fn, *args, pure=False)
+
+    def wait_first(self, pending):
+        return self._d.wait(list(pending), return_when="FIRST_COMPLETED").done
+
+    def close(self) -> None:
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+# ----------------------------------------------------------------------------- journal
+class Journal:
+    """One JSON line per finished point, flushed and synced at once.
+
+    The first line names the sweep (:func:`config_key`); a resumed sweep refuses a
+    journal of another one. A line cut short by a kill is ignored.
+    """
+
+    def __init__(self, path: Path, key: str, resume: bool) -> None:
+        self.path, self.key = Path(path), key
+        self.records: dict[str, dict] = {}
+        if resume and self.path.exists():
+            lines = self.path.read_text(encoding="utf-8").splitlines()
+            head = json.loads(lines[0]) if lines else {}
+            if head.get("sweep") != key:
+                raise SweepError(f"{self.path} is the journal of another sweep (config "
+                                 "changed); remove it or run without --resume")
+            for line in lines[1:]:
+                try:
+                    rec = json.loads(line)
+                except json.JSONDecodeError:
+                    continue  # the last line of a killed run
+                self.records[rec["id"]] = rec
+            self._fh = open(self.path, "a", encoding="utf-8")
+        else:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._fh = open(self.path, "w", encoding="utf-8")
+            self._write({"sweep": key})
+
+    def _write(self, obj: dict) -> None:
+        self._fh.write(json.dumps(obj) + "\n")
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def add(self, rec: dict) -> None:
+        self.records[rec["id"]] = rec
+        self._write(rec)
+
+    def close(self) -> None:
+        self._fh.close()
+
+
+# ----------------------------------------------------------------------------- progress
+class Progress:
+    """One status line on stderr: points done, failures, time left."""
+
+    def __init__(self, total: int, done: int, quiet: bool) -> None:
+        self.total, self.done, self.failed, self.quiet = total, done, 0, quiet
+        self.start, self.first = time.perf_counter(), done
+        self.tty = sys.stderr.isatty()
+
+    def update(self, rec: dict) -> None:
+        self.done += 1
+        self.failed += not rec["success"]
+        if self.quiet:
+            return
+        el = time.perf_counter() - self.start
+        rate = el / max(self.done - self.first, 1)
+        left = rate * (self.total - self.done)
+        bar = "#" * int(20 * self.done / self.total)
+        line = (f"pareto [{bar:<20s}] {self.done}/{self.total} points, {self.failed} failed, "
+                f"{el:.0f} s elapsed, ~{left:.0f} s left")
+        print(("\r" + line) if self.tty else line, end="" if self.tty else "\n",
+              file=sys.stderr, flush=True)
+        if self.tty and self.done == self.total:
+            print(file=sys.stderr)
+
+
+# ----------------------------------------------------------------------------- driver
+@dataclass(frozen=True)
+class SweepResult:
+    """Every point's record, and the anchors' utopia and nadir."""
+
+    records: list[dict]
+    anchors: list[str]
+    utopia: dict[str, float]
+    nadir: dict[str, float]
+    specs: list[PointSpec]
+
+
+def _nearest_anchor(spec: PointSpec, anchors: list[dict], objectives: tuple[str, ...],
+                    span: dict[str, float]) -> dict:
+    if spec.limits:
+        def dist(a):
+            return sum(((a["metrics"][k] - v) / span[k]) ** 2 for k, v in spec.limits.items())
+        return min(anchors, key=dist)
+    best = max(objectives, key=lambda k: spec.weights.get(k, 0.0))
+    return next(a for a in anchors if a["id"] == f"anchor-{best}")
+
+
+def run_sweep(cfg: Config, journal_path: Path, *, workers: int = 1, dask: str | None = None,
+              resume: bool = False, quiet: bool = False) -> SweepResult:
+    """Compute the anchors, then the sweep's chains; journal every point as it finishes.
+
+    Parameters
+    ----------
+    cfg : Config
+        A config with a ``pareto`` section.
+    journal_path : Path
+        Where finished points are appended (kept for ``resume``).
+    workers : int
+        Worker processes (1: in this process).
+    dask : str, optional
+        A Dask scheduler address, or ``local`` for a LocalCluster of ``workers``.
+    resume : bool
+        Reuse the journal's finished points and compute only the missing ones.
+    """
+    pc = cfg.pareto
+    objectives = tuple(pc.objectives)
+    journal = Journal(journal_path, config_key(cfg), resume)
+    if dask:
+        ex: Any = _Dask(dask, workers)
+    elif workers > 1:
+        ex = _Pool(workers)
+    else:
+        ex = _Serial()
+    threads = None if (workers == 1 and not dask) else 1
+    try:
+        anchors = anchor_specs(objectives)
+        # anchors are normalised by the vehicle's own metrics; the sweep by the front's range
+        base = _context(cfg, threads)[1] if isinstance(ex, _Serial) else None
+        f0 = base.metrics if base is not None else Study(cfg).metrics(
+            design_vector(cfg.vehicle.design))
+        norm0 = {k: f0[k] for k in objectives}
+        payload = _drive(ex, cfg, anchors, norm0, {}, journal, threads, quiet)
+        a_recs = [journal.records[a.id] for a in anchors]
+        bad = [r for r in a_recs if not r["success"]]
+        if bad:
+            raise SweepError(f"anchor {bad[0]['id']} failed: IPOPT status {bad[0]['status']}")
+        Fa = np.array([[r["metrics"][k] for k in objectives] for r in a_recs])
+        u, n = utopia_nadir(Fa)
+        utopia = dict(zip(objectives, map(float, u), strict=True))
+        nadir = dict(zip(objectives, map(float, n), strict=True))
+        span = {k: max(nadir[k] - utopia[k], 1e-12 * max(abs(nadir[k]), 1.0))
+                for k in objectives}
+        specs = sweep_specs(pc.method, objectives, pc.points, utopia, nadir)
+        heads = {}
+        for s in specs[::-1]:  # reversed: the first spec of each chain wins
+            a = _nearest_anchor(s, a_recs, objectives, span)
+            heads[s.chain] = payload.get(a["id"]) or a["design"]
+        _drive(ex, cfg, specs, span, heads, journal, threads, quiet)
+        _polish(ex, cfg, specs, span, journal, threads, quiet)
+    finally:
+        ex.close()
+        journal.close()
+    recs = [journal.records[s.id] for s in anchors + specs]
+    return SweepResult(recs, [a.id for a in anchors], utopia, nadir, specs)
+
+
+def _own_value(rec: dict, spec: PointSpec, norm: dict[str, float]) -> float:
+    """A point's value in another point's objective; inf where it breaks that point's limits."""
+    m = rec["metrics"]
+    if not rec["success"] or any(m[k] > v * (1 + 1e-9) for k, v in spec.limits.items()):
+        return np.inf
+    return sum(w * m[k] / norm[k] for k, w in spec.weights.items())
+
+
+def _polish(ex, cfg: Config, specs: list[PointSpec], norm: dict[str, float], journal: Journal,
+            threads: int | None, quiet: bool) -> None:
+    """Re-solve a point from any solved point that is feasible for it and better in its own
+    objective. Each solve is local, and a weighted sum over a nearly straight front has
+    minima at both ends that score almost the same; this leaves every point no worse than
+    any other the sweep found. Deterministic: it depends only on the records.
+    """
+    for spec in specs:
+        rec = journal.records[spec.id]
+        mine = _own_value(rec, spec, norm)
+        vals = {r["id"]: _own_value(r, spec, norm) for r in journal.records.values()
+                if r["id"] != spec.id}
+        best = min(vals, key=vals.get, default=None)
+        if best is None or not vals[best] < mine - 1e-9 * max(abs(mine), 1.0):
+            continue
+        fut = ex.submit(solve_point, cfg, spec, norm, journal.records[best]["design"], threads)
+        ex.wait_first({fut})
+        new, _ = fut.result()
+        if _own_value(new, spec, norm) < mine:
+            new["polished_from"] = best
+            journal.add(new)
+            if not quiet:
+                print(f"pareto: {spec.id} re-solved from {best}: improved", file=sys.stderr)
+
+
+def _drive(ex, cfg: Config, specs: list[PointSpec], norm: dict[str, float],
+           heads: dict[int, Any], journal: Journal, threads: int | None,
+           quiet: bool) -> dict[str, Any]:
+    """Run ``specs`` chain by chain, in parallel across chains, journalling each point.
+
+    Returns the warm-start data of the points solved here (not those of the journal).
+    """
+    chains: dict[int, list[PointSpec]] = {}
+    for s in specs:
+        chains.setdefault(s.chain, []).append(s)
+    todo: dict[int, list[PointSpec]] = {}
+    warm: dict[int, Any] = {}
+    for c, pts in chains.items():
+        done = [p for p in pts if p.id in journal.records]
+        rest = pts[len(done):]
+        if rest:
+            todo[c] = rest
+            # resumed: seed from the last finished point of the chain (its design)
+            warm[c] = journal.records[done[-1].id]["design"] if done else heads.get(c)
+    total = len(specs)
+    prog = Progress(total, total - sum(map(len, todo.values())), quiet)
+    pending: dict[Any, tuple[int, str]] = {}
+    payload: dict[str, Any] = {}
+
+    def launch(c: int) -> None:
+        spec = todo[c].pop(0)
+        pending[ex.submit(solve_point, cfg, spec, norm, warm[c], threads)] = (c, spec.id)
+
+    for c in list(todo):
+        launch(c)
+    while pending:
+        for fut in ex.wait_first(set(pending)):
+            c, sid = pending.pop(fut)
+            rec, nxt = fut.result()
+            payload[sid] = nxt
+            journal.add(rec)
+            prog.update(rec)
+            # a failed point leaves the chain to start its next one from the last design
+            warm[c] = nxt if nxt is not None else rec["design"]
+            if todo[c]:
+                launch(c)
+    return payload

@@ -1,0 +1,223 @@
+"""Pareto sweeps: front mathematics against brute force and hand values; the Avalon
+sweep's points against their definitions; parallel, Dask and resumed runs against serial."""
+
+import csv
+import itertools
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+from conftest import CONFIGS, config_dict
+
+from halfcar_opt.app import with_default_sweep
+from halfcar_opt.config import (
+    ConfigError,
+    ParetoConfig,
+    config_from_dict,
+    config_to_dict,
+    load_config,
+)
+from halfcar_opt.pareto import AUGMENT, hypervolume, knee, non_dominated
+from halfcar_opt.study import Study, design_vector
+from halfcar_opt.sweep import run_sweep
+
+RNG = np.random.default_rng(7)
+
+
+# ----------------------------------------------------------------------------- mathematics
+def brute_force_front(F):
+    n = len(F)
+    return np.array([not any(np.all(F[j] <= F[i]) and np.any(F[j] < F[i])
+                             for j in range(n) if j != i) for i in range(n)])
+
+
+@pytest.mark.parametrize("m", [2, 3])
+def test_non_dominated_filter_matches_brute_force(m):
+    for _ in range(30):
+        F = RNG.integers(0, 6, size=(25, m)).astype(float)  # ties and duplicates on purpose
+        np.testing.assert_array_equal(non_dominated(F), brute_force_front(F))
+
+
+def test_hypervolume_hand_values():
+    assert hypervolume(np.array([[1, 3], [2, 2], [3, 1]]), np.array([4, 4])) == 6.0
+    assert hypervolume(np.array([[1, 1, 1]]), np.array([2, 2, 2])) == 1.0
+    # two boxes of volume 4 and 2 overlapping in a unit cube
+    assert hypervolume(np.array([[0, 0, 1], [1, 1, 0]]), np.array([2, 2, 2])) == 5.0
+    # points beyond the reference add nothing
+    assert hypervolume(np.array([[5, 0], [1, 3]]), np.array([4, 4])) == 3.0
+
+
+def inclusion_exclusion(F, ref):
+    """Exact volume of the union of the boxes [f_i, ref]."""
+    total = 0.0
+    for r in range(1, len(F) + 1):
+        for S in itertools.combinations(range(len(F)), r):
+            lo = F[list(S)].max(axis=0)
+            total += (-1) ** (r + 1) * np.prod(np.clip(ref - lo, 0, None))
+    return total
+
+
+@pytest.mark.parametrize("m", [2, 3])
+def test_hypervolume_matches_inclusion_exclusion(m):
+    for _ in range(20):
+        F = RNG.random((6, m))
+        ref = np.full(m, 1.1)
+        assert hypervolume(F, ref) == pytest.approx(inclusion_exclusion(F, ref), rel=1e-12)
+
+
+def test_knee_is_the_point_nearest_utopia_after_scaling():
+    F = np.array([[0.0, 10.0], [0.3, 3.0], [1.0, 0.0]])
+    assert knee(F, np.array([0.0, 0.0]), np.array([1.0, 10.0])) == 1
+
+
+def test_pareto_config_errors():
+    d = config_dict("avalon_paper")
+    d["pareto"] = {"objectives": ["a_rms"]}
+    with pytest.raises(ConfigError, match=r"pareto\.objectives: need 2 or 3"):
+        config_from_dict(d)
+    d["pareto"] = {"objectives": ["a_rms", "min_tyre_load"]}
+    with pytest.raises(ConfigError, match=r"pareto\.objectives: unknown 'min_tyre_load'"):
+        config_from_dict(d)
+    d["pareto"] = {"method": "nsga"}
+    with pytest.raises(ConfigError, match=r"pareto\.method: unknown 'nsga'"):
+        config_from_dict(d)
+
+
+# ----------------------------------------------------------------------------- Avalon sweeps
+def sweep_config(objectives, method="epsilon", points=6, name="sweep"):
+    d = config_dict("avalon_paper")
+    d["scenario"]["dt"] = 0.005  # the NLP and simulator share the grid at any step
+    d["name"] = name
+    d["pareto"] = {"objectives": list(objectives), "method": method, "points": points}
+    return config_from_dict(d)
+
+
+@pytest.fixture(scope="module")
+def eps2(tmp_path_factory):
+    cfg = sweep_config(("a_rms", "d_max"))
+    return cfg, run_sweep(cfg, tmp_path_factory.mktemp("j") / "j.jsonl", quiet=True)
+
+
+def F_of(recs, objectives):
+    return np.array([[r["metrics"][k] for k in objectives] for r in recs])
+
+
+def test_epsilon_front_points_succeed_meet_limits_and_do_not_dominate(eps2):
+    cfg, res = eps2
+    obj = cfg.pareto.objectives
+    assert len(res.records) == 2 + cfg.pareto.points
+    assert all(r["success"] for r in res.records), [r["status"] for r in res.records]
+    assert np.all(non_dominated(F_of(res.records, obj)))
+    for r in res.records:
+        for k, eps in r["limits"].items():
+            assert r["metrics"][k] <= eps * (1 + 1e-7), (r["id"], k)
+        assert r["metrics"]["d_max"] <= 0.10 and r["metrics"]["static_defl_f"] <= 0.15
+    # the epsilon levels lie strictly between the anchors, so the front spans them
+    F = F_of(res.records, obj)
+    assert F[:, 0].min() == pytest.approx(res.utopia["a_rms"])
+    assert F[:, 1].min() == pytest.approx(res.utopia["d_max"])
+
+
+def test_anchors_equal_separate_single_objective_solves(eps2):
+    cfg, res = eps2
+    st = Study(cfg)
+    base = st.evaluate(cfg.vehicle.design)
+    for o in cfg.pareto.objectives:
+        w = {k: (1.0 if k == o else AUGMENT) for k in cfg.pareto.objectives}
+        sol = st.optimize(base, weights=w)
+        rec = next(r for r in res.records if r["id"] == f"anchor-{o}")
+        assert sol.success
+        np.testing.assert_allclose(design_vector(rec["design"]), design_vector(sol.design),
+                                   rtol=1e-5)
+        # the augmentation is too small to move the anchor off the plain minimum
+        plain = st.optimize(base, weights={o: 1.0})
+        assert rec["metrics"][o] == pytest.approx(plain.metrics[o], rel=1e-4)
+
+
+def test_weighted_sum_points_are_best_in_their_own_objective(tmp_path):
+    cfg = sweep_config(("a_rms", "l_rms", "d_max"), method="weighted_sum", points=3)
+    res = run_sweep(cfg, tmp_path / "ws.jsonl", quiet=True)
+    obj = cfg.pareto.objectives
+    assert all(r["success"] for r in res.records)
+    span = np.array([res.nadir[k] - res.utopia[k] for k in obj])
+    F = F_of(res.records, obj)
+    assert np.all(non_dominated(F))
+    for r in res.records:
+        if r["kind"] != "weighted_sum":
+            continue
+        w = np.array([r["weights"][k] for k in obj])
+        own = w @ (np.array([r["metrics"][k] for k in obj]) / span)
+        assert np.all(own <= (F / span) @ w + 1e-7), r["id"]
+
+
+def assert_same_records(a, b, rtol=1e-6):
+    ra = {r["id"]: r for r in a}
+    rb = {r["id"]: r for r in b}
+    assert ra.keys() == rb.keys()
+    for k in ra:
+        assert ra[k]["status"] == rb[k]["status"], k
+        np.testing.assert_allclose(design_vector(ra[k]["design"]), design_vector(rb[k]["design"]),
+                                   rtol=rtol, err_msg=k)
+
+
+def test_two_worker_processes_give_the_serial_front(eps2, tmp_path):
+    cfg, serial = eps2
+    par = run_sweep(cfg, tmp_path / "j.jsonl", workers=2, quiet=True)
+    assert_same_records(serial.records, par.records)
+
+
+def test_dask_local_cluster_gives_the_serial_front(eps2, tmp_path):
+    pytest.importorskip("distributed")
+    cfg, serial = eps2
+    res = run_sweep(cfg, tmp_path / "j.jsonl", workers=2, dask="local", quiet=True)
+    assert_same_records(serial.records, res.records)
+
+
+def read_csv(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_killed_sweep_resumes_to_the_same_pareto_csv(eps2, tmp_path):
+    cfg, _ = eps2
+    path = tmp_path / "sweep.yaml"
+    path.write_text(yaml.safe_dump(config_to_dict(cfg)))
+    cmd = [sys.executable, "-m", "halfcar_opt.cli", "pareto", str(path), "--workers", "1",
+           "--quiet"]
+    full, cut = tmp_path / "full", tmp_path / "cut"
+    subprocess.run([*cmd, "--out", str(full)], check=True)
+    journal = tmp_path / ".cut-journal.jsonl"
+    proc = subprocess.Popen([*cmd, "--out", str(cut)])
+    deadline = time.time() + 120
+    while time.time() < deadline:  # kill once half the points are journalled
+        if journal.exists() and len(journal.read_text().splitlines()) >= 1 + 4:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not cut.exists() and journal.exists()
+    done = len(journal.read_text().splitlines()) - 1
+    assert 4 <= done < 2 + cfg.pareto.points
+    subprocess.run([*cmd, "--out", str(cut), "--resume"], check=True)
+    a, b = read_csv(full / "pareto.csv"), read_csv(cut / "pareto.csv")
+    assert [r["id"] for r in a] == [r["id"] for r in b]  # none lost, none duplicated
+    for ra, rb in zip(a, b, strict=True):
+        assert ra["status"] == rb["status"] and ra["on_front"] == rb["on_front"]
+        for k in ("Kf", "Kr", "Cf", "Cr", "a_rms", "l_rms", "d_max"):
+            assert float(rb[k]) == pytest.approx(float(ra[k]), rel=1e-6), (ra["id"], k)
+    ids = [json.loads(x)["id"] for x in (cut / "pareto_points.jsonl").read_text().splitlines()[1:]]
+    assert sorted(ids) == sorted({*ids}) and len(ids) == 2 + cfg.pareto.points
+    assert not journal.exists()
+
+
+def test_pareto_command_without_a_section_runs_the_default_sweep():
+    cfg = load_config(CONFIGS / "avalon_paper.yaml")
+    assert cfg.pareto is None
+    p = with_default_sweep(cfg).pareto
+    assert p == ParetoConfig() and p.method == "epsilon" and p.points >= 25
+    assert tuple(p.objectives) == ("a_rms", "l_rms", "d_max")
