@@ -115,8 +115,13 @@ def _road(cfg: Config, t):
 
 def _rhs_batch(cfg: Config, t, X, P):
     """Half-car RHS for a batch: X (nx, B), P (4, B). Returns xdot, zdd, tyre loads, defl."""
+    return _rhs_road(cfg, _road(cfg, np.asarray(t)), X, P)
+
+
+def _rhs_road(cfg: Config, road, X, P):
+    """The RHS with the road inputs ``((hf, hdf, hr, hdr), M)`` given."""
     v = cfg.vehicle
-    (hf, hdf, hr, hdr), M = _road(cfg, np.asarray(t))
+    (hf, hdf, hr, hdr), M = road
     Kf, Kr, Cf, Cr = P
     z, zd, th, thd = X[0], X[1], X[2], X[3]
     zbf, zbr, zdbf, zdbr = z - v.Lf * th, z + v.Lr * th, zd - v.Lf * thd, zd + v.Lr * thd
@@ -178,17 +183,23 @@ def simulate_rk4(cfg: Config, dt: float = 1e-3):
     nx = 8 if cfg.model == "tyre" else 4
     t = np.arange(0.0, cfg.scenario.T + dt / 2, dt)
 
+    # the road does not depend on the design: evaluate it once, at nodes and midpoints
+    (a, b, c, e), M = _road(cfg, t)
+    (am, bm, cm, em), Mm = _road(cfg, t + dt / 2)
+    node = [((a[k], b[k], c[k], e[k]), M[k]) for k in range(len(t))]
+    mid = [((am[k], bm[k], cm[k], em[k]), Mm[k]) for k in range(len(t))]
+
     def run(P):
         B = P.shape[1]
         X = np.zeros((nx, B))
         zdd, Tf, Tr, df, dr = (np.zeros((len(t), B)) for _ in range(5))
-        for k, tk in enumerate(t):
-            d, zdd[k], Tf[k], Tr[k], df[k], dr[k] = _rhs_batch(cfg, tk, X, P)
+        for k in range(len(t)):
+            d, zdd[k], Tf[k], Tr[k], df[k], dr[k] = _rhs_road(cfg, node[k], X, P)
             if k == len(t) - 1:
                 break
-            k2 = _rhs_batch(cfg, tk + dt / 2, X + dt / 2 * d, P)[0]
-            k3 = _rhs_batch(cfg, tk + dt / 2, X + dt / 2 * k2, P)[0]
-            k4 = _rhs_batch(cfg, tk + dt, X + dt * k3, P)[0]
+            k2 = _rhs_road(cfg, mid[k], X + dt / 2 * d, P)[0]
+            k3 = _rhs_road(cfg, mid[k], X + dt / 2 * k2, P)[0]
+            k4 = _rhs_road(cfg, node[k + 1], X + dt * k3, P)[0]
             X = X + dt / 6 * (d + 2 * k2 + 2 * k3 + k4)
         return _metrics_from_samples(cfg, t, zdd, Tf, Tr, df, dr)
     return run

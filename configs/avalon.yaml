@@ -46,3 +46,11 @@ optimize:
     d_max: {max: 0.10}
     static_defl_f: {max: 0.15}
     static_defl_r: {max: 0.15}
+
+# The trade-off map: comfort vs suspension travel vs road holding. Epsilon-constraint
+# (finds non-convex parts too): minimise a_rms under upper limits on d_max and l_rms
+# spread evenly between the anchors, 25 points + 3 anchors.
+pareto:
+  objectives: [a_rms, d_max, l_rms]
+  method: epsilon
+  points: 25

@@ -109,7 +109,7 @@ class ScenarioConfig:
     """Simulation window ``[0, T]`` and the fixed RK4 step."""
 
     T: float = _f(unit="s", doc="horizon", check=">0")
-    dt: float = _f(0.002, unit="s", doc="RK4 step (the grid also lands on every kink "
+    dt: float = _f(0.001, unit="s", doc="RK4 step (the grid also lands on every kink "
                    "of the inputs)", check=">0")
 
 

@@ -257,7 +257,7 @@ def _nearest_anchor(spec: PointSpec, anchors: list[dict], objectives: tuple[str,
 
 
 def run_sweep(cfg: Config, journal_path: Path, *, workers: int = 1, dask: str | None = None,
-              resume: bool = False, quiet: bool = False) -> SweepResult:
+              resume: bool = False, quiet: bool = False, warm_start: bool = True) -> SweepResult:
     """Compute the anchors, then the sweep's chains; journal every point as it finishes.
 
     Parameters
@@ -272,6 +272,9 @@ def run_sweep(cfg: Config, journal_path: Path, *, workers: int = 1, dask: str | 
         A Dask scheduler address, or ``local`` for a LocalCluster of ``workers``.
     resume : bool
         Reuse the journal's finished points and compute only the missing ones.
+    warm_start : bool
+        Start each point from its neighbour (default); ``False`` starts every point from
+        the vehicle's design, for comparison.
     """
     pc = cfg.pareto
     objectives = tuple(pc.objectives)
@@ -306,7 +309,7 @@ def run_sweep(cfg: Config, journal_path: Path, *, workers: int = 1, dask: str | 
         for s in specs[::-1]:  # reversed: the first spec of each chain wins
             a = _nearest_anchor(s, a_recs, objectives, span)
             heads[s.chain] = payload.get(a["id"]) or a["design"]
-        _drive(ex, cfg, specs, span, heads, journal, threads, quiet)
+        _drive(ex, cfg, specs, span, heads, journal, threads, quiet, warm_start)
         _polish(ex, cfg, specs, span, journal, threads, quiet)
     finally:
         ex.close()
@@ -350,7 +353,7 @@ def _polish(ex, cfg: Config, specs: list[PointSpec], norm: dict[str, float], jou
 
 def _drive(ex, cfg: Config, specs: list[PointSpec], norm: dict[str, float],
            heads: dict[int, Any], journal: Journal, threads: int | None,
-           quiet: bool) -> dict[str, Any]:
+           quiet: bool, warm_start: bool = True) -> dict[str, Any]:
     """Run ``specs`` chain by chain, in parallel across chains, journalling each point.
 
     Returns the warm-start data of the points solved here (not those of the journal).
@@ -367,6 +370,8 @@ def _drive(ex, cfg: Config, specs: list[PointSpec], norm: dict[str, float],
             todo[c] = rest
             # resumed: seed from the last finished point of the chain (its design)
             warm[c] = journal.records[done[-1].id]["design"] if done else heads.get(c)
+            if not warm_start:
+                warm[c] = None
     total = len(specs)
     prog = Progress(total, total - sum(map(len, todo.values())), quiet)
     pending: dict[Any, tuple[int, str]] = {}
@@ -386,7 +391,7 @@ def _drive(ex, cfg: Config, specs: list[PointSpec], norm: dict[str, float],
             journal.add(rec)
             prog.update(rec)
             # a failed point leaves the chain to start its next one from the last design
-            warm[c] = nxt if nxt is not None else rec["design"]
+            warm[c] = (nxt if nxt is not None else rec["design"]) if warm_start else None
             if todo[c]:
                 launch(c)
     return payload
