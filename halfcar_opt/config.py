@@ -7,11 +7,8 @@ listed, and nothing downstream re-checks. All numbers are SI (m, s, kg, N, rad).
 
 from __future__ import annotations
 
-import math
 import re
-import types
-import typing
-from dataclasses import MISSING, dataclass, field, fields, is_dataclass, replace
+from dataclasses import dataclass, fields, is_dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -25,36 +22,12 @@ from .names import (
     OBJECTIVE_METRICS,
     PEAK_METRICS,
 )
+from .schema import ConfigError, build, meta_field
 
 MODEL_KINDS = ("rigid", "tyre")
 ROAD_KINDS = ("circular_hump", "cosine_hump", "step", "table")
 PARETO_METHODS = ("epsilon", "weighted_sum")
-
-
-class ConfigError(ValueError):
-    """A config value is missing, unknown, mistyped or physically impossible.
-
-    Parameters
-    ----------
-    path : str
-        Dotted key path of the offending value (``road.kind``).
-    reason : str
-        What is wrong, in one line.
-    """
-
-    def __init__(self, path: str, reason: str) -> None:
-        self.path = path
-        self.reason = reason
-        super().__init__(f"{path}: {reason}" if path else reason)
-
-
-def _f(default: Any = MISSING, *, unit: str = "", doc: str = "", check: str | None = None,
-       factory: Any = MISSING) -> Any:
-    """A dataclass field carrying its unit, meaning and value check ('>0', '>=0')."""
-    meta = {"unit": unit, "doc": doc, "check": check}
-    if factory is not MISSING:
-        return field(default_factory=factory, metadata=meta)
-    return field(default=default, metadata=meta)
+_f = meta_field
 
 
 @dataclass(frozen=True)
@@ -182,93 +155,6 @@ class Config:
         return self.vehicle.Lf + self.vehicle.Lr
 
 
-# --------------------------------------------------------------------------- coercion
-
-_SCI = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)[eE][+-]?\d+$")
-
-
-def _float(v: Any, path: str) -> float:
-    # PyYAML (YAML 1.1) reads 1e-3 as a string; accept exactly that spelling.
-    if isinstance(v, str) and _SCI.match(v.strip()):
-        v = float(v)
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise ConfigError(path, f"expected a number, got {type(v).__name__} {v!r}")
-    if not math.isfinite(v):
-        raise ConfigError(path, f"must be finite, got {v}")
-    return float(v)
-
-
-def _check(value: float, check: str | None, path: str) -> None:
-    if check == ">0" and not value > 0:
-        raise ConfigError(path, f"must be > 0, got {value:g}")
-    if check == ">=0" and not value >= 0:
-        raise ConfigError(path, f"must be >= 0, got {value:g}")
-
-
-def _coerce(tp: Any, v: Any, path: str, check: str | None = None) -> Any:
-    origin = typing.get_origin(tp)
-    args = typing.get_args(tp)
-    if origin in (typing.Union, types.UnionType):
-        if v is None and type(None) in args:
-            return None
-        (inner,) = [a for a in args if a is not type(None)]
-        return _coerce(inner, v, path, check)
-    if tp is float:
-        out = _float(v, path)
-        _check(out, check, path)
-        return out
-    if tp is int:
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise ConfigError(path, f"expected an integer, got {type(v).__name__} {v!r}")
-        _check(v, check, path)
-        return v
-    if tp is str:
-        if not isinstance(v, str):
-            raise ConfigError(path, f"expected a string, got {type(v).__name__} {v!r}")
-        return v
-    if tp is typing.Any:
-        if not isinstance(v, str | int | float | bool):
-            raise ConfigError(path, f"expected a number or string, got {type(v).__name__}")
-        return v
-    if is_dataclass(tp):
-        return _build(tp, v, path)
-    if origin is tuple:
-        if not isinstance(v, list | tuple):
-            raise ConfigError(path, f"expected a list, got {type(v).__name__} {v!r}")
-        if len(args) == 2 and args[1] is not Ellipsis and len(v) != 2:
-            raise ConfigError(path, f"expected a list of 2 values, got {len(v)}")
-        item = args[0]
-        return tuple(_coerce(item, x, f"{path}[{i}]", check) for i, x in enumerate(v))
-    if origin is dict:
-        if not isinstance(v, dict):
-            raise ConfigError(path, f"expected a mapping, got {type(v).__name__} {v!r}")
-        return {str(k): _coerce(args[1], x, f"{path}.{k}", check) for k, x in v.items()}
-    raise TypeError(f"unsupported config type {tp!r}")  # a bug in this module, not input
-
-
-def _build(cls: type, data: Any, path: str) -> Any:
-    if not isinstance(data, dict):
-        raise ConfigError(path or "<top>", f"expected a mapping, got {type(data).__name__}")
-    hints = typing.get_type_hints(cls)
-    legal = [f.name for f in fields(cls)]
-    for key in data:
-        if key not in legal:
-            raise ConfigError(_join(path, str(key)),
-                              f"unknown key, expected one of {', '.join(legal)}")
-    kwargs = {}
-    for f in fields(cls):
-        sub = _join(path, f.name)
-        if f.name in data:
-            kwargs[f.name] = _coerce(hints[f.name], data[f.name], sub, f.metadata.get("check"))
-        elif f.default is MISSING and f.default_factory is MISSING:
-            raise ConfigError(sub, "missing required key")
-    return cls(**kwargs)
-
-
-def _join(path: str, key: str) -> str:
-    return f"{path}.{key}" if path else key
-
-
 # --------------------------------------------------------------------------- semantics
 
 
@@ -387,7 +273,7 @@ def config_from_dict(data: Any, base: Path | None = None, name: str = "study") -
     """
     if isinstance(data, dict) and "name" not in data:
         data = {**data, "name": name}
-    cfg: Config = _build(Config, data, "")
+    cfg: Config = build(Config, data, "")
     _choice(cfg.model, MODEL_KINDS, "model")
     if not re.fullmatch(r"[A-Za-z0-9_.-]+", cfg.name):
         raise ConfigError("name", f"use letters, digits, '_', '-', '.' only, got {cfg.name!r}")
