@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
@@ -255,9 +256,15 @@ def main() -> None:
                ("build", "solve", "total", "evals", "ipopt", "write", "resolve")}
         o = runs[0]
         J_o, d_o = score(cfg, ref, o["p"], f0)
+        # the whole process, without a configured Pareto sweep (bench/pareto.py times that)
+        tmp = Path(tempfile.mkdtemp())
+        doc = yaml.safe_load(CONFIG[model].read_text())
+        doc.pop("pareto", None)
+        (tmp / CONFIG[model].name).write_text(yaml.safe_dump(doc))
         t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, "-m", "halfcar_opt.cli", str(CONFIG[model]),
-                               "--out", tempfile.mkdtemp(), "--quiet"], check=True)
+        proc = subprocess.run([sys.executable, "-m", "halfcar_opt.cli",
+                               str(tmp / CONFIG[model].name), "--out", str(tmp / "out"),
+                               "--quiet"], check=True)
         whole = time.perf_counter() - t0
         rows = [("ours (RK4 MS + IPOPT)", med["total"], o["p"], J_o, d_o, f"{o['it']} it")]
         for label, sim, jac, skip in (("(a) SLSQP + solve_ivp", simulate_ivp, False,

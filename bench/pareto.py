@@ -93,8 +93,12 @@ def main() -> None:
     ap.add_argument("--factor", type=float, default=10.0,
                     help="NSGA-II gets this many times our wall time")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--dt", type=float, default=None,
+                    help="RK4 step for both methods (default: the config's)")
     args = ap.parse_args()
     base = load_config(args.config)
+    if args.dt:
+        base = dataclasses.replace(base, scenario=dataclasses.replace(base.scenario, dt=args.dt))
     for obj in (("a_rms", "d_max"), ("a_rms", "d_max", "l_rms")):
         cfg = dataclasses.replace(base, pareto=ParetoConfig(objectives=obj, points=args.points))
         res, front, wall = ours(cfg, args.workers, warm=True)
@@ -104,8 +108,8 @@ def main() -> None:
         F_n, n_eval, wall_n = nsga2(cfg, obj, args.factor * wall, args.workers)
         ref = front.reference
         hv, hv_n = front.hypervolume, hypervolume(F_n, ref)
-        print(f"\n=== {cfg.name}, {len(obj)}-D front {obj}, {args.workers} workers, "
-              f"reference {np.round(ref, 5)}")
+        print(f"\n=== {cfg.name}, {len(obj)}-D front {obj}, dt {cfg.scenario.dt * 1e3:g} ms, "
+              f"{args.workers} workers, reference {np.round(ref, 5)}")
         print(f"{'method':34s}{'wall s':>9s}{'evals':>10s}{'front':>7s}{'hypervolume':>14s}")
         print(f"{'ours, warm-started':34s}{wall:9.1f}{len(res.records):>10d}"
               f"{len(front.ids):7d}{hv:14.6g}   ({its} IPOPT iterations)")

@@ -17,6 +17,8 @@ import numpy as np
 #: the primary one (both range-normalised). It makes every point properly Pareto-optimal
 #: (not just weakly) and is too small to move a point measurably along the front.
 AUGMENT = 1e-4
+#: Points of a front closer than this (relative to each objective's range) are one point.
+SAME_RTOL = 1e-7
 
 
 @dataclass(frozen=True)
@@ -127,15 +129,17 @@ def utopia_nadir(F_anchor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return F_anchor.min(axis=0), F_anchor.max(axis=0)
 
 
-def non_dominated(F: np.ndarray) -> np.ndarray:
+def non_dominated(F: np.ndarray, tol: np.ndarray | float = 0.0) -> np.ndarray:
     """Boolean mask of the rows of ``F`` (n, m) that no other row dominates (minimising).
 
-    Row ``j`` dominates ``i`` when it is no worse in every objective and better in one.
-    Equal rows do not dominate each other, so duplicates are all kept.
+    Row ``j`` dominates ``i`` when it is no worse in every objective and better in one,
+    by more than ``tol`` (per objective). Equal rows do not dominate each other, so
+    duplicates are all kept.
     """
     F = np.asarray(F, dtype=float)
-    le = np.all(F[:, None, :] <= F[None, :, :], axis=2)  # le[j, i]: j no worse than i
-    lt = np.any(F[:, None, :] < F[None, :, :], axis=2)
+    tol = np.broadcast_to(np.asarray(tol, dtype=float), F.shape[1:])
+    le = np.all(F[:, None, :] <= F[None, :, :] + tol, axis=2)  # le[j, i]: j no worse than i
+    lt = np.any(F[:, None, :] < F[None, :, :] - tol, axis=2)
     dominated = np.any(le & lt, axis=0)
     return ~dominated
 
@@ -218,11 +222,17 @@ class ParetoFront:
 
 def make_front(records: list[dict], objectives: tuple[str, ...], utopia: np.ndarray,
                nadir: np.ndarray, reference: np.ndarray | None = None) -> ParetoFront:
-    """The non-dominated successful points of a sweep, with knee and hypervolume."""
+    """The distinct non-dominated successful points of a sweep, with knee and hypervolume."""
     ok = [r for r in records if r["success"]]
     F = np.array([[r["metrics"][k] for k in objectives] for r in ok]).reshape(-1, len(objectives))
     X = np.array([[r["design"][k] for k in ("Kf", "Kr", "Cf", "Cr")] for r in ok]).reshape(-1, 4)
-    keep = non_dominated(F) if len(F) else np.zeros(0, dtype=bool)
+    # solver tolerance: points closer than this are the same design found twice (an
+    # epsilon limit that does not bind gives its neighbour's solution again)
+    tol = SAME_RTOL * np.maximum(np.asarray(nadir) - np.asarray(utopia), 1e-300)
+    keep = non_dominated(F, tol) if len(F) else np.zeros(0, dtype=bool)
+    for i in np.flatnonzero(keep):  # list each distinct point once
+        if any(np.all(np.abs(F[i] - F[j]) <= tol) for j in np.flatnonzero(keep[:i])):
+            keep[i] = False
     order = np.argsort(F[keep, 0], kind="stable")
     ids = [r["id"] for r, k in zip(ok, keep, strict=True) if k]
     F, X = F[keep][order], X[keep][order]
