@@ -37,6 +37,10 @@ class PointSpec:
         Upper limits on objectives (epsilon points), ``{name: value}``.
     chain : int
         Points of one chain are solved in order, each warm-started from the one before.
+    between : tuple, optional
+        ``(objective, id_lo, id_hi, fraction)``: one more upper limit on ``objective``,
+        placed at ``fraction`` between its values at the points ``id_lo`` and ``id_hi``
+        (earlier in the same chain), resolved when the chain reaches this point.
     """
 
     id: str
@@ -44,6 +48,16 @@ class PointSpec:
     weights: dict[str, float]
     limits: dict[str, float] = field(default_factory=dict)
     chain: int = 0
+    between: tuple[str, str, str, float] | None = None
+
+    def resolve(self, values: dict[str, dict[str, float]]) -> PointSpec:
+        """The spec with its ``between`` limit placed, from the metrics of earlier points."""
+        if self.between is None:
+            return self
+        name, lo, hi, frac = self.between
+        a, b = values[lo][name], values[hi][name]
+        return PointSpec(self.id, self.kind, self.weights,
+                         {**self.limits, name: a + frac * (b - a)}, self.chain)
 
 
 def anchor_specs(objectives: tuple[str, ...]) -> list[PointSpec]:
@@ -91,17 +105,29 @@ def sweep_specs(method: str, objectives: tuple[str, ...], points: int,
             lev = _levels(utopia[others[0]], nadir[others[0]], points)
             cells = [{others[0]: float(e)} for e in lev]
             rows = [cells[i:i + chain_length] for i in range(0, points, chain_length)]
+            k = 0
+            for c, row in enumerate(rows):
+                for lim in row:
+                    specs.append(PointSpec(f"eps-{k:03d}", "epsilon", w, lim, chain=c))
+                    k += 1
         else:
+            # rows of levels of the second objective; within a row the third objective's
+            # useful limits lie between its minimum under the row's limit (row end "lo")
+            # and its value where the first objective is minimal under it (row end "hi"):
+            # spread there, every limit binds and every point is feasible
             n = math.ceil(math.sqrt(points))
-            l2 = _levels(utopia[others[0]], nadir[others[0]], n)
-            l3 = _levels(utopia[others[1]], nadir[others[1]], n)
-            rows = _serpentine([[{others[0]: float(a), others[1]: float(b)} for b in l3]
-                                for a in l2])
-        k = 0
-        for c, row in enumerate(rows):
-            for lim in row:
-                specs.append(PointSpec(f"eps-{k:03d}", "epsilon", w, lim, chain=c))
-                k += 1
+            per_row = max(math.ceil(points / n) - 2, 1)
+            f2, f3 = others
+            w3 = {k: (1.0 if k == f3 else AUGMENT) for k in objectives}
+            for c, e2 in enumerate(_levels(utopia[f2], nadir[f2], n)):
+                lim = {f2: float(e2)}
+                lo, hi = f"eps-{c:02d}-lo", f"eps-{c:02d}-hi"
+                specs += [PointSpec(lo, "epsilon", w3, lim, chain=c),
+                          PointSpec(hi, "epsilon", w, lim, chain=c)]
+                fracs = np.arange(per_row, 0, -1) / (per_row + 1)  # from hi towards lo
+                specs += [PointSpec(f"eps-{c:02d}-{j:02d}", "epsilon", w, lim, chain=c,
+                                    between=(f3, lo, hi, float(fr)))
+                          for j, fr in enumerate(fracs)]
     elif method == "weighted_sum":
         if m == 2:
             ws = [(a, 1 - a) for a in _levels(0.0, 1.0, points)]

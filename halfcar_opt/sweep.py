@@ -318,6 +318,12 @@ def run_sweep(cfg: Config, journal_path: Path, *, workers: int = 1, dask: str | 
     return SweepResult(recs, [a.id for a in anchors], utopia, nadir, specs)
 
 
+def utopia_nadir_of(journal: Journal, name: str, frac: float) -> float:
+    """``frac`` of the way from the best to the worst anchor value of ``name``."""
+    vals = [r["metrics"][name] for i, r in journal.records.items() if i.startswith("anchor-")]
+    return min(vals) + frac * (max(vals) - min(vals))
+
+
 def _own_value(rec: dict, spec: PointSpec, norm: dict[str, float]) -> float:
     """A point's value in another point's objective; inf where it breaks that point's limits."""
     m = rec["metrics"]
@@ -333,8 +339,9 @@ def _polish(ex, cfg: Config, specs: list[PointSpec], norm: dict[str, float], jou
     minima at both ends that score almost the same; this leaves every point no worse than
     any other the sweep found. Deterministic: it depends only on the records.
     """
-    for spec in specs:
-        rec = journal.records[spec.id]
+    for planned in specs:
+        rec = journal.records[planned.id]
+        spec = PointSpec(planned.id, planned.kind, planned.weights, rec["limits"], planned.chain)
         mine = _own_value(rec, spec, norm)
         vals = {r["id"]: _own_value(r, spec, norm) for r in journal.records.values()
                 if r["id"] != spec.id}
@@ -379,6 +386,15 @@ def _drive(ex, cfg: Config, specs: list[PointSpec], norm: dict[str, float],
 
     def launch(c: int) -> None:
         spec = todo[c].pop(0)
+        if spec.between is not None:
+            _, lo, hi, _ = spec.between
+            got = {i: journal.records[i] for i in (lo, hi)}
+            if all(r["success"] for r in got.values()):
+                spec = spec.resolve({i: r["metrics"] for i, r in got.items()})
+            else:  # a row end failed: spread over the anchors' range instead
+                name, *_, frac = spec.between
+                spec = PointSpec(spec.id, spec.kind, spec.weights, {
+                    **spec.limits, name: utopia_nadir_of(journal, name, frac)}, spec.chain)
         pending[ex.submit(solve_point, cfg, spec, norm, warm[c], threads)] = (c, spec.id)
 
     for c in list(todo):

@@ -123,6 +123,22 @@ def test_epsilon_front_points_succeed_meet_limits_and_do_not_dominate(eps2):
     assert F[:, 1].min() == pytest.approx(res.utopia["d_max"])
 
 
+def test_three_objective_epsilon_rows_are_feasible_distinct_and_meet_their_limits(tmp_path):
+    cfg = sweep_config(("a_rms", "d_max", "l_rms"), points=6)
+    res = run_sweep(cfg, tmp_path / "e3.jsonl", quiet=True)
+    obj = cfg.pareto.objectives
+    assert all(r["success"] for r in res.records), [r["status"] for r in res.records]
+    for r in res.records:
+        for k, eps in r["limits"].items():
+            assert r["metrics"][k] <= eps * (1 + 1e-7), (r["id"], k)
+    # within a row, each l_rms level binds: the points differ from the row's ends
+    inner = [r for r in res.records if r["id"][-2:].isdigit()]
+    assert inner and all(r["metrics"]["l_rms"] == pytest.approx(r["limits"]["l_rms"], rel=1e-6)
+                         for r in inner)
+    F = F_of(res.records, obj)
+    assert np.all(non_dominated(F, 1e-9 * (F.max(axis=0) - F.min(axis=0))))
+
+
 def test_anchors_equal_separate_single_objective_solves(eps2):
     cfg, res = eps2
     st = Study(cfg)
