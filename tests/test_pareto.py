@@ -188,7 +188,6 @@ def test_two_worker_processes_give_the_serial_front(eps2, tmp_path):
 
 
 def test_dask_local_cluster_gives_the_serial_front(eps2, tmp_path):
-    pytest.importorskip("distributed")
     cfg, serial = eps2
     res = run_sweep(cfg, tmp_path / "j.jsonl", workers=2, dask="local", quiet=True)
     assert_same_records(serial.records, res.records)
