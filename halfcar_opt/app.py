@@ -57,17 +57,18 @@ def write_evaluation(folder: Path, study: Study, ev: Evaluation, meta: dict,
                      csv_every: int = 1) -> None:
     """One design's files: ``timeseries.csv``, ``metrics.json`` and its figures."""
     cols = study.timeseries(ev)
-    write_timeseries(folder / "timeseries.csv", study.timeseries(ev, csv_every))
+    write_timeseries(folder / "timeseries.csv",
+                     cols if csv_every == 1 else study.timeseries(ev, csv_every))
     write_json(folder / "metrics.json", {
         "design": ev.design, "metrics": ev.metrics, "static": ev.static, "modes": ev.modes,
         "units": {"design": DESIGN_UNITS, "metrics": {k: METRICS[k].unit for k in ev.metrics}},
         "grid": {"intervals": study.grid.N, "dt_nominal": study.cfg.scenario.dt}, **meta})
-    d_lim = study.cfg.optimize.constraints.get("d_max")
+    d_lim = study.limits.get("d_max", (None, None))[1]
     runs = {"run": cols}
     plots.save(plots.inputs(cols), folder / "inputs.png")
     plots.save(plots.wheel_forces(runs), folder / "wheel_forces.png")
     plots.save(plots.body_rates(runs), folder / "body_rates.png")
-    plots.save(plots.deflections(runs, d_lim.max if d_lim else None), folder / "deflections.png")
+    plots.save(plots.deflections(runs, d_lim), folder / "deflections.png")
     plots.save(plots.body_acceleration(runs), folder / "body_acceleration.png")
     win = hump_window(study)
     if win is not None:
