@@ -41,6 +41,11 @@ class PointSpec:
         ``(objective, id_lo, id_hi, fraction)``: one more upper limit on ``objective``,
         placed at ``fraction`` between its values at the points ``id_lo`` and ``id_hi``
         (earlier in the same chain), resolved when the chain reaches this point.
+    collapse : tuple, optional
+        ``(objective, level, next_level)``: where that range is empty (the row's ends
+        coincide: the two objectives do not conflict at this level), the point moves the
+        row's own limit on ``objective`` to ``1 - fraction`` of the way to the next row's
+        level instead, so the budget fills the front between rows rather than repeating.
     """
 
     id: str
@@ -49,6 +54,7 @@ class PointSpec:
     limits: dict[str, float] = field(default_factory=dict)
     chain: int = 0
     between: tuple[str, str, str, float] | None = None
+    collapse: tuple[str, float, float] | None = None
 
     def resolve(self, values: dict[str, dict[str, float]]) -> PointSpec:
         """The spec with its ``between`` limit placed, from the metrics of earlier points."""
@@ -56,8 +62,12 @@ class PointSpec:
             return self
         name, lo, hi, frac = self.between
         a, b = values[lo][name], values[hi][name]
-        return PointSpec(self.id, self.kind, self.weights,
-                         {**self.limits, name: a + frac * (b - a)}, self.chain)
+        if self.collapse is not None and abs(b - a) <= SAME_RTOL * max(abs(a), abs(b)):
+            row, level, nxt = self.collapse
+            limits = {**self.limits, row: level + (1 - frac) * (nxt - level)}
+        else:
+            limits = {**self.limits, name: a + frac * (b - a)}
+        return PointSpec(self.id, self.kind, self.weights, limits, self.chain)
 
 
 def anchor_specs(objectives: tuple[str, ...]) -> list[PointSpec]:
@@ -119,14 +129,17 @@ def sweep_specs(method: str, objectives: tuple[str, ...], points: int,
             per_row = max(math.ceil(points / n) - 2, 1)
             f2, f3 = others
             w3 = {k: (1.0 if k == f3 else AUGMENT) for k in objectives}
-            for c, e2 in enumerate(_levels(utopia[f2], nadir[f2], n)):
+            levels = _levels(utopia[f2], nadir[f2], n)
+            for c, e2 in enumerate(levels):
                 lim = {f2: float(e2)}
+                nxt = float(levels[c + 1]) if c + 1 < n else float(nadir[f2])
                 lo, hi = f"eps-{c:02d}-lo", f"eps-{c:02d}-hi"
                 specs += [PointSpec(lo, "epsilon", w3, lim, chain=c),
                           PointSpec(hi, "epsilon", w, lim, chain=c)]
                 fracs = np.arange(per_row, 0, -1) / (per_row + 1)  # from hi towards lo
                 specs += [PointSpec(f"eps-{c:02d}-{j:02d}", "epsilon", w, lim, chain=c,
-                                    between=(f3, lo, hi, float(fr)))
+                                    between=(f3, lo, hi, float(fr)),
+                                    collapse=(f2, float(e2), nxt))
                           for j, fr in enumerate(fracs)]
     elif method == "weighted_sum":
         if m == 2:

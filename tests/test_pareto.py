@@ -131,11 +131,18 @@ def test_three_objective_epsilon_rows_are_feasible_distinct_and_meet_their_limit
     for r in res.records:
         for k, eps in r["limits"].items():
             assert r["metrics"][k] <= eps * (1 + 1e-7), (r["id"], k)
-    # within a row, each l_rms level binds: the points differ from the row's ends
+    # an inner point of a row binds its l_rms level or, where the row's ends coincide
+    # (a_rms and l_rms do not conflict there), its d_max level moved towards the next row
     inner = [r for r in res.records if r["id"][-2:].isdigit()]
-    assert inner and all(r["metrics"]["l_rms"] == pytest.approx(r["limits"]["l_rms"], rel=1e-6)
-                         for r in inner)
+    assert inner
+    for r in inner:
+        assert any(r["metrics"][k] == pytest.approx(v, rel=1e-6) for k, v in r["limits"].items())
     F = F_of(res.records, obj)
+    # so the inner points add distinct designs to the front
+    Fi = F_of(inner, obj)
+    ends = F_of([r for r in res.records if not r["id"][-2:].isdigit()], obj)
+    gap = np.min(np.abs(Fi[:, None, :] - ends[None, :, :]).max(axis=2), axis=1)
+    assert np.all(gap > 1e-6 * F.max(axis=0).max())
     assert np.all(non_dominated(F, 1e-9 * (F.max(axis=0) - F.min(axis=0))))
 
 
