@@ -175,6 +175,11 @@ def pareto_designs(X: np.ndarray, F: np.ndarray, name: str, knee: int,
             ax.plot(F[knee, 0], X[knee, k], "*", color="C3", ms=14)
         ax.set_ylabel(f"{n} [{u}]")
         ax.grid(alpha=0.3)
+        # a variable held on a limit should read as constant, not as solver noise
+        lo, hi = X[:, k].min(), X[:, k].max()
+        pad = max(0.02 * abs(hi + lo) / 2, 0.05 * (hi - lo))
+        ax.set_ylim(lo - pad, hi + pad)
+        ax.ticklabel_format(axis="y", useOffset=False, style="plain")
     for ax in axes[-1]:
         ax.set_xlabel(_label(name, units))
     fig.suptitle("Design along the front (per corner; * knee)")
