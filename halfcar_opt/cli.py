@@ -52,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"halfcar-opt: error: {exc}", file=sys.stderr)
         return 2
     from . import app  # heavy imports (CasADi, matplotlib) only after the config is good
+    from .sweep import SweepError
 
     try:
         return app.COMMANDS[args.command](cfg, args.out, quiet=args.quiet,
@@ -61,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:  # found while building (e.g. a malformed road table)
         print(f"halfcar-opt: error: {exc}", file=sys.stderr)
         return 2
-    except app.SweepError as exc:
+    except SweepError as exc:
         print(f"halfcar-opt: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

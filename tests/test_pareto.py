@@ -237,6 +237,20 @@ def test_killed_sweep_resumes_to_the_same_pareto_csv(eps2, tmp_path):
     assert not journal.exists()
 
 
+def test_resuming_from_another_sweeps_journal_is_refused(tmp_path, capsys):
+    from halfcar_opt.cli import main
+
+    cfg = sweep_config(("a_rms", "d_max"), points=2, name="other")
+    path = tmp_path / "other.yaml"
+    path.write_text(yaml.safe_dump(config_to_dict(cfg)))
+    (tmp_path / ".out-journal.jsonl").write_text('{"sweep": "0123456789abcdef"}\n')
+    rc = main(["pareto", str(path), "--out", str(tmp_path / "out"), "--resume", "--quiet",
+               "--workers", "1"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 1 and "journal of another sweep" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
 def test_pareto_command_without_a_section_runs_the_default_sweep():
     cfg = load_config(CONFIGS / "avalon_paper.yaml")
     assert cfg.pareto is None
