@@ -130,13 +130,14 @@ def metrics_from_samples(q: np.ndarray, s_samples: np.ndarray, design_values: np
     return out
 
 
-def static_quantities(model: HalfCarModel, design: dict[str, float]) -> dict[str, float]:
-    """Static axle loads (N) and spring deflections (m) of a design."""
+def static_loads(model: HalfCarModel) -> dict[str, float]:
+    """Static axle loads (N): sprung weight per axle and total tyre load per axle.
+
+    The static spring deflections are design metrics (:func:`design_metrics`).
+    """
     Wf, Wr = model.sprung_weight
     Tf, Tr = model.static_tyre_load
-    return {"W_f": Wf, "W_r": Wr, "tyre_load_f": Tf, "tyre_load_r": Tr,
-            "static_defl_f": Wf / (2 * design["Kf"]), "static_defl_r": Wr / (2 * design["Kr"]),
-            "g": G}
+    return {"W_f": Wf, "W_r": Wr, "tyre_load_f": Tf, "tyre_load_r": Tr, "g": G}
 
 
 def modal_analysis(model: HalfCarModel, p: np.ndarray) -> dict[str, dict[str, float]]:

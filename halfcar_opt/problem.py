@@ -239,21 +239,20 @@ class DesignProblem:
         path_v = ca.vertcat(*path) if path else ca.SX(0, 1)
         self._interval = ca.Function("interval", [wk, wn, U, H], [gaps, path_v])
 
-    def _metric_exprs(self, w0: ca.MX, wN: ca.MX) -> list[ca.MX]:
-        """Each metric in use as a function of the first and last node."""
+    def _metric_exprs(self, w0: ca.MX, wN: ca.MX) -> dict[str, ca.MX]:
+        """Each metric in use with a value (not the floors, which are pointwise rows only),
+        as a function of the first and last node."""
         _, q, _, s = self._split(wN)
         _, _, p, _ = self._split(w0)
         dm = design_metrics(self.model)(p)
-        out = []
+        out = {}
         for name in self.metrics:
             if name in RUNNING:
-                out.append(ca.sqrt(q[self.q_idx.index(RUNNING.index(name))] / self.T))
+                out[name] = ca.sqrt(q[self.q_idx.index(RUNNING.index(name))] / self.T)
             elif name in PEAK:
-                out.append(s[self.peaks.index(name)])
+                out[name] = s[self.peaks.index(name)]
             elif name in DESIGN:
-                out.append(dm[DESIGN.index(name)])
-            else:
-                out.append(ca.MX(np.nan))  # floor metrics are pointwise rows only
+                out[name] = dm[DESIGN.index(name)]
         return out
 
     def _build_nlp(self, ipopt: dict[str, Any]) -> None:
@@ -265,9 +264,9 @@ class DesignProblem:
             self._interval.map(K, "serial")
         gaps, path = fmap(W[:, :K], W[:, 1:], ca.DM(self.U_chunks), ca.DM(self.H_chunks))
         vals = self._metric_exprs(W[:, 0], W[:, K])
-        self._val_idx = [i for i, n in enumerate(self.metrics) if n not in FLOOR]
-        vals_used = ca.vertcat(*[vals[i] for i in self._val_idx])
-        f = sum(c[i] * vals[i] for i in self._val_idx)
+        self._val_idx = [i for i, n in enumerate(self.metrics) if n in vals]
+        vals_used = ca.vertcat(*vals.values())
+        f = sum(c[i] * vals[self.metrics[i]] for i in self._val_idx)
         # interval-interleaved rows (gaps and path rows of interval k together): banded KKT
         g_int = ca.vertcat(gaps, path)
         g = ca.vertcat(ca.vec(g_int), vals_used)

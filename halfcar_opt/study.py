@@ -12,7 +12,7 @@ import numpy as np
 
 from .config import Config
 from .integrate import Grid, Simulator, Trajectory, make_grid
-from .metrics import metrics_from_samples, modal_analysis, static_quantities
+from .metrics import metrics_from_samples, modal_analysis, static_loads
 from .names import DESIGN_NAMES
 from .problem import DesignProblem, Solution
 from .road import RoadInput, road_input
@@ -40,7 +40,7 @@ class Evaluation:
     metrics : dict
         Every metric of :data:`halfcar_opt.names.METRICS`, SI.
     static : dict
-        Static axle loads (N) and spring deflections (m).
+        Static axle loads (N); the static deflections are in ``metrics``.
     modes : dict
         Damped modes of the linearised model: ``{name: {f_Hz, zeta}}``.
     trajectory : Trajectory
@@ -142,8 +142,7 @@ class Study:
         p = design_vector(design)
         tr = self.simulator.run(p)
         met = metrics_from_samples(tr.q, tr.s_samples, tr.design_values, self.cfg.scenario.T)
-        return Evaluation(design=design_dict(p), metrics=met,
-                          static=static_quantities(self.model, design_dict(p)),
+        return Evaluation(design=design_dict(p), metrics=met, static=static_loads(self.model),
                           modes=modal_analysis(self.model, p), trajectory=tr)
 
     def timeseries(self, ev: Evaluation, every: int = 1) -> dict[str, tuple[str, np.ndarray]]:

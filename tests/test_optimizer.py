@@ -198,3 +198,18 @@ def test_iteration_limit_is_reported_with_ipopt_status(tmp_path, capsys):
     summary = yaml.safe_load((out / "summary.json").read_text())
     assert summary["solver"]["status"] == "Maximum_Iterations_Exceeded"
     assert summary["solver"]["iterations"] == 2
+
+
+def test_tyre_load_floor_is_met_and_binds(coarse):
+    # the unconstrained optimum dips to about -3.9 kN (lift-off); a -2 kN floor must bind
+    st, base, sol = coarse
+    assert sol.metrics.get("min_tyre_load") is None  # a floor has no value row
+    free = st.metrics(design_vector(sol.design))["min_tyre_load"]
+    floor = -2000.0
+    assert free < floor
+    limited = st.optimize(base, limits={**st.limits, "min_tyre_load": (floor, None)})
+    assert limited.success, limited.status
+    m = st.metrics(design_vector(limited.design))
+    assert m["min_tyre_load"] >= floor * (1 + 1e-7)
+    assert m["min_tyre_load"] == pytest.approx(floor, rel=1e-5)  # the floor is active
+    assert limited.J > sol.J  # a binding limit costs objective

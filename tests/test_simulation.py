@@ -9,7 +9,7 @@ from conftest import CONFIGS, config_dict
 from scipy.linalg import expm
 
 from halfcar_opt.config import config_from_dict, load_config
-from halfcar_opt.integrate import Grid, Simulator, grid_times, make_grid
+from halfcar_opt.integrate import grid_times, make_grid
 from halfcar_opt.metrics import design_metrics, modal_analysis
 from halfcar_opt.reference import Reference
 from halfcar_opt.road import CircularHump, road_input
@@ -162,9 +162,13 @@ def test_one_sided_inputs_on_each_step():
 
 
 def test_simulator_reuses_its_build_for_other_designs():
+    # one build serves many designs: a call leaves nothing behind for the next, and a
+    # reused build gives bit for bit what a fresh one gives
     cfg = load_config(CONFIGS / "avalon_paper.yaml")
     st = Study(cfg)
-    a = st.metrics(design_vector(cfg.vehicle.design))
-    b = st.metrics(design_vector(cfg.vehicle.design) * np.array([1.2, 1.2, 0.5, 0.5]))
-    assert a["a_rms"] != b["a_rms"]
-    assert isinstance(st.grid, Grid) and isinstance(st.simulator, Simulator)
+    p = design_vector(cfg.vehicle.design)
+    q = p * np.array([1.2, 1.2, 0.5, 0.5])
+    a, b, a2 = st.metrics(p), st.metrics(q), st.metrics(p)
+    assert a == a2
+    assert b == Study(cfg).metrics(q)
+    assert b["a_rms"] != a["a_rms"]
