@@ -1,10 +1,19 @@
 """halfcar-opt: choose a half-car's passive springs and dampers by optimal control.
 
+The Python API (:mod:`halfcar_opt.api`)::
+
+    import halfcar_opt as hc
+    cfg = hc.load_config("configs/avalon_paper.yaml")
+    sim = hc.simulate(cfg)        # Simulation: metrics, series with units, modes
+    opt = hc.optimize(cfg)        # Optimization: baseline, optimum, J, IPOPT status
+    front = hc.pareto(cfg)        # ParetoRun: X, F, hypervolume, knee
+
 The package is a pipeline with one module per stage::
 
-    config -> vehicle + road -> integrate -> metrics -> problem -> pareto -> results -> plots
+    config -> vehicle + road -> integrate -> metrics -> problem -> sweep -> api -> app
 
-and a thin command line (:mod:`halfcar_opt.cli`) that strings them together.
+and a thin command line (:mod:`halfcar_opt.cli`). Figures (matplotlib) load only when
+a bundle is written.
 """
 
 from importlib.metadata import PackageNotFoundError, version
@@ -14,4 +23,17 @@ try:
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0+unknown"
 
-__all__ = ["__version__"]
+# bound after the submodules load: the function pareto, not the module of that name
+from .api import (
+    Optimization,
+    ParetoRun,
+    Simulation,
+    optimize,
+    pareto,
+    simulate,
+)
+from .config import Config, load_config, validate
+from .schema import ConfigError
+
+__all__ = ["Config", "ConfigError", "Optimization", "ParetoRun", "Simulation", "__version__",
+           "load_config", "optimize", "pareto", "simulate", "validate"]

@@ -1,26 +1,28 @@
-"""What each CLI command does: run the study, then write its bundle and figures.
+"""What each CLI command does: compute through :mod:`halfcar_opt.api`, then write one
+bundle and its figures.
 
-This is the one module that knows every stage; the stages themselves know nothing of it.
+Each command writes its own bundle, whole (:func:`halfcar_opt.results.bundle`):
+``run`` -> ``<output>/<name>/``, ``simulate`` -> ``<output>/<name>-simulate/``,
+``pareto`` -> ``<output>/<name>-pareto/``, so a bundle never mixes two runs. The
+destination is checked before any work: a folder of the user's is never replaced.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import shutil
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-from . import plots
-from .config import Config, ParetoConfig, config_to_dict
+from . import api, plots
+from .config import Config, config_to_dict
 from .names import DESIGN_NAMES, DESIGN_UNITS, METRICS
-from .pareto import ParetoFront, make_front, pairs
-from .problem import Solution
+from .pareto import pairs
 from .results import (
+    check_destination,
     provenance,
     write_bundle,
     write_json,
@@ -28,11 +30,12 @@ from .results import (
     write_timeseries,
     write_yaml,
 )
-from .study import Evaluation, Study
-from .sweep import SweepResult, prime, run_sweep
+from .study import Study
 
 REPORTED = ("a_rms", "l_rms", "d_max", "peak_zdd", "peak_thetadd", "min_tyre_load",
             "static_defl_f", "static_defl_r", "f_bounce", "f_pitch")
+#: Bundle folder of each command, after the study name.
+SUFFIX = {"run": "", "simulate": "-simulate", "pareto": "-pareto"}
 
 
 def _say(quiet: bool, text: str) -> None:
@@ -40,8 +43,24 @@ def _say(quiet: bool, text: str) -> None:
         print(text, flush=True)
 
 
-def _default_dest(cfg: Config, out: Path | None, *parts: str) -> Path:
-    return out if out is not None else Path(cfg.output, cfg.name, *parts)
+def _warn(warnings: list[str]) -> None:
+    for w in warnings:
+        print(f"halfcar-opt: warning: {w}", file=sys.stderr, flush=True)
+
+
+def destination(cfg: Config, out: Path | None, command: str) -> Path:
+    """The bundle folder of ``command``, checked (refused with exit 2 if not ours)."""
+    dest = out if out is not None else Path(cfg.output, cfg.name + SUFFIX[command])
+    return check_destination(dest)
+
+
+def journal_path(dest: Path) -> Path:
+    """Where a sweep journals its finished points while it runs: beside the bundle."""
+    return dest.parent / f"{dest.name}.journal.jsonl"
+
+
+def _meta(cfg: Config, command: str) -> dict:
+    return {**provenance(cfg), "command": command}
 
 
 def hump_window(study: Study) -> tuple[float, float] | None:
@@ -53,26 +72,35 @@ def hump_window(study: Study) -> tuple[float, float] | None:
     return max(0.0, k[0] - 0.3), min(study.cfg.scenario.T, k[-1] + 1.5)
 
 
-def write_evaluation(folder: Path, study: Study, ev: Evaluation, meta: dict,
-                     csv_every: int = 1) -> None:
+def _d_limit(study: Study) -> float | None:
+    return study.limits.get("d_max", (None, None))[1]
+
+
+def write_evaluation(folder: Path, sim: api.Simulation, meta: dict, csv_every: int,
+                     label: str) -> None:
     """One design's files: ``timeseries.csv``, ``metrics.json`` and its figures."""
+    study, ev = sim.study, sim.evaluation
     cols = study.timeseries(ev)
     write_timeseries(folder / "timeseries.csv",
                      cols if csv_every == 1 else study.timeseries(ev, csv_every))
     write_json(folder / "metrics.json", {
         "design": ev.design, "metrics": ev.metrics, "static": ev.static, "modes": ev.modes,
         "units": {"design": DESIGN_UNITS, "metrics": {k: METRICS[k].unit for k in ev.metrics}},
-        "grid": {"intervals": study.grid.N, "dt_nominal": study.cfg.scenario.dt}, **meta})
-    d_lim = study.limits.get("d_max", (None, None))[1]
-    runs = {"run": cols}
-    plots.save(plots.inputs(cols), folder / "inputs.png")
-    plots.save(plots.wheel_forces(runs), folder / "wheel_forces.png")
-    plots.save(plots.body_rates(runs), folder / "body_rates.png")
-    plots.save(plots.deflections(runs, d_lim), folder / "deflections.png")
-    plots.save(plots.body_acceleration(runs), folder / "body_acceleration.png")
+        "grid": {"intervals": study.grid.N, "dt_nominal": study.cfg.scenario.dt,
+                 "dt_longest": float(study.grid.h.max())},
+        "warnings": sim.warnings, **meta})
+    title = f"{study.cfg.name}, {label}: {plots.design_label(ev.design)}"
+    runs = {label: cols}
+    static = study.model.static_tyre_load
+    plots.save(plots.inputs(cols, study.cfg.name), folder / "inputs.png")
+    plots.save(plots.wheel_forces(runs, static, title), folder / "wheel_forces.png")
+    plots.save(plots.body_rates(runs, title), folder / "body_rates.png")
+    plots.save(plots.deflections(runs, _d_limit(study), title), folder / "deflections.png")
+    plots.save(plots.body_acceleration(runs, title), folder / "body_acceleration.png")
     win = hump_window(study)
     if win is not None:
-        plots.save(plots.zoom(plots.wheel_forces(runs), *win), folder / "wheel_forces_zoom.png")
+        plots.save(plots.zoom(plots.wheel_forces(runs, static, title), *win),
+                   folder / "wheel_forces_zoom.png")
 
 
 def metric_table(columns: dict[str, dict[str, float]], names: tuple[str, ...],
@@ -94,15 +122,20 @@ def metric_table(columns: dict[str, dict[str, float]], names: tuple[str, ...],
     return "\n".join(lines)
 
 
-def simulate(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
-             **_sweep_opts) -> int:
-    """``halfcar-opt simulate``: the vehicle's own design -> ``<out>/<name>/baseline/``."""
-    study = Study(cfg)
-    ev = study.evaluate(cfg.vehicle.design)
-    dest = _default_dest(cfg, out, "baseline")
-    write_bundle(dest, lambda d: write_evaluation(d, study, ev, provenance(cfg), csv_every))
-    _say(quiet, f"{cfg.name}: {cfg.model} model, {study.grid.N} RK4 steps")
-    _say(quiet, metric_table({"baseline": {**ev.design, **ev.metrics}},
+def simulate(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1) -> int:
+    """``halfcar-opt simulate``: the vehicle's own design -> ``<output>/<name>-simulate/``."""
+    dest = destination(cfg, out, "simulate")
+    sim = api.simulate(cfg)
+    _warn(sim.warnings)
+    meta = _meta(cfg, "simulate")
+
+    def fill(d: Path) -> None:
+        (d / "baseline").mkdir()
+        write_evaluation(d / "baseline", sim, meta, csv_every, "baseline")
+
+    write_bundle(dest, fill, meta)
+    _say(quiet, f"{cfg.name}: {cfg.model} model, {sim.study.grid.N} RK4 steps")
+    _say(quiet, metric_table({"baseline": {**sim.design, **sim.metrics}},
                              DESIGN_NAMES + REPORTED))
     _say(quiet, f"wrote {dest}")
     return 0
@@ -112,125 +145,111 @@ def _pct(before: dict[str, float], after: dict[str, float]) -> dict[str, float |
     return {k: (100 * (after[k] - v) / abs(v) if v else None) for k, v in before.items()}
 
 
-def violations(study: Study, ev: Evaluation) -> list[str]:
-    """The config's metric limits that a simulated design does not meet."""
-    out = []
-    for k, (lo, hi) in study.limits.items():
-        v = ev.metrics[k]
-        if lo is not None and v < lo:
-            out.append(f"{k} = {v:.6g} < {lo:.6g}")
-        if hi is not None and v > hi:
-            out.append(f"{k} = {v:.6g} > {hi:.6g}")
-    return out
-
-
-def optimization_summary(study: Study, base: Evaluation, sol: Solution, opt: Evaluation,
-                         meta: dict) -> dict:
+def optimization_summary(o: api.Optimization, meta: dict) -> dict:
     """``summary.json``: baseline and optimum (or last iterate), solver, active limits."""
-    J_base = study.objective(base.metrics, base.metrics)
-    J_opt = study.objective(opt.metrics, base.metrics)
+    study, sol = o.baseline.study, o.solution
+    base, opt = o.baseline, o.optimum
     prob = study.problem()
-    key = "optimum" if sol.success else "last_iterate"
+    key = "optimum" if o.success else "last_iterate"
     return {
-        "result": "optimal" if sol.success else f"failed: {sol.status}",
-        "baseline": {"design": base.design, "metrics": base.metrics, "J": J_base},
-        key: {"design": opt.design, "metrics": opt.metrics, "J": J_opt},
+        "result": "optimal" if o.success else f"failed: {o.status}",
+        "baseline": {"design": base.design, "metrics": base.metrics, "J": o.J_baseline},
+        key: {"design": opt.design, "metrics": opt.metrics, "J": o.J},
         "change_pct": {"design": _pct(base.design, opt.design),
                        "metrics": _pct(base.metrics, opt.metrics)},
         "solver": {**sol.stats, "J_nlp": sol.J, "metrics_nlp": sol.metrics,
                    "variables": prob.n_var, "constraints": prob.n_con,
                    "shooting_intervals": prob.K, "rk4_steps": study.grid.N,
-                   "steps_per_interval": prob.steps},
-        "active": sol.active,
-        "violated": violations(study, opt),
+                   "steps_per_interval": prob.steps, "dt_nominal": study.cfg.scenario.dt,
+                   "dt_longest": float(study.grid.h.max())},
+        "active": o.active,
+        "violated": o.violated,
+        "warnings": study.warnings,
         "problem": {"weights": study.cfg.optimize.weights,
                     "normalised_by": {k: base.metrics[k] for k in study.cfg.optimize.weights},
                     "limits": study.limits, "bounds": study.cfg.optimize.bounds},
         **meta}
 
 
-def write_optimization(folder: Path, study: Study, base: Evaluation, sol: Solution,
-                       opt: Evaluation, meta: dict, csv_every: int = 1) -> None:
+def write_optimization(folder: Path, o: api.Optimization, meta: dict, csv_every: int) -> None:
     """The main job's bundle: summary, optimum fragment, both runs, overlays, convergence."""
-    write_json(folder / "summary.json", optimization_summary(study, base, sol, opt, meta))
-    state = "optimum" if sol.success else f"LAST ITERATE of a FAILED solve ({sol.status})"
-    write_yaml(folder / "optimum.yaml", {"vehicle": opt.design},
+    study = o.baseline.study
+    write_json(folder / "summary.json", optimization_summary(o, meta))
+    state = "optimum" if o.success else f"LAST ITERATE of a FAILED solve ({o.status})"
+    write_yaml(folder / "optimum.yaml", {"vehicle": o.optimum.design},
                header=f"# {study.cfg.name}: {state}, halfcar-opt {meta['version']}.\n"
                "# Per-corner springs (N/m) and dampers (N s/m); merge into a config's vehicle:.")
-    for name, ev in (("baseline", base), ("optimum", opt)):
+    label = "optimum" if o.success else "last iterate"
+    for name, sim, lab in (("baseline", o.baseline, "baseline"), ("optimum", o.optimum, label)):
         (folder / name).mkdir()
-        write_evaluation(folder / name, study, ev, meta, csv_every)
-    runs = {"baseline": study.timeseries(base), "optimum": study.timeseries(opt)}
-    d_lim = study.limits.get("d_max", (None, None))[1]
-    plots.save(plots.body_acceleration(runs), folder / "compare_body_acceleration.png")
-    plots.save(plots.wheel_forces(runs), folder / "compare_wheel_forces.png")
-    plots.save(plots.deflections(runs, d_lim), folder / "compare_deflections.png")
+        write_evaluation(folder / name, sim, meta, csv_every, lab)
+    runs = {"baseline": study.timeseries(o.baseline.evaluation),
+            "optimum": study.timeseries(o.optimum.evaluation)}
+    title = (f"{study.cfg.name}: baseline {plots.design_label(o.baseline.design)}\n"
+             f"optimum {plots.design_label(o.optimum.design)}")
+    d_lim, static = _d_limit(study), study.model.static_tyre_load
+    plots.save(plots.body_acceleration(runs, title), folder / "compare_body_acceleration.png")
+    plots.save(plots.wheel_forces(runs, static, title), folder / "compare_wheel_forces.png")
+    plots.save(plots.deflections(runs, d_lim, title), folder / "compare_deflections.png")
     win = hump_window(study)
     if win is not None:
-        for name, fig in (("body_acceleration", plots.body_acceleration(runs)),
-                          ("deflections", plots.deflections(runs, d_lim))):
+        for name, fig in (("body_acceleration", plots.body_acceleration(runs, title)),
+                          ("deflections", plots.deflections(runs, d_lim, title))):
             plots.save(plots.zoom(fig, *win), folder / f"compare_{name}_zoom.png")
-    if sol.history["obj"]:
-        plots.save(plots.convergence(sol.history), folder / "convergence.png")
+    if o.solution.history["obj"]:
+        plots.save(plots.convergence(o.solution.history, f"{study.cfg.name}: {o.status}"),
+                   folder / "convergence.png")
+
+
+def _sweep(cfg: Config, dest: Path, study: Study, quiet: bool, workers: int | None,
+           dask: str | None, resume: bool) -> tuple[api.ParetoRun, Path]:
+    journal = journal_path(dest)
+    prun = api.pareto(cfg, journal, workers=workers or os.cpu_count() or 1, dask=dask,
+                      resume=resume, quiet=quiet, study=study)
+    return prun, journal
 
 
 def run(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
-        **sweep_opts) -> int:
+        workers: int | None = None, dask: str | None = None, resume: bool = False) -> int:
     """``halfcar-opt CONFIG``: baseline, optimum, re-simulation, and the sweep if the
-    config has a ``pareto:`` section -> ``<out>/<name>/``."""
+    config has a ``pareto:`` section -> ``<output>/<name>/``."""
+    dest = destination(cfg, out, "run")
     study = Study(cfg)
-    base = study.evaluate(cfg.vehicle.design)
     _say(quiet, f"{cfg.name}: {cfg.model} model, {study.grid.N} RK4 steps; optimising "
          f"{', '.join(DESIGN_NAMES)} ...")
-    sol = study.optimize(base)
-    opt = study.evaluate(sol.design)  # the forward simulator re-scores the optimum
-    dest = _default_dest(cfg, out)
-    meta = provenance(cfg)
+    o = api.optimize(cfg, study=study)
+    _warn(study.warnings)
+    meta = _meta(cfg, "run")
     swept = None
-    if cfg.pareto is not None and sol.success:
-        prime(study, base)
-        swept = run_pareto(cfg, dest / "pareto", sweep_opts, quiet)
+    if cfg.pareto is not None and o.success:
+        swept = _sweep(cfg, dest, study, quiet, workers, dask, resume)
 
     def fill(d: Path) -> None:
-        write_optimization(d, study, base, sol, opt, meta, csv_every)
+        write_optimization(d, o, meta, csv_every)
         if swept is not None:
             (d / "pareto").mkdir()
-            result, front, journal, wall = swept
-            write_pareto(d / "pareto", cfg, base.metrics, result, front, journal, meta, wall)
+            write_pareto(d / "pareto", cfg, swept[0], swept[1], meta)
 
-    write_bundle(dest, fill)
-    J = {"J": 1.0}
-    cols = {"baseline": {**base.design, **base.metrics, **J},
-            "optimum" if sol.success else "last iterate":
-            {**opt.design, **opt.metrics, "J": study.objective(opt.metrics, base.metrics)}}
+    write_bundle(dest, fill, meta)
+    if swept is not None:
+        swept[1].unlink(missing_ok=True)  # the bundle holds its copy
+    label = "optimum" if o.success else "last iterate"
+    cols = {"baseline": {**o.baseline.design, **o.baseline.metrics, "J": o.J_baseline},
+            label: {**o.optimum.design, **o.optimum.metrics, "J": o.J}}
     _say(quiet, metric_table(cols, (*DESIGN_NAMES, *REPORTED, "J"), change=True))
+    sol = o.solution
     _say(quiet, f"IPOPT: {sol.status}, {sol.iterations} iterations, build {sol.build_s:.1f} s, "
          f"solve {sol.solve_s:.1f} s; active: {', '.join(sol.active) or 'none'}")
     if swept is not None:
-        _say_front(quiet, swept[1], swept[0])
+        _say_front(quiet, swept[0])
     _say(quiet, f"wrote {dest}")
-    if not sol.success:
-        unmet = violations(study, opt)
-        why = " (the limits cannot all be met)" if "Infeasible" in sol.status else ""
-        print(f"halfcar-opt: optimisation failed: IPOPT status {sol.status}{why}"
-              + (f"; last iterate violates {'; '.join(unmet)}" if unmet else ""),
+    if not o.success:
+        why = " (the limits cannot all be met)" if "Infeasible" in o.status else ""
+        print(f"halfcar-opt: optimisation failed: IPOPT status {o.status}{why}"
+              + (f"; last iterate violates {'; '.join(o.violated)}" if o.violated else ""),
               file=sys.stderr)
         return 1
     return 0
-
-
-def with_default_sweep(cfg: Config) -> Config:
-    """The config, with the default sweep (MODEL.md's three metrics) if it has none."""
-    return cfg if cfg.pareto is not None else dataclasses.replace(cfg, pareto=ParetoConfig())
-
-
-def pareto_front(cfg: Config, result: SweepResult) -> ParetoFront:
-    """The front of a finished sweep."""
-    obj = tuple(cfg.pareto.objectives)
-    u = np.array([result.utopia[k] for k in obj])
-    n = np.array([result.nadir[k] for k in obj])
-    ref = None if cfg.pareto.reference is None else [cfg.pareto.reference[k] for k in obj]
-    return make_front(result.records, obj, u, n, ref)
 
 
 def _point_row(rec: dict, objectives: tuple[str, ...], on_front: bool) -> dict:
@@ -244,59 +263,50 @@ def _point_row(rec: dict, objectives: tuple[str, ...], on_front: bool) -> dict:
     return row
 
 
-def write_pareto(folder: Path, cfg: Config, base: dict[str, float], result: SweepResult,
-                 front: ParetoFront, journal: Path, meta: dict, wall_s: float) -> None:
+def write_pareto(folder: Path, cfg: Config, prun: api.ParetoRun, journal: Path,
+                 meta: dict) -> None:
     """``pareto.csv``, ``pareto.json``, the point journal and the front's figures."""
-    obj = front.objectives
+    front, obj = prun.front, prun.objectives
     on = set(front.ids)
     write_table(folder / "pareto.csv", [_point_row(r, obj, r["id"] in on)
-                                         for r in result.records])
+                                         for r in prun.records])
     shutil.copyfile(journal, folder / "pareto_points.jsonl")
-    by_id = {r["id"]: r for r in result.records}
+    by_id = {r["id"]: r for r in prun.records}
     kid = front.ids[front.knee] if front.knee >= 0 else None
+    base = prun.baseline.metrics
     write_json(folder / "pareto.json", {
         "objectives": list(obj), "method": cfg.pareto.method,
         "front": {"ids": front.ids, "X": front.X, "F": front.F,
                   "designs": [by_id[i]["design"] for i in front.ids]},
         "anchors": {a: {"design": by_id[a]["design"],
-                        "F": [by_id[a]["metrics"][k] for k in obj]} for a in result.anchors},
+                        "F": [by_id[a]["metrics"][k] for k in obj]} for a in prun.anchors},
         "knee": None if kid is None else {"id": kid, "design": by_id[kid]["design"],
                                           "metrics": by_id[kid]["metrics"]},
         "hypervolume": front.hypervolume, "reference": front.reference,
         "utopia": front.utopia, "nadir": front.nadir,
         "baseline": {"design": cfg.vehicle.design, "F": [base[k] for k in obj]},
-        "points": {"total": len(result.records),
-                   "success": sum(r["success"] for r in result.records),
+        "points": {"total": len(prun.records),
+                   "success": sum(r["success"] for r in prun.records),
                    "on_front": len(front.ids)},
-        "time_s": {"wall": wall_s, "solves": sum(r["time_s"] for r in result.records)},
+        "time_s": {"wall": prun.wall_s, "solves": sum(r["time_s"] for r in prun.records)},
         "settings": config_to_dict(cfg.pareto), **meta})
-    F_all = np.array([[r["metrics"][k] for k in obj] for r in result.records if r["success"]])
+    F_all = np.array([[r["metrics"][k] for k in obj] for r in prun.records if r["success"]])
     bF = np.array([base[k] for k in obj])
-    units = {k: METRICS[k].unit for k in obj}
     for a, b in pairs(obj):
         i, j = obj.index(a), obj.index(b)
-        plots.save(plots.pareto_pair(F_all, front.F, obj, i, j, bF, front.knee, units),
+        plots.save(plots.pareto_pair(F_all, front.F, obj, i, j, bF, front.knee, cfg.name),
                    folder / f"front_{a}_{b}.png")
     if len(obj) == 3:
-        plots.save(plots.pareto_3d(front.F, obj, bF, front.knee, units), folder / "front_3d.png")
-    plots.save(plots.pareto_designs(front.X, front.F, obj[0], front.knee, units),
-               folder / "front_designs.png")
+        plots.save(plots.pareto_parallel(front.F, obj, bF, front.knee, cfg.name),
+                   folder / "front_parallel.png")
+    plots.save(plots.pareto_designs(front.X, front.F, obj[0], front.knee, cfg.optimize.bounds,
+                                    cfg.name), folder / "front_designs.png")
 
 
-def run_pareto(cfg: Config, dest: Path, sweep_opts: dict, quiet: bool
-               ) -> tuple[SweepResult, ParetoFront, Path, float]:
-    """Run the sweep of ``cfg`` for the folder ``dest`` (its journal sits beside it)."""
-    journal = dest.parent / f".{dest.name}-journal.jsonl"
-    t0 = time.perf_counter()
-    result = run_sweep(cfg, journal, workers=sweep_opts.get("workers") or os.cpu_count() or 1,
-                       dask=sweep_opts.get("dask"), resume=sweep_opts.get("resume", False),
-                       quiet=quiet)
-    return result, pareto_front(cfg, result), journal, time.perf_counter() - t0
-
-
-def _say_front(quiet: bool, front: ParetoFront, result: SweepResult) -> None:
-    ok = sum(r["success"] for r in result.records)
-    _say(quiet, f"Pareto: {len(result.records)} points ({ok} solved), {len(front.ids)} on the "
+def _say_front(quiet: bool, prun: api.ParetoRun) -> None:
+    front = prun.front
+    ok = sum(r["success"] for r in prun.records)
+    _say(quiet, f"Pareto: {len(prun.records)} points ({ok} solved), {len(front.ids)} on the "
          f"front; hypervolume {front.hypervolume:.6g} against {np.round(front.reference, 6)}")
     if front.knee >= 0:
         k = dict(zip(DESIGN_NAMES, front.X[front.knee], strict=True))
@@ -305,22 +315,18 @@ def _say_front(quiet: bool, front: ParetoFront, result: SweepResult) -> None:
                                                              {**k, **f}.items()))
 
 
-def pareto(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
-           **sweep_opts) -> int:
-    """``halfcar-opt pareto``: the sweep alone -> ``<out>/<name>/pareto/``."""
-    cfg = with_default_sweep(cfg)
+def pareto(cfg: Config, out: Path | None, quiet: bool = False, workers: int | None = None,
+           dask: str | None = None, resume: bool = False) -> int:
+    """``halfcar-opt pareto``: the sweep alone -> ``<output>/<name>-pareto/``."""
+    dest = destination(cfg, out, "pareto")
+    cfg = api.with_default_sweep(cfg)
+    t0 = time.perf_counter()
     study = Study(cfg)
-    base = study.evaluate(cfg.vehicle.design)
-    prime(study, base)
-    dest = _default_dest(cfg, out, "pareto")
-    result, front, journal, wall = run_pareto(cfg, dest, sweep_opts, quiet)
-    meta = provenance(cfg)
-    write_bundle(dest, lambda d: write_pareto(d, cfg, base.metrics, result, front, journal,
-                                              meta, wall))
-    journal.unlink(missing_ok=True)
-    _say_front(quiet, front, result)
-    _say(quiet, f"wrote {dest}")
+    _warn(study.warnings)
+    prun, journal = _sweep(cfg, dest, study, quiet, workers, dask, resume)
+    meta = _meta(cfg, "pareto")
+    write_bundle(dest, lambda d: write_pareto(d, cfg, prun, journal, meta), meta)
+    journal.unlink(missing_ok=True)  # the bundle holds its copy
+    _say_front(quiet, prun)
+    _say(quiet, f"wrote {dest} ({time.perf_counter() - t0:.0f} s)")
     return 0
-
-
-COMMANDS: dict[str, Callable[..., int]] = {"run": run, "simulate": simulate, "pareto": pareto}

@@ -1,6 +1,7 @@
-"""Command line: ``halfcar-opt [run|simulate|pareto] CONFIG``. Thin: load, run, write, exit.
+"""Command line: ``halfcar-opt [run|simulate|pareto] CONFIG``. Thin: parse, load, run, exit.
 
-Exit codes: 0 success, 1 the solver failed (the bundle says how), 2 bad input.
+Exit codes: 0 success, 1 the solver failed (the bundle says how), 2 bad input (a config
+value, an option or the output folder; nothing is written), 130 interrupted.
 """
 
 from __future__ import annotations
@@ -9,66 +10,104 @@ import argparse
 import sys
 from pathlib import Path
 
+from . import __version__
 from .config import ConfigError, load_config
+from .errors import SweepError
 
-COMMANDS = ("run", "simulate", "pareto")
+EPILOG = """\
+exit codes: 0 success; 1 IPOPT did not succeed (the bundle is still written and says
+so) or a sweep cannot go on; 2 bad input: a config value, an option or the output
+folder (one line naming it; nothing is written); 130 interrupted (SIGINT/SIGTERM;
+finished bundles are intact and a sweep continues with --resume).
+
+Config keys, units and defaults: README.md, section "Config reference"; the model,
+its sign conventions and the metrics: docs/model.md."""
+
+#: The subcommands: (help, options beyond CONFIG, --out and --quiet).
+COMMANDS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "run": ("baseline, optimum and (with a pareto: section) the sweep -> "
+            "<output>/<name>/", ("csv", "sweep")),
+    "simulate": ("the vehicle's own design only -> <output>/<name>-simulate/", ("csv",)),
+    "pareto": ("the Pareto sweep alone (default: a_rms, l_rms, d_max; 25 points) -> "
+               "<output>/<name>-pareto/", ("sweep",)),
+}
+
+
+def _count(text: str) -> int:
+    """An argparse type: a whole number >= 1."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {n}")
+    return n
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line and exit 2, like a config error
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
-        prog="halfcar-opt",
-        description="Choose a half-car's passive springs and dampers. "
-        "'halfcar-opt CONFIG' runs the whole study (baseline, optimum, Pareto sweep if "
-        "configured); 'simulate' runs the vehicle's own design only; 'pareto' the sweep.")
-    ap.add_argument("command", nargs="?", default="run", choices=COMMANDS,
-                    help="what to run (default: run)")
-    ap.add_argument("config", type=Path, help="YAML study config")
-    ap.add_argument("--out", type=Path, default=None,
-                    help="bundle folder (default: <output>/<name>/, baseline/ for simulate)")
-    ap.add_argument("--csv-every", type=int, default=1, metavar="N",
-                    help="write every N-th grid node to timeseries.csv (the input kinks are "
-                    "always kept; default 1: all)")
-    ap.add_argument("--workers", type=int, default=None, metavar="N",
-                    help="sweep: worker processes (default: the number of cores)")
-    ap.add_argument("--dask", default=None, metavar="ADDRESS",
-                    help="sweep: run on a Dask scheduler at ADDRESS, or 'local' for a "
-                    "LocalCluster here (needs the dask extra)")
-    ap.add_argument("--resume", action="store_true",
-                    help="sweep: keep the points an interrupted run finished")
-    ap.add_argument("--quiet", action="store_true", help="print only errors")
+    ap = _Parser(prog="halfcar-opt", epilog=EPILOG,
+                 formatter_class=argparse.RawDescriptionHelpFormatter,
+                 description="Choose a half-car's passive springs and dampers by optimal "
+                 "control (CasADi RK4 multiple shooting + IPOPT). 'halfcar-opt CONFIG' is "
+                 "'halfcar-opt run CONFIG'.")
+    ap.add_argument("--version", action="version", version=f"halfcar-opt {__version__}")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name, (text, extras) in COMMANDS.items():
+        sp = sub.add_parser(name, help=text, description=f"halfcar-opt {name}: {text}",
+                            epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+        sp.add_argument("config", type=Path, help="YAML study config")
+        sp.add_argument("--out", type=Path, default=None, metavar="DIR",
+                        help="bundle folder (default as above); it must not exist, be empty "
+                        "or be a bundle halfcar-opt wrote")
+        if "csv" in extras:
+            sp.add_argument("--csv-every", type=_count, default=1, metavar="N",
+                            help="write every N-th grid node to timeseries.csv (the input "
+                            "kinks are always kept; default 1: all)")
+        if "sweep" in extras:
+            sp.add_argument("--workers", type=_count, default=None, metavar="N",
+                            help="sweep: worker processes (default: the number of cores)")
+            sp.add_argument("--dask", default=None, metavar="ADDRESS",
+                            help="sweep: run on a Dask scheduler at ADDRESS, or 'local' for "
+                            "a LocalCluster here (needs the dask extra)")
+            sp.add_argument("--resume", action="store_true",
+                            help="sweep: keep the points an interrupted run journalled in "
+                            "<bundle>.journal.jsonl beside the bundle")
+        sp.add_argument("--quiet", action="store_true", help="print only warnings and errors")
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``halfcar-opt`` console script; returns the exit code."""
-    argv = sys.argv[1:] if argv is None else argv
+    argv = sys.argv[1:] if argv is None else list(argv)
     # 'halfcar-opt configs/x.yaml' is 'halfcar-opt run configs/x.yaml'
     if argv and argv[0] not in COMMANDS and not argv[0].startswith("-"):
         argv = ["run", *argv]
-    args = _parser().parse_args(argv)
-    try:
-        cfg = load_config(args.config)
-    except ConfigError as exc:
-        print(f"halfcar-opt: error: {exc}", file=sys.stderr)
-        return 2
-    from . import app  # heavy imports (CasADi, matplotlib) only after the config is good
-    from .sweep import SweepError
+    args = vars(_parser().parse_args(argv))
+    from . import interrupt
 
+    interrupt.install()  # SIGINT and SIGTERM: one KeyboardInterrupt, exit 130
+    command, path = args.pop("command"), args.pop("config")
     try:
-        return app.COMMANDS[args.command](cfg, args.out, quiet=args.quiet,
-                                          csv_every=max(1, args.csv_every),
-                                          workers=args.workers, dask=args.dask,
-                                          resume=args.resume)
-    except ConfigError as exc:  # found while building (e.g. a malformed road table)
+        cfg = load_config(path)
+        from . import app  # heavy imports (CasADi) only after the config is good
+
+        commands = {"run": app.run, "simulate": app.simulate, "pareto": app.pareto}
+        return commands[command](cfg, args.pop("out"), **args)
+    except ConfigError as exc:  # the config, an option, the output folder
         print(f"halfcar-opt: error: {exc}", file=sys.stderr)
         return 2
-    except SweepError as exc:
-        print(f"halfcar-opt: error: {exc}", file=sys.stderr)
-        return 1
     except KeyboardInterrupt:
         print("halfcar-opt: interrupted; finished bundles are intact (a sweep continues "
               "with --resume)", file=sys.stderr)
         return 130
+    except SweepError as exc:
+        print(f"halfcar-opt: error: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

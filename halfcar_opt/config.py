@@ -204,7 +204,7 @@ def _validate_vehicle(v: VehicleConfig, model: str) -> None:
                 raise ConfigError(f"vehicle.{key}", "missing required key for model tyre")
 
 
-def _validate_optimize(o: OptimizeConfig, v: VehicleConfig) -> OptimizeConfig:
+def _validate_optimize(o: OptimizeConfig, v: VehicleConfig, merge: bool) -> OptimizeConfig:
     for k, w in o.weights.items():
         _choice(k, OBJECTIVE_METRICS, "optimize.weights")
         if w < 0:
@@ -218,7 +218,7 @@ def _validate_optimize(o: OptimizeConfig, v: VehicleConfig) -> OptimizeConfig:
             raise ConfigError(f"optimize.bounds.{k}", f"need 0 < lower < upper, got [{lo:g}, "
                               f"{hi:g}]")
         bounds[k] = (lo, hi)
-    cons = _default_constraints()
+    cons = _default_constraints() if merge else {}
     for k, lim in o.constraints.items():
         _choice(k, tuple(METRICS), "optimize.constraints")
         if lim is None:
@@ -254,7 +254,8 @@ def _validate_pareto(p: ParetoConfig) -> None:
                           f"{', '.join(p.objectives)}, got {', '.join(p.reference) or 'none'}")
 
 
-def config_from_dict(data: Any, base: Path | None = None, name: str = "study") -> Config:
+def config_from_dict(data: Any, base: Path | None = None, name: str = "study",
+                     resolved: bool = False) -> Config:
     """Validate a parsed YAML document and return the resolved :class:`Config`.
 
     Parameters
@@ -265,12 +266,18 @@ def config_from_dict(data: Any, base: Path | None = None, name: str = "study") -
         Folder that relative file paths (``road.file``) are taken from.
     name : str
         Study name used when the document has no ``name`` key.
+    resolved : bool
+        The document is an already resolved config (:func:`config_to_dict`): its
+        constraints are the whole set, not merged onto the defaults.
 
     Raises
     ------
     ConfigError
         On the first bad value, naming its key path.
     """
+    if data is None:
+        raise ConfigError("<top>", "the config is empty; it needs at least vehicle, road "
+                          "and scenario")
     if isinstance(data, dict) and "name" not in data:
         data = {**data, "name": name}
     cfg: Config = build(Config, data, "")
@@ -282,7 +289,7 @@ def config_from_dict(data: Any, base: Path | None = None, name: str = "study") -
     if cfg.scenario.dt > cfg.scenario.T:
         raise ConfigError("scenario.dt", f"step {cfg.scenario.dt:g} s exceeds the horizon "
                           f"T = {cfg.scenario.T:g} s")
-    opt = _validate_optimize(cfg.optimize, cfg.vehicle)
+    opt = _validate_optimize(cfg.optimize, cfg.vehicle, merge=not resolved)
     for k, val in cfg.vehicle.design.items():
         lo, hi = opt.bounds[k]
         if not lo <= val <= hi and cfg.optimize.start is None:
@@ -326,7 +333,24 @@ def load_config(path: str | Path) -> Config:
         line = f" at line {where.line + 1}" if where is not None else ""
         raise ConfigError(str(path), f"invalid YAML{line}: "
                           f"{getattr(exc, 'problem', None) or exc}") from None
+    if data is None:
+        raise ConfigError(str(path), "the file is empty (or only comments); a config needs "
+                          "at least vehicle, road and scenario")
     return config_from_dict(data, base=path.parent, name=path.stem)
+
+
+def validate(cfg: Config) -> Config:
+    """Check a :class:`Config` made in Python (say by ``dataclasses.replace``) exactly as
+    a loaded file is checked, and return it resolved.
+
+    Raises
+    ------
+    ConfigError
+        On the first bad value, naming its key path (``vehicle.mass: must be > 0``).
+    """
+    if not isinstance(cfg, Config):
+        raise ConfigError("<top>", f"expected a Config, got {type(cfg).__name__}")
+    return config_from_dict(config_to_dict(cfg), name=cfg.name, resolved=True)
 
 
 def config_to_dict(cfg: Any) -> Any:

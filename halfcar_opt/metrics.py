@@ -130,6 +130,20 @@ def metrics_from_samples(q: np.ndarray, s_samples: np.ndarray, design_values: np
     return out
 
 
+def objective_coefficients(weights: dict[str, float], norm: dict[str, float]
+                           ) -> dict[str, float]:
+    """The objective as a linear form in the metrics: ``J = sum_i c_i f_i``,
+    ``c_i = w_i / f_i(p0)`` (MODEL.md), for the metrics with a non-zero weight."""
+    return {k: w / norm[k] for k, w in weights.items() if w}
+
+
+def objective_value(metrics: dict[str, float], weights: dict[str, float],
+                    norm: dict[str, float]) -> float:
+    """``J = sum_i w_i f_i / f_i(p0)``: the one formula of the objective (the NLP uses
+    the same :func:`objective_coefficients`). At ``p0`` itself ``J = sum_i w_i``."""
+    return float(sum(c * metrics[k] for k, c in objective_coefficients(weights, norm).items()))
+
+
 def static_loads(model: HalfCarModel) -> dict[str, float]:
     """Static axle loads (N): sprung weight per axle and total tyre load per axle.
 
@@ -149,10 +163,7 @@ def modal_analysis(model: HalfCarModel, p: np.ndarray) -> dict[str, dict[str, fl
     front or rear wheel hop). Overdamped (real) modes are reported with ``f = 0``.
     """
     v = model.vehicle
-    x = ca.SX.sym("x", model.nx)
-    A_fun = ca.Function("A", [x], [ca.jacobian(model.ode(x, p, np.zeros(5)), x)])
-    A = np.array(A_fun(np.zeros(model.nx)))
-    lam, vec = np.linalg.eig(A)
+    lam, vec = np.linalg.eig(model.state_matrix(p))
     inertia = [v.mass, v.Iyy] + ([2 * v.muf, 2 * v.mur] if model.kind == "tyre" else [])
     names = ["bounce", "pitch", "wheel_hop_front", "wheel_hop_rear"]
     modes: dict[str, dict[str, float]] = {}

@@ -26,30 +26,46 @@ class MetricInfo:
         One line for tables and the README.
     objective : bool
         Whether the metric may be minimised (it is a "smaller is better" quantity).
+    label : str
+        Short name for axis labels ("body acceleration RMS").
     """
 
     unit: str
     description: str
     objective: bool = True
+    label: str = ""
+
+    def axis(self, name: str) -> str:
+        """An axis label with name and unit: ``body acceleration RMS a_rms [m/s^2]``."""
+        return f"{self.label or self.description} {name} [{self.unit}]"
 
 
 #: Every metric the package computes, by its result-file name.
 METRICS: dict[str, MetricInfo] = {
-    "a_rms": MetricInfo("m/s^2", "RMS body heave acceleration at the CG (comfort)"),
-    "l_rms": MetricInfo("-", "RMS dynamic tyre load / static load, mean of axles (handling)"),
-    "d_max": MetricInfo("m", "peak suspension deflection, both axles"),
-    "rms_thetadd": MetricInfo("rad/s^2", "RMS body pitch acceleration"),
-    "rms_defl": MetricInfo("m", "RMS suspension deflection, mean of axles"),
-    "peak_zdd": MetricInfo("m/s^2", "peak |body heave acceleration|"),
-    "peak_thetadd": MetricInfo("rad/s^2", "peak |body pitch acceleration|"),
+    "a_rms": MetricInfo("m/s^2", "RMS body heave acceleration at the CG (comfort)",
+                        label="body acceleration RMS"),
+    "l_rms": MetricInfo("-", "RMS dynamic tyre load / static load, mean of axles (handling)",
+                        label="dyn. tyre load RMS / static"),
+    "d_max": MetricInfo("m", "peak suspension deflection, both axles",
+                        label="peak suspension deflection"),
+    "rms_thetadd": MetricInfo("rad/s^2", "RMS body pitch acceleration",
+                              label="pitch acceleration RMS"),
+    "rms_defl": MetricInfo("m", "RMS suspension deflection, mean of axles",
+                           label="suspension deflection RMS"),
+    "peak_zdd": MetricInfo("m/s^2", "peak |body heave acceleration|",
+                           label="peak body acceleration"),
+    "peak_thetadd": MetricInfo("rad/s^2", "peak |body pitch acceleration|",
+                               label="peak pitch acceleration"),
     "min_tyre_load": MetricInfo("N", "smallest total tyre load of an axle (< 0: lift-off)",
-                                objective=False),
-    "static_defl_f": MetricInfo("m", "static front spring deflection W_f / (2 Kf)"),
-    "static_defl_r": MetricInfo("m", "static rear spring deflection W_r / (2 Kr)"),
+                                objective=False, label="smallest axle tyre load"),
+    "static_defl_f": MetricInfo("m", "static front spring deflection W_f / (2 Kf)",
+                                label="static deflection front"),
+    "static_defl_r": MetricInfo("m", "static rear spring deflection W_r / (2 Kr)",
+                                label="static deflection rear"),
     "f_bounce": MetricInfo("Hz", "body bounce natural frequency (undamped, ride rates)",
-                           objective=False),
+                           objective=False, label="bounce frequency"),
     "f_pitch": MetricInfo("Hz", "body pitch natural frequency (undamped, ride rates)",
-                          objective=False),
+                          objective=False, label="pitch frequency"),
 }
 
 #: Metrics that are a maximum of |signal| over time (limited from above only) and the

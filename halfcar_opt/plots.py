@@ -1,8 +1,13 @@
-"""Every figure of the package. Agg backend; each function returns its figure.
+"""Every figure of the package; each function returns a :class:`matplotlib.figure.Figure`.
 
-Figures take the time-series columns of :meth:`halfcar_opt.study.Study.timeseries`
-(``{name: (unit, values)}``) or plain arrays, never solver objects, so they can also be
-redrawn from a bundle's CSV files. Library code never calls ``plt.show()``.
+Figures are built on matplotlib's object API (``Figure``, no ``pyplot``): no backend is
+selected and no global state is touched, so importing this module changes nothing for
+its importer, and figures can be drawn from threads. They take the time-series columns
+of :meth:`halfcar_opt.study.Study.timeseries` (``{name: (unit, values)}``) or plain arrays,
+never solver objects, so they can be redrawn from a bundle's CSV files.
+
+Every figure says what it shows without the code: names with units, limits and static
+levels drawn and in the legend, and a title naming the study and the design.
 """
 
 from __future__ import annotations
@@ -10,177 +15,236 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
+from .names import DESIGN_NAMES, DESIGN_UNITS, METRICS
+
 Columns = dict[str, tuple[str, np.ndarray]]
 STYLE = {"baseline": {"color": "0.45", "lw": 1.2}, "optimum": {"color": "C3", "lw": 1.4}}
+LIMIT = {"color": "k", "ls": ":", "lw": 1.0}
+STATIC = {"color": "C2", "ls": "--", "lw": 1.0}
+LIFTOFF = {"color": "C4", "ls": "-.", "lw": 1.0}
 
 
 def save(fig: Figure, path: Path) -> Path:
-    """Save a figure as PNG (120 dpi) and close it."""
+    """Save a figure as PNG (120 dpi); the figure is garbage once unreferenced."""
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 
-def _panel(ax, runs: dict[str, Columns], name: str, label: str, scale: float = 1.0,
-           unit: str | None = None) -> None:
+def design_label(design: dict[str, float]) -> str:
+    """``Kf 36400 N/m, Kr 27300 N/m, Cf 3250 N s/m, Cr 2600 N s/m`` (per corner)."""
+    return ", ".join(f"{k} {design[k]:.5g} {DESIGN_UNITS[k]}" for k in DESIGN_NAMES)
+
+
+def metric_axis(name: str) -> str:
+    """Axis label of a metric: description, name and unit."""
+    return METRICS[name].axis(name) if name in METRICS else name
+
+
+def _figure(rows: int, title: str, subtitle: str = "", height: float = 2.4) -> tuple:
+    fig = Figure(figsize=(8, height * rows + 0.9), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(rows, 1, sharex=True))
+    fig.suptitle(title + (f"\n{subtitle}" if subtitle else ""), fontsize=10)
+    return fig, axes
+
+
+def _series(ax, runs: dict[str, Columns], name: str, scale: float = 1.0,
+            offset: float = 0.0) -> None:
     for run, cols in runs.items():
-        style = STYLE.get(run, {})
-        ax.plot(cols["t"][1], cols[name][1] * scale, label=run if len(runs) > 1 else None,
-                **style)
-    ax.set_ylabel(f"{label} [{unit or next(iter(runs.values()))[name][0]}]")
-    ax.grid(alpha=0.3)
-    if len(runs) > 1:
+        ax.plot(cols["t"][1], (offset + cols[name][1]) * scale, label=run,
+                **STYLE.get(run, {}))
+
+
+def _limit_lines(ax, values: Sequence[float], label: str, style: dict) -> None:
+    """Horizontal lines at ``values``, in the legend; a line far outside the data's range
+    is not drawn (it would squash a small response) but named in the legend."""
+    lo, hi = ax.get_ylim()
+    span = hi - lo
+    shown = [v for v in values if lo - 2 * span <= v <= hi + 2 * span]
+    for i, v in enumerate(shown):
+        ax.axhline(v, label=label if i == 0 else None, **style)
+    if not shown:
+        ax.plot([], [], label=f"{label} (off scale)", **style)
+
+
+def _finish(axes, ylabels: Sequence[str]) -> None:
+    for ax, lab in zip(axes, ylabels, strict=True):
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
         ax.legend(loc="upper left", fontsize=8)
+    axes[-1].set_xlabel("time t [s]")
 
 
-def _figure(runs: dict[str, Columns], panels: Sequence[tuple], title: str) -> Figure:
-    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.4 * len(panels) + 0.6),
-                             sharex=True, layout="constrained")
-    for ax, panel in zip(np.atleast_1d(axes), panels, strict=True):
-        _panel(ax, runs, *panel)
-    np.atleast_1d(axes)[-1].set_xlabel("time [s]")
-    fig.suptitle(title)
-    return fig
-
-
-def inputs(cols: Columns) -> Figure:
-    """Road height under each wheel and the pitch moment (paper Figs. 4-5)."""
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.4), sharex=True, layout="constrained")
+def inputs(cols: Columns, title: str = "") -> Figure:
+    """Road height under each axle and the pitch moment (paper Figs. 4-5)."""
+    fig, (a1, a2) = _figure(2, "Inputs: road profile under each axle and pitch moment", title)
     t = cols["t"][1]
-    a1.plot(t, cols["h_f"][1] * 1e3, label="front wheel")
-    a1.plot(t, cols["h_r"][1] * 1e3, "--", label="rear wheel")
-    a1.set_ylabel("road height [mm]")
-    a1.legend(fontsize=8)
-    a2.plot(t, cols["M"][1], color="C2")
-    a2.set_ylabel("pitch moment [N m]")
-    a2.set_xlabel("time [s]")
-    for a in (a1, a2):
-        a.grid(alpha=0.3)
-    fig.suptitle("Inputs: road profile and pitch moment")
+    a1.plot(t, cols["h_f"][1] * 1e3, label="front axle h_f")
+    a1.plot(t, cols["h_r"][1] * 1e3, "--", label="rear axle h_r")
+    a2.plot(t, cols["M"][1], color="C2", label="pitch moment M (+ nose down)")
+    _finish((a1, a2), ("road height [mm]", "pitch moment M [N m]"))
     return fig
 
 
-def wheel_forces(runs: dict[str, Columns]) -> Figure:
-    """Dynamic wheel reaction forces, front and rear (paper Figs. 7-8)."""
-    return _figure(runs, [("T_f", "front wheel force", 1e-3, "kN"),
-                          ("T_r", "rear wheel force", 1e-3, "kN")],
-                   "Dynamic wheel reaction force (road on wheel, from static)")
+def wheel_forces(runs: dict[str, Columns], static: tuple[float, float], title: str = ""
+                 ) -> Figure:
+    """Total tyre load of each axle (both tyres): static load plus the dynamic load
+    (paper Figs. 7-8 show the dynamic part). Below zero the axle has left the road."""
+    fig, axes = _figure(2, "Tyre load of each axle (both tyres, road on wheels)", title)
+    for ax, side, W in zip(axes, ("f", "r"), static, strict=True):
+        _series(ax, runs, f"T_{side}", 1e-3, offset=W)
+        _limit_lines(ax, [W * 1e-3], f"static load {W * 1e-3:.2f} kN", STATIC)
+        _limit_lines(ax, [0.0], "lift-off (load 0)", LIFTOFF)
+    _finish(axes, ("front axle load [kN]", "rear axle load [kN]"))
+    return fig
 
 
-def body_rates(runs: dict[str, Columns]) -> Figure:
+def body_rates(runs: dict[str, Columns], title: str = "") -> Figure:
     """Bounce rate and pitch rate of the body (paper Figs. 10-11)."""
-    return _figure(runs, [("zd", "bounce rate"), ("thetad", "pitch rate")],
-                   "Body bounce rate and pitch rate (pitch positive nose down)")
-
-
-def deflections(runs: dict[str, Columns], limit: float | None = None) -> Figure:
-    """Suspension deflection at each axle, with the deflection limit if any."""
-    fig = _figure(runs, [("d_f", "front deflection", 1e3, "mm"),
-                         ("d_r", "rear deflection", 1e3, "mm")],
-                  "Suspension deflection (wheel minus body point, + = compression)")
-    if limit is not None:
-        for ax in fig.axes:
-            for s in (1, -1):
-                ax.axhline(s * limit * 1e3, color="k", ls=":", lw=0.8)
+    fig, axes = _figure(2, "Body bounce rate and pitch rate (pitch + nose down)", title)
+    _series(axes[0], runs, "zd")
+    _series(axes[1], runs, "thetad")
+    _finish(axes, ("bounce rate zd [m/s]", "pitch rate thetad [rad/s]"))
     return fig
 
 
-def body_acceleration(runs: dict[str, Columns]) -> Figure:
+def deflections(runs: dict[str, Columns], limit: float | None = None, title: str = ""
+                ) -> Figure:
+    """Suspension deflection at each axle, with the deflection limit if any."""
+    fig, axes = _figure(2, "Suspension deflection (wheel minus body point, + compression)",
+                        title)
+    for ax, side in zip(axes, ("f", "r"), strict=True):
+        _series(ax, runs, f"d_{side}", 1e3)
+        if limit is not None:
+            _limit_lines(ax, [limit * 1e3, -limit * 1e3], f"limit d_max <= {limit * 1e3:g} mm",
+                         LIMIT)
+    _finish(axes, ("front deflection d_f [mm]", "rear deflection d_r [mm]"))
+    return fig
+
+
+def body_acceleration(runs: dict[str, Columns], title: str = "") -> Figure:
     """Body heave and pitch acceleration."""
-    return _figure(runs, [("zdd", "heave acceleration"), ("thetadd", "pitch acceleration")],
-                   "Body accelerations")
+    fig, axes = _figure(2, "Body accelerations", title)
+    _series(axes[0], runs, "zdd")
+    _series(axes[1], runs, "thetadd")
+    _finish(axes, ("heave acceleration zdd [m/s^2]", "pitch acceleration thetadd [rad/s^2]"))
+    return fig
 
 
 def zoom(fig: Figure, t0: float, t1: float) -> Figure:
-    """Limit every axis of a time-history figure to ``[t0, t1]`` s."""
+    """Limit every axis of a time-history figure to ``[t0, t1]`` s, rescaling y to the
+    data in view (the limit lines keep their place)."""
     for ax in fig.axes:
         ax.set_xlim(t0, t1)
-        ax.relim(visible_only=True)
+        ys = [ln.get_ydata()[(ln.get_xdata() >= t0) & (ln.get_xdata() <= t1)]
+              for ln in ax.get_lines() if len(ln.get_xdata()) > 2]
+        ys = [y for y in ys if len(y)]
+        if ys:
+            lo, hi = min(map(np.min, ys)), max(map(np.max, ys))
+            pad = 0.08 * (hi - lo or 1.0)
+            ax.set_ylim(lo - pad, hi + pad)
+    fig.suptitle(fig.get_suptitle() + f" (zoom {t0:g}-{t1:g} s)", fontsize=10)
     return fig
 
 
-def convergence(history: dict[str, Sequence[float]]) -> Figure:
+def convergence(history: dict[str, Sequence[float]], title: str = "") -> Figure:
     """Objective and constraint violation per IPOPT iteration."""
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True, layout="constrained")
+    fig, (a1, a2) = _figure(2, "IPOPT convergence", title, height=2.2)
     it = np.arange(len(history["obj"]))
-    a1.plot(it, history["obj"], "o-", ms=3)
-    a1.set_ylabel("objective J")
-    a2.semilogy(it, np.maximum(history["inf_pr"], 1e-16), "o-", ms=3, label="primal inf.")
-    a2.semilogy(it, np.maximum(history["inf_du"], 1e-16), "s-", ms=3, label="dual inf.")
-    a2.set_ylabel("infeasibility")
+    a1.plot(it, history["obj"], "o-", ms=3, label="objective J")
+    a2.semilogy(it, np.maximum(history["inf_pr"], 1e-16), "o-", ms=3,
+                label="primal infeasibility")
+    a2.semilogy(it, np.maximum(history["inf_du"], 1e-16), "s-", ms=3, label="dual infeasibility")
+    _finish((a1, a2), ("objective J [-]", "infeasibility [-]"))
     a2.set_xlabel("IPOPT iteration")
-    a2.legend(fontsize=8)
-    for a in (a1, a2):
-        a.grid(alpha=0.3)
-    fig.suptitle("IPOPT convergence")
     return fig
-
-
-def _label(name: str, units: dict[str, str]) -> str:
-    return f"{name} [{units.get(name, '-')}]"
 
 
 def pareto_pair(F_all: np.ndarray, F_front: np.ndarray, names: Sequence[str], i: int, j: int,
-                baseline: np.ndarray, knee: int, units: dict[str, str]) -> Figure:
-    """One pair of objectives: every solved point, the front, the baseline and the knee."""
-    fig, ax = plt.subplots(figsize=(6, 4.6), layout="constrained")
-    ax.plot(F_all[:, i], F_all[:, j], "o", color="0.75", ms=4, label="solved points")
-    order = np.argsort(F_front[:, i])
-    ax.plot(F_front[order, i], F_front[order, j], "o-" if F_front.shape[1] == 2 else "o",
-            color="C0", ms=5, lw=1, label="Pareto front")
-    ax.plot(baseline[i], baseline[j], "s", color="k", ms=8, label="vehicle's design")
+                baseline: np.ndarray, knee: int, title: str = "") -> Figure:
+    """One pair of objectives: the front (coloured by the third objective, if any), the
+    solved points off the front, the vehicle's design and the knee."""
+    fig = Figure(figsize=(6.4, 5.0), layout="constrained")
+    ax = fig.subplots()
+    third = [k for k in range(len(names)) if k not in (i, j)]
+    on = np.any(np.all(np.isclose(F_all[:, None, :], F_front[None, :, :], rtol=1e-9), axis=2),
+                axis=1)
+    if np.any(~on):
+        ax.plot(F_all[~on, i], F_all[~on, j], "o", mfc="none", color="0.55", ms=6,
+                label="solved, not on the front")
+    if third:
+        k = third[0]
+        sc = ax.scatter(F_front[:, i], F_front[:, j], c=F_front[:, k], cmap="viridis", s=30,
+                        zorder=3, label="Pareto front")
+        fig.colorbar(sc, ax=ax, label=metric_axis(names[k]))
+        note = (f"colour: {names[k]}; a point that looks beaten here is better in {names[k]}")
+    else:
+        order = np.argsort(F_front[:, i])
+        ax.plot(F_front[order, i], F_front[order, j], "o-", color="C0", ms=5, lw=1,
+                label="Pareto front")
+        note = ""
+    ax.plot(baseline[i], baseline[j], "s", color="k", ms=8, label="vehicle's own design")
     if knee >= 0:
-        ax.plot(F_front[knee, i], F_front[knee, j], "*", color="C3", ms=16, label="knee")
-    ax.set_xlabel(_label(names[i], units))
-    ax.set_ylabel(_label(names[j], units))
+        ax.plot(F_front[knee, i], F_front[knee, j], "*", color="C3", ms=16, zorder=4,
+                label="knee (balanced design)")
+    ax.set_xlabel(metric_axis(names[i]))
+    ax.set_ylabel(metric_axis(names[j]))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(f"Trade-off: {names[i]} vs {names[j]}")
+    ax.set_title(f"Trade-off {names[i]} vs {names[j]}" + (f" ({title})" if title else "")
+                 + (f"\n{note}" if note else ""), fontsize=9)
     return fig
 
 
-def pareto_3d(F_front: np.ndarray, names: Sequence[str], baseline: np.ndarray, knee: int,
-              units: dict[str, str]) -> Figure:
-    """A 3-D view of a three-objective front, coloured by the third objective."""
-    fig = plt.figure(figsize=(7, 6), layout="constrained")
-    ax = fig.add_subplot(projection="3d")
-    sc = ax.scatter(*F_front.T, c=F_front[:, 2], cmap="viridis", s=30, label="Pareto front")
-    ax.scatter(*baseline, color="k", marker="s", s=60, label="vehicle's design")
+def pareto_parallel(F_front: np.ndarray, names: Sequence[str], baseline: np.ndarray, knee: int,
+                    title: str = "") -> Figure:
+    """Parallel coordinates of the front: each objective scaled to [0, 1] over the front
+    (0 best), one line per design; the vehicle's design and the knee stand out."""
+    fig = Figure(figsize=(7, 4.6), layout="constrained")
+    ax = fig.subplots()
+    lo, hi = F_front.min(axis=0), F_front.max(axis=0)
+    span = np.where(hi > lo, hi - lo, 1.0)
+    x = np.arange(len(names))
+    for n, f in enumerate((F_front - lo) / span):
+        ax.plot(x, f, color="C0", alpha=0.45, lw=1, label="front points" if n == 0 else None)
+    ax.plot(x, (baseline - lo) / span, "s-", color="k", lw=1.6, label="vehicle's own design")
     if knee >= 0:
-        ax.scatter(*F_front[knee], color="C3", marker="*", s=250, label="knee")
-    for setter, n in zip((ax.set_xlabel, ax.set_ylabel, ax.set_zlabel), names, strict=True):
-        setter(_label(n, units))
-    fig.colorbar(sc, ax=ax, shrink=0.6, label=_label(names[2], units))
+        ax.plot(x, (F_front[knee] - lo) / span, "*-", color="C3", ms=12, lw=2,
+                label="knee (balanced design)")
+    ax.set_xticks(x, [f"{metric_axis(n)}\n{lo[k]:.4g} .. {hi[k]:.4g}"
+                      for k, n in enumerate(names)], fontsize=8)
+    ax.set_ylabel("scaled over the front: 0 best, 1 worst [-]")
+    ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title("Pareto front")
+    ax.set_title("Pareto front, parallel coordinates" + (f" ({title})" if title else ""),
+                 fontsize=10)
     return fig
 
 
 def pareto_designs(X: np.ndarray, F: np.ndarray, name: str, knee: int,
-                   units: dict[str, str]) -> Figure:
-    """How each design variable moves along the front (against the first objective)."""
-    labels = (("Kf", "N/m"), ("Kr", "N/m"), ("Cf", "N s/m"), ("Cr", "N s/m"))
-    fig, axes = plt.subplots(2, 2, figsize=(8, 6), sharex=True, layout="constrained")
+                   bounds: dict[str, tuple[float, float]], title: str = "") -> Figure:
+    """How each design variable moves along the front (against the first objective), with
+    the design box's bounds drawn."""
+    fig = Figure(figsize=(8, 6.2), layout="constrained")
+    axes = fig.subplots(2, 2, sharex=True)
     order = np.argsort(F[:, 0])
-    for k, (ax, (n, u)) in enumerate(zip(axes.ravel(), labels, strict=True)):
-        ax.plot(F[order, 0], X[order, k], "o-", ms=4)
+    for k, (ax, n) in enumerate(zip(axes.ravel(), DESIGN_NAMES, strict=True)):
+        ax.plot(F[order, 0], X[order, k], "o-", ms=4, label="front designs")
         if knee >= 0:
-            ax.plot(F[knee, 0], X[knee, k], "*", color="C3", ms=14)
-        ax.set_ylabel(f"{n} [{u}]")
-        ax.grid(alpha=0.3)
+            ax.plot(F[knee, 0], X[knee, k], "*", color="C3", ms=14, label="knee")
         # a variable held on a limit should read as constant, not as solver noise
         lo, hi = X[:, k].min(), X[:, k].max()
         pad = max(0.02 * abs(hi + lo) / 2, 0.05 * (hi - lo))
         ax.set_ylim(lo - pad, hi + pad)
+        _limit_lines(ax, bounds[n], f"bounds {bounds[n][0]:g} .. {bounds[n][1]:g}", LIMIT)
+        ax.set_ylabel(f"{n} [{DESIGN_UNITS[n]}]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
         ax.ticklabel_format(axis="y", useOffset=False, style="plain")
     for ax in axes[-1]:
-        ax.set_xlabel(_label(name, units))
-    fig.suptitle("Design along the front (per corner; * knee)")
+        ax.set_xlabel(metric_axis(name))
+    fig.suptitle("Design along the front (per corner)" + (f"\n{title}" if title else ""),
+                 fontsize=10)
     return fig

@@ -29,6 +29,7 @@ import casadi as ca
 import numpy as np
 
 from .integrate import Grid, Trajectory, rk4_step
+from .interrupt import solver_output
 from .metrics import (
     CONTINUOUS,
     DESIGN,
@@ -37,6 +38,7 @@ from .metrics import (
     RUNNING,
     SIGNAL_ROWS,
     design_metrics,
+    objective_coefficients,
     sample_signals,
 )
 from .names import DESIGN_NAMES
@@ -345,8 +347,8 @@ class DesignProblem:
             lo, hi = limits.get(self.metrics[i], (None, None))
             lbv.append(-np.inf if lo is None else lo)
             ubv.append(np.inf if hi is None else hi)
-        c = [weights.get(n, 0.0) / f_norm[n] if weights.get(n, 0.0) else 0.0
-             for n in self.metrics]
+        coef = objective_coefficients(weights, f_norm)
+        c = [coef.get(n, 0.0) for n in self.metrics]
         args = {"x0": w0, "p": c, "lbx": lbx.ravel(order="F"), "ubx": ubx.ravel(order="F"),
                 "lbg": np.concatenate([lbg.ravel(order="F"), lbv]),
                 "ubg": np.concatenate([ubg.ravel(order="F"), ubv])}
@@ -357,7 +359,8 @@ class DesignProblem:
                 self._warm_solver = self._make_solver({**WARM_IPOPT, **self._ipopt})
             solver = self._warm_solver
         t0 = time.perf_counter()
-        res = solver(**args)
+        with solver_output():  # an interrupt inside IPOPT is raised, not a failed solve
+            res = solver(**args)
         solve_s = time.perf_counter() - t0
         return self._solution(solver, res, args, solve_s)
 

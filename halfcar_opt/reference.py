@@ -4,7 +4,7 @@ the inputs are not smooth.
 
 It shares no code with the CasADi model, road or integrator (only the validated config),
 so the tests and benchmarks use it as the accurate judge of our RK4 results. Needs
-scipy (the ``test`` extra). Supports the circular hump and the step roads.
+scipy (the ``test`` extra). Supports the circular and cosine humps and the step roads.
 """
 
 from __future__ import annotations
@@ -26,6 +26,14 @@ def hump(s, piece, Lh, H):
         return 0.0 * s, 0.0 * s
     r = np.sqrt(np.maximum(R**2 - (s - Lh / 2) ** 2, 0.0))
     return r - (R - H), -(s - Lh / 2) / r
+
+
+def cosine(s, piece, Lh, H):
+    """Cosine hump ``H/2 (1 - cos(2 pi s / Lh))`` height and slope; piece 1 is the hump."""
+    if piece != 1:
+        return 0.0 * s, 0.0 * s
+    w = 2 * np.pi / Lh
+    return H / 2 * (1 - np.cos(w * s)), H / 2 * w * np.sin(w * s)
 
 
 def ramp_step(s, piece, Hs, ramp):
@@ -55,6 +63,9 @@ class Reference:
         if r["kind"] == "circular_hump":
             self.breaks = [0.0, r["length"]]
             self.prof = lambda s, k: hump(s, k, r["length"], r["height"])
+        elif r["kind"] == "cosine_hump":
+            self.breaks = [0.0, r["length"]]
+            self.prof = lambda s, k: cosine(s, k, r["length"], r["height"])
         elif r["kind"] == "step":
             ramp = r["ramp"]
             self.breaks = [0.0, ramp]
@@ -118,19 +129,39 @@ class Reference:
         if self.kind == "tyre":
             d += [X[5], (f["Tf"] - f["Ff"]) / (2 * self.v["muf"]),
                   X[7], (f["Tr"] - f["Fr"]) / (2 * self.v["mur"])]
-        q = [f["zdd"] ** 2, ((f["Tf"] / self.Tsf) ** 2 + (f["Tr"] / self.Tsr) ** 2) / 2]
+        q = [f["zdd"] ** 2, ((f["Tf"] / self.Tsf) ** 2 + (f["Tr"] / self.Tsr) ** 2) / 2,
+             f["thdd"] ** 2, (f["df"] ** 2 + f["dr"] ** 2) / 2]
         return np.array(d + q)
 
-    def metrics(self, p, samples_per_s: int = 20000) -> dict[str, float]:
-        """``a_rms, l_rms, d_max, peak_zdd, min_tyre_load`` of design ``p = [Kf, Kr, Cf, Cr]``.
+    def design_metrics(self, p) -> dict[str, float]:
+        """Static deflections and the undamped body modes on the ride rates, from the
+        2x2 eigenproblem in plain numpy (the bounce mode is the one whose shape is
+        mostly heave, judged by kinetic energy)."""
+        v = self.v
+        Kf, Kr = p[0], p[1]
+        if self.kind == "tyre":  # the spring in series with the tyre
+            Kf, Kr = Kf * v["kt"] / (Kf + v["kt"]), Kr * v["kt"] / (Kr + v["kt"])
+        K = 2 * np.array([[Kf + Kr, -Kf * v["Lf"] + Kr * v["Lr"]],
+                          [-Kf * v["Lf"] + Kr * v["Lr"], Kf * v["Lf"] ** 2 + Kr * v["Lr"] ** 2]])
+        M = np.diag([v["mass"], v["Iyy"]])
+        w2, vec = np.linalg.eig(np.linalg.solve(M, K))
+        energy = np.diag(M)[:, None] * np.abs(vec) ** 2
+        bounce = int(np.argmax(energy[0] / energy.sum(axis=0)))
+        f = np.sqrt(w2.real) / (2 * np.pi)
+        return {"static_defl_f": self.Wf / (2 * p[0]), "static_defl_r": self.Wr / (2 * p[1]),
+                "f_bounce": float(f[bounce]), "f_pitch": float(f[1 - bounce])}
 
-        Peaks are taken over a dense output sampled at ``samples_per_s`` and at both
-        one-sided limits of every kink.
+    def metrics(self, p, samples_per_s: int = 20000) -> dict[str, float]:
+        """Every metric the package reports, of design ``p = [Kf, Kr, Cf, Cr]``.
+
+        RMS values from quadratures integrated with the states; peaks and the smallest
+        tyre load over a dense output sampled at ``samples_per_s`` and at both one-sided
+        limits of every kink.
         """
         nx = 4 if self.kind == "rigid" else 8
-        X = np.zeros(nx + 2)
+        X = np.zeros(nx + 4)
         edges = [0.0, *self.kinks(), self.T]
-        d_max, peak_zdd, min_load = 0.0, 0.0, np.inf
+        d_max, peak_zdd, peak_thdd, min_load = 0.0, 0.0, 0.0, np.inf
         for a, b in itertools.pairwise(edges):
             tref = (a + b) / 2
             sol = solve_ivp(self.rhs, (a, b), X, method="DOP853", rtol=1e-11, atol=1e-13,
@@ -139,7 +170,10 @@ class Reference:
             f = self.forces(sol.sol(ts), ts, tref, p)
             d_max = max(d_max, np.abs(f["df"]).max(), np.abs(f["dr"]).max())
             peak_zdd = max(peak_zdd, np.abs(f["zdd"]).max())
+            peak_thdd = max(peak_thdd, np.abs(f["thdd"]).max())
             min_load = min(min_load, (self.Tsf + f["Tf"]).min(), (self.Tsr + f["Tr"]).min())
             X = sol.y[:, -1]
-        return {"a_rms": np.sqrt(X[nx] / self.T), "l_rms": np.sqrt(X[nx + 1] / self.T),
-                "d_max": d_max, "peak_zdd": peak_zdd, "min_tyre_load": min_load}
+        rms = {n: float(np.sqrt(X[nx + i] / self.T))
+               for i, n in enumerate(("a_rms", "l_rms", "rms_thetadd", "rms_defl"))}
+        return {**rms, "d_max": d_max, "peak_zdd": peak_zdd, "peak_thetadd": peak_thdd,
+                "min_tyre_load": min_load, **self.design_metrics(p)}

@@ -24,6 +24,7 @@ import yaml
 
 from . import __version__
 from .config import Config, config_to_dict
+from .schema import ConfigError
 
 
 def provenance(cfg: Config) -> dict[str, Any]:
@@ -85,20 +86,103 @@ def write_table(path: Path, rows: list[dict[str, Any]]) -> None:
         w.writerows([_plain(r) for r in rows])
 
 
+#: The file that marks a folder as a bundle this tool wrote, and lists what it wrote.
+MANIFEST = "manifest.json"
+TOOL = "halfcar-opt"
+
+
+class DestinationError(ConfigError):
+    """The output folder cannot be used: it is not ours, not writable, or inside a bundle."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__("--out", reason)
+
+
+def _listing(folder: Path) -> set[str]:
+    """Every file and folder below ``folder``, as POSIX paths relative to it."""
+    return {p.relative_to(folder).as_posix() for p in folder.rglob("*")}
+
+
+def read_manifest(folder: Path) -> dict | None:
+    """The manifest of a bundle of ours, or ``None`` if ``folder`` is not one."""
+    try:
+        data = json.loads((Path(folder) / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    ok = isinstance(data, dict) and data.get("tool") == TOOL and isinstance(data.get("files"),
+                                                                           list)
+    return data if ok else None
+
+
+def check_destination(dest: Path) -> Path:
+    """Refuse a bundle folder that this tool may not replace; return it resolved.
+
+    A bundle may be written where nothing is, over an empty folder, or over a bundle of
+    ours (its ``manifest.json``) that holds nothing but what the manifest lists. Anything
+    else (a file, a folder of the user's, a bundle with a file added to it, the working
+    folder, a folder inside another bundle) is refused, so no file of the user's is ever
+    replaced or deleted.
+
+    Raises
+    ------
+    DestinationError
+        With the reason, before any work is done.
+    """
+    dest = Path(dest).expanduser().resolve()
+    cwd = Path.cwd().resolve()
+    if dest == cwd or dest in cwd.parents:
+        raise DestinationError(f"{dest} is the working folder or holds it; name a folder "
+                               "inside it")
+    for up in dest.parents:
+        if read_manifest(up) is not None:
+            raise DestinationError(f"{dest} is inside the bundle {up}; bundles do not nest")
+    if dest.is_symlink() or (dest.exists() and not dest.is_dir()):
+        raise DestinationError(f"{dest} exists and is not a folder; it is left alone")
+    if dest.is_dir():
+        have = _listing(dest)
+        if have:
+            man = read_manifest(dest)
+            if man is None:
+                raise DestinationError(f"{dest} is not empty and is not a halfcar-opt bundle "
+                                       f"(no {MANIFEST}); it is left alone")
+            foreign = sorted(have - set(man["files"]) - {MANIFEST})
+            if foreign:
+                raise DestinationError(f"the bundle {dest} holds {foreign[0]!r}, which "
+                                       "halfcar-opt did not write; it is left alone")
+    parent = dest.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        probe = tempfile.mkdtemp(prefix=f".tmp-{dest.name}-", dir=parent)
+        os.rmdir(probe)
+    except OSError as exc:
+        raise DestinationError(f"cannot write in {parent}: {exc.strerror}") from None
+    return dest
+
+
+def _write_manifest(folder: Path, meta: dict[str, Any]) -> None:
+    files = sorted(_listing(folder))
+    plain = {k: v for k, v in meta.items() if not isinstance(v, dict | list)}  # no config
+    write_json(folder / MANIFEST, {"tool": TOOL, **plain, "files": files})
+
+
 @contextmanager
-def bundle(dest: Path) -> Iterator[Path]:
+def bundle(dest: Path, meta: dict[str, Any] | None = None) -> Iterator[Path]:
     """Yield a temporary folder to fill; on success it replaces ``dest`` whole.
 
+    ``dest`` is checked first (:func:`check_destination`). The filled folder gets a
+    ``manifest.json`` (``meta`` plus the list of its files) and is swapped into place
+    with two renames, so ``dest`` is at every moment either the old bundle or the new one.
     On any exception the temporary folder is removed and ``dest`` is left as it was.
     """
-    dest = Path(dest)
-    dest.parent.mkdir(parents=True, exist_ok=True)
+    dest = check_destination(dest)
     tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{dest.name}-", dir=dest.parent))
     umask = os.umask(0)
     os.umask(umask)
     tmp.chmod(0o777 & ~umask)  # mkdtemp makes it private; a bundle is an ordinary folder
     try:
         yield tmp
+        _write_manifest(tmp, meta or {})
+        check_destination(dest)  # still ours (nobody wrote into it while we computed)?
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -106,11 +190,12 @@ def bundle(dest: Path) -> Iterator[Path]:
     if dest.exists():
         os.replace(dest, old)
     os.replace(tmp, dest)  # the swap: dest is either the old or the new bundle
-    shutil.rmtree(old, ignore_errors=True)
+    shutil.rmtree(old, ignore_errors=True)  # checked above: only files we wrote
 
 
-def write_bundle(dest: Path, fill: Callable[[Path], None]) -> Path:
-    """Run ``fill(folder)`` inside :func:`bundle` and return ``dest``."""
-    with bundle(dest) as tmp:
+def write_bundle(dest: Path, fill: Callable[[Path], None],
+                 meta: dict[str, Any] | None = None) -> Path:
+    """Run ``fill(folder)`` inside :func:`bundle` and return the (resolved) ``dest``."""
+    with bundle(dest, meta) as tmp:
         fill(tmp)
-    return dest
+    return Path(dest).resolve()

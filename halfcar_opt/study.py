@@ -10,9 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import Config
+from .checks import box_corners, check_horizon, check_step
+from .config import Config, validate
 from .integrate import Grid, Simulator, Trajectory, make_grid
-from .metrics import metrics_from_samples, modal_analysis, static_loads
+from .metrics import metrics_from_samples, modal_analysis, objective_value, static_loads
 from .names import DESIGN_NAMES
 from .problem import DesignProblem, Solution
 from .road import RoadInput, road_input
@@ -66,12 +67,19 @@ class Study:
     """
 
     def __init__(self, cfg: Config, threads: int | None = None) -> None:
+        cfg = validate(cfg)  # a Config made in Python is checked like a loaded file
         self.cfg, self.threads = cfg, threads
         self.model: HalfCarModel = build_model(cfg.vehicle, cfg.model)
         self.road: RoadInput = road_input(cfg)
         self.grid: Grid = make_grid(self.road, cfg.scenario.T, cfg.scenario.dt)
+        p0 = design_vector(cfg.vehicle.design)
+        #: Physics warnings about the scenario (coarse step, unsettled horizon), one line each.
+        self.warnings: list[str] = check_horizon(self.model, self.road, cfg.scenario.T, p0)
+        self.warnings += check_step(self.model, cfg.scenario.dt, float(self.grid.h.max()),
+                                    [p0], "the vehicle's design")
         self.simulator = Simulator(self.model, self.grid)
         self._problem: DesignProblem | None = None
+        self._box_checked = False
 
     @property
     def used_metrics(self) -> tuple[str, ...]:
@@ -90,6 +98,12 @@ class Study:
         problem has rebuilds it.
         """
         names = tuple(dict.fromkeys(self.used_metrics + tuple(extra_metrics)))
+        if not self._box_checked:  # the optimiser may visit the whole box (start included)
+            self.warnings += check_step(
+                self.model, self.cfg.scenario.dt, float(self.grid.h.max()),
+                box_corners(self.cfg.optimize.bounds, DESIGN_NAMES),
+                "the design box (optimize.bounds)")
+            self._box_checked = True
         if self._problem is None or not set(names) <= set(self._problem.metrics):
             p0 = design_vector(self.cfg.vehicle.design)
             self._problem = DesignProblem(self.model, self.grid, self.cfg.scenario.T, names,
@@ -130,7 +144,7 @@ class Study:
                   weights: dict[str, float] | None = None) -> float:
         """``J = sum_i w_i f_i / f_i(baseline)`` from metric values."""
         weights = self.cfg.optimize.weights if weights is None else weights
-        return float(sum(w * metrics[k] / baseline[k] for k, w in weights.items() if w))
+        return objective_value(metrics, weights, baseline)
 
     def metrics(self, p: np.ndarray) -> dict[str, float]:
         """All metrics of design ``p`` by forward simulation (cheap: no modal analysis)."""

@@ -22,15 +22,14 @@ from typing import Any
 
 import numpy as np
 
-from .config import Config, config_to_dict
+from .config import Config, ConfigError, config_to_dict
+from .errors import SweepError
+from .interrupt import worker_init
+from .metrics import objective_value
 from .pareto import PointSpec, anchor_specs, sweep_specs, utopia_nadir
 from .study import Evaluation, Study, design_vector
 
 BLAS_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-class SweepError(RuntimeError):
-    """A sweep cannot go on (an anchor failed, or the journal is from another sweep)."""
 
 
 # ----------------------------------------------------------------------------- one point
@@ -105,19 +104,24 @@ class _Serial:
     def wait_first(self, pending):
         return set(pending)
 
-    def close(self) -> None:
+    def close(self, abort: bool = False) -> None:
         pass
 
 
 class _Pool:
-    """Worker processes (spawned, BLAS pinned to one thread each)."""
+    """Worker processes (spawned, BLAS pinned to one thread each).
+
+    Workers ignore SIGINT and exit when this process dies (:func:`worker_init`); on an
+    interrupt :meth:`close` terminates them rather than letting them finish their solve.
+    """
 
     def __init__(self, workers: int) -> None:
         saved = {k: os.environ.get(k) for k in BLAS_ENV}
         os.environ.update(dict.fromkeys(BLAS_ENV, "1"))  # inherited by the spawned workers
         try:
-            self.pool = cf.ProcessPoolExecutor(workers,
-                                               mp_context=multiprocessing.get_context("spawn"))
+            self.pool = cf.ProcessPoolExecutor(
+                workers, mp_context=multiprocessing.get_context("spawn"),
+                initializer=worker_init, initargs=(os.getpid(),))
         finally:
             for k, v in saved.items():
                 if v is None:
@@ -131,8 +135,12 @@ class _Pool:
     def wait_first(self, pending):
         return cf.wait(pending, return_when=cf.FIRST_COMPLETED).done
 
-    def close(self) -> None:
-        self.pool.shutdown(wait=False, cancel_futures=True)
+    def close(self, abort: bool = False) -> None:
+        if abort:
+            # the executor has no public "stop now"; its process table is the only handle
+            for proc in list(getattr(self.pool, "_processes", {}).values()):
+                proc.terminate()
+        self.pool.shutdown(wait=True, cancel_futures=True)
 
 
 class _Dask:
@@ -160,7 +168,8 @@ class _Dask:
     def wait_first(self, pending):
         return self._d.wait(list(pending), return_when="FIRST_COMPLETED").done
 
-    def close(self) -> None:
+    def close(self, abort: bool = False) -> None:
+        # a local cluster's workers go with it; a remote scheduler keeps its own
         self.client.close()
         if self.cluster is not None:
             self.cluster.close()
@@ -170,20 +179,25 @@ class _Dask:
 class Journal:
     """One JSON line per finished point, flushed and synced at once.
 
-    The first line names the sweep (:func:`config_key`); a resumed sweep refuses a
-    journal of another one. A line cut short by a kill is ignored.
+    The first line names the tool and the sweep (:func:`config_key`); a resumed sweep
+    refuses a journal of another one, and a file at the journal's path that is not a
+    journal of ours is never overwritten. A line cut short by a kill is ignored. Only
+    finished solves are written: an interrupted point is simply not there, and a resumed
+    run solves it.
     """
 
     def __init__(self, path: Path, key: str, resume: bool) -> None:
         self.path, self.key = Path(path), key
         self.records: dict[str, dict] = {}
-        if resume and self.path.exists():
-            lines = self.path.read_text(encoding="utf-8").splitlines()
-            head = json.loads(lines[0]) if lines else {}
+        head = self._head()
+        if self.path.exists() and head is None:
+            raise ConfigError("--out", f"{self.path} exists and is not a halfcar-opt sweep "
+                              "journal; it is left alone")
+        if resume and head is not None:
             if head.get("sweep") != key:
                 raise SweepError(f"{self.path} is the journal of another sweep (config "
                                  "changed); remove it or run without --resume")
-            for line in lines[1:]:
+            for line in self.path.read_text(encoding="utf-8").splitlines()[1:]:
                 try:
                     rec = json.loads(line)
                 except json.JSONDecodeError:
@@ -193,7 +207,15 @@ class Journal:
         else:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._fh = open(self.path, "w", encoding="utf-8")
-            self._write({"sweep": key})
+            self._write({"tool": "halfcar-opt", "sweep": key})
+
+    def _head(self) -> dict | None:
+        try:
+            with open(self.path, encoding="utf-8") as fh:
+                head = json.loads(fh.readline())
+        except (OSError, ValueError):
+            return None
+        return head if isinstance(head, dict) and "sweep" in head else None
 
     def _write(self, obj: dict) -> None:
         self._fh.write(json.dumps(obj) + "\n")
@@ -210,24 +232,38 @@ class Journal:
 
 # ----------------------------------------------------------------------------- progress
 class Progress:
-    """One status line on stderr: points done, failures, time left."""
+    """One status line on stderr: the phase, points done, failures, time elapsed and left.
 
-    def __init__(self, total: int, done: int, quiet: bool) -> None:
-        self.total, self.done, self.failed, self.quiet = total, done, 0, quiet
-        self.start, self.first = time.perf_counter(), done
-        self.tty = sys.stderr.isatty()
+    The elapsed time runs from the start of the sweep; the time left is for the current
+    phase, from the rate of the points solved in it (anchors start cold and take longer
+    than the warm-started points that follow, so no rate is carried across phases).
+    """
+
+    def __init__(self, quiet: bool) -> None:
+        self.quiet, self.tty = quiet, sys.stderr.isatty()
+        self.start = time.perf_counter()
+        self.name, self.total, self.done, self.failed = "", 0, 0, 0
+        self.solved, self.t_phase = 0, self.start
+
+    def phase(self, name: str, total: int, done: int) -> None:
+        """Start phase ``name`` of ``total`` points, ``done`` of them already journalled."""
+        self.name, self.total, self.done, self.failed = name, total, done, 0
+        self.solved, self.t_phase = 0, time.perf_counter()
+        if done and not self.quiet:
+            print(f"pareto {name}: {done}/{total} points from the journal", file=sys.stderr)
 
     def update(self, rec: dict) -> None:
         self.done += 1
+        self.solved += 1
         self.failed += not rec["success"]
         if self.quiet:
             return
-        el = time.perf_counter() - self.start
-        rate = el / max(self.done - self.first, 1)
-        left = rate * (self.total - self.done)
-        bar = "#" * int(20 * self.done / self.total)
-        line = (f"pareto [{bar:<20s}] {self.done}/{self.total} points, {self.failed} failed, "
-                f"{el:.0f} s elapsed, ~{left:.0f} s left")
+        now = time.perf_counter()
+        left = (now - self.t_phase) / self.solved * (self.total - self.done)
+        bar = "#" * int(20 * self.done / max(self.total, 1))
+        line = (f"pareto {self.name:7s} [{bar:<20s}] {self.done}/{self.total}, "
+                f"{self.failed} failed, {now - self.start:.0f} s elapsed"
+                + (f", ~{left:.0f} s left in this phase" if self.done < self.total else ""))
         print(("\r" + line) if self.tty else line, end="" if self.tty else "\n",
               file=sys.stderr, flush=True)
         if self.tty and self.done == self.total:
@@ -286,6 +322,8 @@ def run_sweep(cfg: Config, journal_path: Path, *, workers: int = 1, dask: str | 
     else:
         ex = _Serial()
     threads = None if (workers == 1 and not dask) else 1
+    prog = Progress(quiet)
+    aborted = True  # until the sweep ends normally: terminate the workers on the way out
     try:
         anchors = anchor_specs(objectives)
         # anchors are normalised by the vehicle's own metrics; the sweep by the front's range
@@ -293,7 +331,7 @@ def run_sweep(cfg: Config, journal_path: Path, *, workers: int = 1, dask: str | 
         f0 = base.metrics if base is not None else Study(cfg).metrics(
             design_vector(cfg.vehicle.design))
         norm0 = {k: f0[k] for k in objectives}
-        payload = _drive(ex, cfg, anchors, norm0, {}, journal, threads, quiet)
+        payload = _drive(ex, cfg, anchors, norm0, {}, journal, threads, prog, "anchors")
         a_recs = [journal.records[a.id] for a in anchors]
         bad = [r for r in a_recs if not r["success"]]
         if bad:
@@ -309,10 +347,11 @@ def run_sweep(cfg: Config, journal_path: Path, *, workers: int = 1, dask: str | 
         for s in specs[::-1]:  # reversed: the first spec of each chain wins
             a = _nearest_anchor(s, a_recs, objectives, span)
             heads[s.chain] = payload.get(a["id"]) or a["design"]
-        _drive(ex, cfg, specs, span, heads, journal, threads, quiet, warm_start)
+        _drive(ex, cfg, specs, span, heads, journal, threads, prog, "points", warm_start)
         _polish(ex, cfg, specs, span, journal, threads, quiet)
+        aborted = False
     finally:
-        ex.close()
+        ex.close(abort=aborted)
         journal.close()
     recs = [journal.records[s.id] for s in anchors + specs]
     return SweepResult(recs, [a.id for a in anchors], utopia, nadir, specs)
@@ -329,7 +368,7 @@ def _own_value(rec: dict, spec: PointSpec, norm: dict[str, float]) -> float:
     m = rec["metrics"]
     if not rec["success"] or any(m[k] > v * (1 + 1e-9) for k, v in spec.limits.items()):
         return np.inf
-    return sum(w * m[k] / norm[k] for k, w in spec.weights.items())
+    return objective_value(m, spec.weights, norm)
 
 
 def _polish(ex, cfg: Config, specs: list[PointSpec], norm: dict[str, float], journal: Journal,
@@ -355,12 +394,13 @@ def _polish(ex, cfg: Config, specs: list[PointSpec], norm: dict[str, float], jou
             new["polished_from"] = best
             journal.add(new)
             if not quiet:
-                print(f"pareto: {spec.id} re-solved from {best}: improved", file=sys.stderr)
+                print(f"pareto polish: {spec.id} re-solved from {best}: improved",
+                      file=sys.stderr)
 
 
 def _drive(ex, cfg: Config, specs: list[PointSpec], norm: dict[str, float],
            heads: dict[int, Any], journal: Journal, threads: int | None,
-           quiet: bool, warm_start: bool = True) -> dict[str, Any]:
+           prog: Progress, phase: str, warm_start: bool = True) -> dict[str, Any]:
     """Run ``specs`` chain by chain, in parallel across chains, journalling each point.
 
     Returns the warm-start data of the points solved here (not those of the journal).
@@ -380,7 +420,7 @@ def _drive(ex, cfg: Config, specs: list[PointSpec], norm: dict[str, float],
             if not warm_start:
                 warm[c] = None
     total = len(specs)
-    prog = Progress(total, total - sum(map(len, todo.values())), quiet)
+    prog.phase(phase, total, total - sum(map(len, todo.values())))
     pending: dict[Any, tuple[int, str]] = {}
     payload: dict[str, Any] = {}
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
 from .config import VehicleConfig
 
@@ -76,6 +77,13 @@ class HalfCarModel:
     def nx(self) -> int:
         """Number of states."""
         return len(self.state_names)
+
+    def state_matrix(self, p: np.ndarray) -> np.ndarray:
+        """``A = d xdot / d x`` of design ``p`` (the model is linear, so this is exact)."""
+        x = ca.SX.sym("x", self.nx)
+        A = ca.Function("A", [x], [ca.jacobian(self.ode(x, np.asarray(p, dtype=float),
+                                                        np.zeros(NU)), x)])
+        return np.array(A(np.zeros(self.nx)))
 
 
 def sprung_axle_weights(v: VehicleConfig) -> tuple[float, float]:

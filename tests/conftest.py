@@ -1,21 +1,12 @@
 from pathlib import Path
 
-import matplotlib
-import pytest
 import yaml
-
-matplotlib.use("Agg")
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIGS = REPO / "configs"
 
-
-@pytest.fixture(autouse=True)
-def _close_figures():
-    yield
-    import matplotlib.pyplot as plt
-
-    plt.close("all")
+# Figures are matplotlib.figure.Figure objects (no pyplot, no global figure registry):
+# nothing to select or close between tests.
 
 
 def config_dict(name: str) -> dict:

@@ -62,6 +62,15 @@ BAD = [
     ("optimize.constraints", {"d_max": {"max": 0.1, "maxx": 1}},
      "optimize.constraints.d_max.maxx: unknown key, expected one of min, max"),
     ("optimize.bounds", {"Kf": [40000, 80000]}, "vehicle.Kf: 36400 outside optimize.bounds.Kf"),
+    # physically impossible: RK4 cannot take the step (the 11.5 Hz wheel hop), or the
+    # horizon ends before the rear axle has crossed the hump (6.907 s)
+    ("scenario.dt", 0.05, "scenario.dt: 0.05 s is beyond RK4's stability limit for the "
+     "vehicle's design"),
+    ("scenario.dt", 0.02, "scenario.dt: 0.02 s is beyond RK4's stability limit for the "
+     "design box"),
+    ("scenario.T", 5.0, "scenario.T: the horizon 5 s ends before the last input event at "
+     "6.907 s"),
+    ("scenario.T", 6.1, "scenario.T: the horizon 6.1 s ends before the last input event"),
 ]
 
 
@@ -77,6 +86,22 @@ def test_bad_value_names_key_path_and_reason(tmp_path, capsys, path, value, mess
     assert err.startswith("halfcar-opt: error: " + message), err
     assert len(err.splitlines()) == 1
     assert not out.exists()
+
+
+def test_rigid_model_step_limit_names_the_largest_usable_step(tmp_path, capsys):
+    d = config_dict("avalon_paper")
+    d["scenario"]["dt"] = 0.3  # once "improved J by 94.7 %" on meaningless numbers
+    out = tmp_path / "out"
+    assert main([str(_write(tmp_path, d)), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "scenario.dt: 0.3 s is beyond RK4's stability limit" in err and "use dt <=" in err
+    assert not out.exists()
+
+
+def _write(tmp_path, d):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump(d))
+    return cfg
 
 
 def test_yaml_scientific_notation_is_a_number():

@@ -213,3 +213,32 @@ def test_tyre_load_floor_is_met_and_binds(coarse):
     assert m["min_tyre_load"] >= floor * (1 + 1e-7)
     assert m["min_tyre_load"] == pytest.approx(floor, rel=1e-5)  # the floor is active
     assert limited.J > sol.J  # a binding limit costs objective
+
+
+def test_shooting_interval_length_does_not_change_the_optimum(coarse):
+    # the intervals unroll the simulator's own RK4 steps: 1, 3 or 10 steps per interval
+    # is one discretisation, so the optimum agrees to IPOPT's tolerance
+    st, _, sol = coarse
+    for steps in (1, 3):
+        cfg = dataclasses.replace(st.cfg, optimize=dataclasses.replace(st.cfg.optimize,
+                                                                       shooting_steps=steps))
+        other = solved(Study(cfg))[1]
+        assert other.success, other.status
+        assert other.J == pytest.approx(sol.J, rel=1e-8)
+        np.testing.assert_allclose(design_vector(other.design), design_vector(sol.design),
+                                   rtol=1e-5)
+
+
+def test_a_peak_acceleration_limit_binds_on_both_one_sided_samples(coarse):
+    # peak_zdd jumps at the kinks (the road velocity does): the NLP bounds it at both
+    # one-sided limits of every node, exactly as the simulator samples it
+    st, base, sol = coarse
+    free = st.metrics(design_vector(sol.design))["peak_zdd"]
+    cap = 0.9 * free
+    capped = st.optimize(base, limits={**st.limits, "peak_zdd": (None, cap)})
+    assert capped.success, capped.status
+    m = st.metrics(design_vector(capped.design))
+    assert m["peak_zdd"] == pytest.approx(cap, rel=1e-6)  # met and active
+    assert any(a.startswith("peak_zdd <=") for a in capped.active)
+    assert capped.metrics["peak_zdd"] == pytest.approx(m["peak_zdd"], rel=1e-6)
+    assert capped.J > sol.J

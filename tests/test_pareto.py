@@ -12,16 +12,9 @@ import time
 import numpy as np
 import pytest
 import yaml
-from conftest import CONFIGS, config_dict
+from conftest import config_dict
 
-from halfcar_opt.app import with_default_sweep
-from halfcar_opt.config import (
-    ConfigError,
-    ParetoConfig,
-    config_from_dict,
-    config_to_dict,
-    load_config,
-)
+from halfcar_opt.config import ConfigError, config_from_dict, config_to_dict
 from halfcar_opt.pareto import AUGMENT, hypervolume, knee, non_dominated
 from halfcar_opt.study import Study, design_vector
 from halfcar_opt.sweep import run_sweep
@@ -213,7 +206,7 @@ def test_killed_sweep_resumes_to_the_same_pareto_csv(eps2, tmp_path):
            "--quiet"]
     full, cut = tmp_path / "full", tmp_path / "cut"
     subprocess.run([*cmd, "--out", str(full)], check=True)
-    journal = tmp_path / ".cut-journal.jsonl"
+    journal = tmp_path / "cut.journal.jsonl"  # beside the bundle, visible
     proc = subprocess.Popen([*cmd, "--out", str(cut)])
     deadline = time.time() + 120
     while time.time() < deadline:  # kill once half the points are journalled
@@ -243,7 +236,7 @@ def test_resuming_from_another_sweeps_journal_is_refused(tmp_path, capsys):
     cfg = sweep_config(("a_rms", "d_max"), points=2, name="other")
     path = tmp_path / "other.yaml"
     path.write_text(yaml.safe_dump(config_to_dict(cfg)))
-    (tmp_path / ".out-journal.jsonl").write_text('{"sweep": "0123456789abcdef"}\n')
+    (tmp_path / "out.journal.jsonl").write_text('{"tool": "halfcar-opt", "sweep": "0123"}\n')
     rc = main(["pareto", str(path), "--out", str(tmp_path / "out"), "--resume", "--quiet",
                "--workers", "1"])
     err = capsys.readouterr().err.strip()
@@ -251,9 +244,15 @@ def test_resuming_from_another_sweeps_journal_is_refused(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
-def test_pareto_command_without_a_section_runs_the_default_sweep():
-    cfg = load_config(CONFIGS / "avalon_paper.yaml")
-    assert cfg.pareto is None
-    p = with_default_sweep(cfg).pareto
-    assert p == ParetoConfig() and p.method == "epsilon" and p.points >= 25
-    assert tuple(p.objectives) == ("a_rms", "l_rms", "d_max")
+def test_a_file_at_the_journals_place_that_is_not_a_journal_is_left_alone(tmp_path, capsys):
+    from halfcar_opt.cli import main
+
+    cfg = sweep_config(("a_rms", "d_max"), points=2, name="mine")
+    path = tmp_path / "mine.yaml"
+    path.write_text(yaml.safe_dump(config_to_dict(cfg)))
+    theirs = tmp_path / "out.journal.jsonl"
+    theirs.write_text("my own notes\n")
+    rc = main(["pareto", str(path), "--out", str(tmp_path / "out"), "--quiet", "--workers", "1"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "is not a halfcar-opt sweep journal" in err
+    assert theirs.read_text() == "my own notes\n"

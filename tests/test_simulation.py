@@ -9,24 +9,33 @@ from conftest import CONFIGS, config_dict
 from scipy.linalg import expm
 
 from halfcar_opt.config import config_from_dict, load_config
-from halfcar_opt.integrate import grid_times, make_grid
+from halfcar_opt.integrate import Simulator, grid_times, make_grid
 from halfcar_opt.metrics import design_metrics, modal_analysis
+from halfcar_opt.names import METRICS
 from halfcar_opt.reference import Reference
 from halfcar_opt.road import CircularHump, road_input
 from halfcar_opt.study import Study, design_vector
 from halfcar_opt.vehicle import build_model
 
 CASES = ["avalon_paper", "avalon", "sldemo"]
-COMPARED = ["a_rms", "l_rms", "d_max", "peak_zdd", "min_tyre_load"]
+#: Every metric the package reports (names.METRICS), each computed independently.
+COMPARED = list(METRICS)
 
 
-def _quiet_config(name, **scenario):
-    """A config whose road and moment never act inside the window."""
+def _quiet(name, **scenario):
+    """The simulator of a config whose road and moment never act inside the window.
+
+    Built from the stages directly: a :class:`Study` refuses such a config (its horizon
+    misses the event), which is right for a study and beside the point here.
+    """
     d = config_dict(name)
     d["road"]["t_start"] = 1e3
     d["moment"] = {"M0": 0.0, "t_on": 0.0}
     d["scenario"].update(scenario)
-    return config_from_dict(d)
+    cfg = config_from_dict(d)
+    model = build_model(cfg.vehicle, cfg.model)
+    grid = make_grid(road_input(cfg), cfg.scenario.T, cfg.scenario.dt)
+    return cfg, model, Simulator(model, grid)
 
 
 @pytest.mark.parametrize(("name", "dts"), [("avalon_paper", (0.02, 0.01, 0.005)),
@@ -36,15 +45,14 @@ def test_rk4_global_error_falls_16x_when_dt_halves(name, dts):
     # the tyre model's 11 Hz wheel hop needs smaller steps to be in the asymptotic range
     errors = []
     for dt in dts:
-        cfg = _quiet_config(name, T=2.0, dt=dt)
-        st = Study(cfg)
+        cfg, model, sim = _quiet(name, T=2.0, dt=dt)
         p = design_vector(cfg.vehicle.design)
-        x0 = np.zeros(st.model.nx)
+        x0 = np.zeros(model.nx)
         x0[0], x0[2] = 0.02, 0.01
-        tr = st.simulator.run(p, x0)
-        x = ca.SX.sym("x", st.model.nx)
-        A = np.array(ca.Function("A", [x], [ca.jacobian(st.model.ode(x, p, np.zeros(5)), x)])(
-            np.zeros(st.model.nx)))
+        tr = sim.run(p, x0)
+        x = ca.SX.sym("x", model.nx)
+        A = np.array(ca.Function("A", [x], [ca.jacobian(model.ode(x, p, np.zeros(5)), x)])(
+            np.zeros(model.nx)))
         exact = np.column_stack([expm(A * t) @ x0 for t in tr.t])
         errors.append(np.max(np.abs(tr.x - exact)))
     ratios = np.array(errors[:-1]) / np.array(errors[1:])
@@ -52,13 +60,37 @@ def test_rk4_global_error_falls_16x_when_dt_halves(name, dts):
     assert np.all((ratios > 14) & (ratios < 18)), ratios
 
 
-@pytest.mark.parametrize("name", CASES)
-def test_metrics_agree_with_adaptive_reference(name):
-    cfg = load_config(CONFIGS / f"{name}.yaml")
+def _agree(cfg, rel=1e-3):
     ref = Reference(cfg).metrics(design_vector(cfg.vehicle.design))
     ours = Study(cfg).metrics(design_vector(cfg.vehicle.design))
+    assert set(ref) == set(ours)
     for k in COMPARED:
-        assert ours[k] == pytest.approx(ref[k], rel=1e-3), k
+        assert ours[k] == pytest.approx(ref[k], rel=rel), k
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_every_metric_agrees_with_adaptive_reference(name):
+    # MODEL.md asks for 0.5 %; measured at 1 ms: 1e-10 (rigid) to 4e-5 (tyre peaks)
+    _agree(load_config(CONFIGS / f"{name}.yaml"))
+
+
+def test_cosine_hump_agrees_with_adaptive_reference():
+    # slope continuous, curvature jumps at the ends: the grid still lands on them
+    d = config_dict("avalon")
+    d["road"] = {"kind": "cosine_hump", "length": 3.0, "height": 0.08,
+                 "speed": 8.0, "t_start": 5.0}
+    _agree(config_from_dict(d))
+
+
+def test_tyre_damping_agrees_with_adaptive_reference():
+    # ct != 0: the road velocity reaches the wheel through the tyre damper too
+    d = config_dict("avalon")
+    d["vehicle"]["ct"] = 150.0
+    cfg = config_from_dict(d)
+    _agree(cfg)
+    undamped = Study(config_from_dict(config_dict("avalon"))).metrics(
+        design_vector(cfg.vehicle.design))
+    assert Study(cfg).metrics(design_vector(cfg.vehicle.design))["l_rms"] != undamped["l_rms"]
 
 
 @pytest.mark.parametrize("name", ["avalon_paper", "avalon"])
@@ -75,8 +107,8 @@ def test_aligned_grid_keeps_fourth_order_at_coarse_steps(name):
 
 @pytest.mark.parametrize("name", ["avalon_paper", "avalon"])
 def test_at_rest_without_input_stays_at_rest(name):
-    cfg = _quiet_config(name)
-    tr = Study(cfg).simulator.run(design_vector(cfg.vehicle.design))
+    cfg, _, sim = _quiet(name, T=10.0)
+    tr = sim.run(design_vector(cfg.vehicle.design))
     assert np.all(tr.x == 0.0)
     assert np.all(tr.q == 0.0)
 
@@ -115,15 +147,19 @@ def test_tyre_model_has_wheel_hop_modes_near_the_unsprung_frequency():
     assert modes["wheel_hop_front"]["f_Hz"] == pytest.approx(f_hop, rel=0.1)
 
 
-def test_rear_input_lags_the_front_by_wheelbase_over_speed():
+def test_simulated_rear_axle_meets_the_hump_a_wheelbase_later():
+    # MODEL.md: the rear axle follows 0.691 s later at 15 km/h; read off the simulated run
     cfg = load_config(CONFIGS / "avalon_paper.yaml")
-    road = road_input(cfg)
-    lag = cfg.wheelbase / cfg.road.speed
-    assert lag == pytest.approx(0.6912, abs=1e-4)  # MODEL.md: 0.691 s at 15 km/h
-    t = np.linspace(5.9, 6.4, 501)
-    front = road.evaluate(t)
-    rear = road.evaluate(t + lag)
-    np.testing.assert_allclose(rear[2:4], front[0:2], atol=1e-12)
+    st = Study(cfg)
+    cols = st.timeseries(st.evaluate(cfg.vehicle.design))
+    t, hf, hr = cols["t"][1], cols["h_f"][1], cols["h_r"][1]
+    # the road velocity (right-hand limit) jumps at the very node each axle meets the hump
+    t_f, t_r = t[np.argmax(cols["hd_f"][1] != 0)], t[np.argmax(cols["hd_r"][1] != 0)]
+    assert t_f == pytest.approx(6.0, abs=1e-12)
+    assert t_r - t_f == pytest.approx(0.6912, abs=1e-4)
+    # the crest (0.1 m) passes each axle 0.108 s after it meets the hump
+    assert t[np.argmax(hr)] - t[np.argmax(hf)] == pytest.approx(0.6912, abs=cfg.scenario.dt)
+    assert hr.max() == pytest.approx(0.1, abs=1e-5)
 
 
 def test_circular_hump_geometry_matches_model_md():

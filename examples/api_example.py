@@ -1,0 +1,45 @@
+"""halfcar-opt from Python: simulate the Avalon, optimise its dampers and springs, look
+at one time series, and try a heavier car. CI runs this file (tests/test_api.py).
+
+Run it from the repository root: ``python examples/api_example.py [--dt 0.001]``.
+"""
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+import halfcar_opt as hc
+
+ROOT = Path(__file__).resolve().parents[1]
+
+ap = argparse.ArgumentParser(description=__doc__)
+ap.add_argument("--dt", type=float, default=0.001, help="RK4 step (s); CI uses 0.005")
+args = ap.parse_args()
+
+cfg = hc.load_config(ROOT / "configs" / "avalon_paper.yaml")
+cfg = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, dt=args.dt))
+
+# 1. The vehicle's own design: every metric, with its unit
+base = hc.simulate(cfg)
+for name in ("a_rms", "l_rms", "d_max", "min_tyre_load"):
+    print(f"baseline {name:14s} {base.metrics[name]:10.5g} {base.units[name]}")
+
+# 2. The optimum of the config's problem (re-simulated by the forward simulator)
+opt = hc.optimize(cfg)
+print(f"IPOPT {opt.status}: J {opt.J_baseline:.4f} -> {opt.J:.4f}; active: {opt.active}")
+print("optimum design:", {k: round(v, 1) for k, v in opt.optimum.design.items()})
+
+# 3. Time series are numpy arrays with units; the peak body acceleration over the hump
+t, zdd = opt.optimum.series["t"], opt.optimum.series["zdd"]
+k = abs(zdd).argmax()
+print(f"peak |zdd| {abs(zdd[k]):.3f} {opt.optimum.series_units['zdd']} at t = {t[k]:.3f} s")
+
+# 4. A variant made in Python is validated like a file: a 200 kg heavier body
+heavy = dataclasses.replace(cfg, vehicle=dataclasses.replace(cfg.vehicle, mass=1770.0,
+                                                             Iyy=3070.0))
+print("heavier body, same suspension: a_rms",
+      f"{hc.simulate(heavy).metrics['a_rms']:.4f} m/s^2")
+try:
+    hc.simulate(cfg, design={"Cf": -100.0})
+except hc.ConfigError as exc:
+    print("refused:", exc)

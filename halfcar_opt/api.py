@@ -1,0 +1,274 @@
+"""The Python API: a study's computations as functions that return result objects.
+
+    >>> import halfcar_opt as hc
+    >>> cfg = hc.load_config("configs/avalon_paper.yaml")
+    >>> run = hc.simulate(cfg)                      # the vehicle's own design
+    >>> run.metrics["a_rms"], run.units["a_rms"]    # (1.1231..., 'm/s^2')
+    >>> opt = hc.optimize(cfg)                      # IPOPT; opt.optimum is re-simulated
+    >>> opt.optimum.design, opt.J, opt.status
+    >>> opt.optimum.series["zdd"]                   # numpy array; .series_units["zdd"]
+
+Every function validates its config exactly as the command line does (a config made with
+``dataclasses.replace`` included) and raises :class:`ConfigError` naming the key path. The
+command line (:mod:`halfcar_opt.app`) writes its bundles from these same objects.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .config import Config, ConfigError, ParetoConfig, load_config, validate
+from .names import DESIGN_NAMES, DESIGN_UNITS, METRICS
+from .pareto import ParetoFront, make_front
+from .problem import Solution
+from .study import Evaluation, Study
+
+__all__ = ["ConfigError", "Optimization", "ParetoRun", "Simulation", "load_config",
+           "optimize", "pareto", "simulate"]
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """One design simulated over the scenario.
+
+    Attributes
+    ----------
+    design : dict
+        ``{Kf, Kr, Cf, Cr}`` per corner (N/m, N s/m).
+    metrics : dict
+        Every metric by its result-file name (SI; units in :attr:`units`).
+    static : dict
+        Static axle loads (N).
+    modes : dict
+        Damped modes of the linearised model, ``{name: {f_Hz, zeta}}``.
+    series : dict of str to ndarray
+        Time histories on the grid: ``t`` (s), states, road inputs, outputs.
+    series_units : dict of str to str
+        The unit of each series.
+    warnings : list of str
+        Physics warnings about the scenario (coarse step, unsettled horizon).
+    """
+
+    design: dict[str, float]
+    metrics: dict[str, float]
+    static: dict[str, float]
+    modes: dict[str, dict[str, float]]
+    series: dict[str, np.ndarray] = field(repr=False)
+    series_units: dict[str, str] = field(repr=False)
+    warnings: list[str]
+    study: Study = field(repr=False, compare=False)
+    evaluation: Evaluation = field(repr=False, compare=False)
+
+    @property
+    def units(self) -> dict[str, str]:
+        """Units of :attr:`design` and :attr:`metrics` entries."""
+        return {**DESIGN_UNITS, **{k: METRICS[k].unit for k in self.metrics}}
+
+    def to_pandas(self) -> Any:
+        """The series as a ``pandas.DataFrame`` indexed by time, columns ``name [unit]``
+        (needs pandas, which halfcar-opt does not itself depend on)."""
+        import pandas as pd
+
+        cols = {f"{k} [{self.series_units[k]}]": v for k, v in self.series.items() if k != "t"}
+        return pd.DataFrame(cols, index=pd.Index(self.series["t"], name="t [s]"))
+
+
+@dataclass(frozen=True)
+class Optimization:
+    """The optimum of a study's design problem, against the vehicle's own design.
+
+    Attributes
+    ----------
+    baseline, optimum : Simulation
+        The vehicle's design and the returned design, both by forward simulation (on a
+        failed solve, ``optimum`` is the last iterate: check :attr:`success`).
+    J_baseline, J : float
+        The objective of each (``J = sum_i w_i f_i / f_i(baseline)``).
+    success : bool
+        Whether IPOPT converged.
+    status : str
+        IPOPT's return status.
+    active : list of str
+        Bounds and limits that hold with equality at the optimum.
+    violated : list of str
+        Limits the returned design does not meet (empty on success).
+    solution : Solution
+        The solver's record (iterations, times, history, multipliers).
+    """
+
+    baseline: Simulation
+    optimum: Simulation
+    J_baseline: float
+    J: float
+    success: bool
+    status: str
+    active: list[str]
+    violated: list[str]
+    solution: Solution = field(repr=False)
+
+
+@dataclass(frozen=True)
+class ParetoRun:
+    """A Pareto sweep: every point's record and the front.
+
+    Attributes
+    ----------
+    objectives : tuple of str
+        The swept metrics.
+    X, F : ndarray
+        Designs ``(n, 4)`` (``Kf, Kr, Cf, Cr``) and objective values ``(n, m)`` of the
+        front's points.
+    records : list of dict
+        Every solve (anchors, sweep points): id, status, design, metrics, limits.
+    front : ParetoFront
+        Hypervolume, reference point, utopia, nadir, knee.
+    baseline : Simulation
+        The vehicle's own design.
+    wall_s : float
+        Wall time of the sweep (s).
+    """
+
+    objectives: tuple[str, ...]
+    X: np.ndarray = field(repr=False)
+    F: np.ndarray = field(repr=False)
+    records: list[dict] = field(repr=False)
+    front: ParetoFront = field(repr=False)
+    baseline: Simulation
+    wall_s: float
+    utopia: dict[str, float]
+    nadir: dict[str, float]
+    anchors: list[str]
+
+
+def _as_config(cfg: Config | str | Path) -> Config:
+    return load_config(cfg) if isinstance(cfg, str | Path) else validate(cfg)
+
+
+def design_of(cfg: Config, design: dict[str, float] | None) -> dict[str, float]:
+    """A full design: the vehicle's, with ``design``'s entries over it, checked as the
+    config's own ``vehicle.Kf`` ... are.
+
+    Raises
+    ------
+    ConfigError
+        ``design.<name>``: an unknown name or a bad value.
+    """
+    design = dict(design or {})
+    for k in design:
+        if k not in DESIGN_NAMES:
+            raise ConfigError(f"design.{k}", f"unknown, expected one of {', '.join(DESIGN_NAMES)}")
+    # a design to simulate need not lie in the optimiser's box: pin the start (which
+    # does) so that only the values themselves are checked
+    opt = dataclasses.replace(cfg.optimize, start=cfg.optimize.start or cfg.vehicle.design)
+    try:
+        vehicle = validate(dataclasses.replace(
+            cfg, vehicle=dataclasses.replace(cfg.vehicle, **design), optimize=opt)).vehicle
+    except ConfigError as exc:
+        raise ConfigError(exc.path.replace("vehicle.", "design.", 1), exc.reason) from None
+    return vehicle.design
+
+
+def _simulation(study: Study, ev: Evaluation) -> Simulation:
+    cols = study.timeseries(ev)
+    return Simulation(design=ev.design, metrics=ev.metrics, static=ev.static, modes=ev.modes,
+                      series={k: v for k, (_, v) in cols.items()},
+                      series_units={k: u for k, (u, _) in cols.items()},
+                      warnings=list(study.warnings), study=study, evaluation=ev)
+
+
+def simulate(cfg: Config | str | Path, design: dict[str, float] | None = None,
+             study: Study | None = None) -> Simulation:
+    """Simulate a design (default: the vehicle's own) over the config's scenario.
+
+    Parameters
+    ----------
+    cfg : Config or path
+        A config (validated here) or the path of a YAML config.
+    design : dict, optional
+        Some or all of ``Kf, Kr, Cf, Cr`` (per corner, N/m and N s/m) over the vehicle's.
+    study : Study, optional
+        A study of ``cfg`` already built (to reuse its model and grid).
+    """
+    study = study or Study(_as_config(cfg))
+    return _simulation(study, study.evaluate(design_of(study.cfg, design)))
+
+
+def violations(study: Study, metrics: dict[str, float]) -> list[str]:
+    """The config's metric limits that a simulated design does not meet."""
+    out = []
+    for k, (lo, hi) in study.limits.items():
+        v = metrics[k]
+        if lo is not None and v < lo:
+            out.append(f"{k} = {v:.6g} < {lo:.6g}")
+        if hi is not None and v > hi:
+            out.append(f"{k} = {v:.6g} > {hi:.6g}")
+    return out
+
+
+def optimize(cfg: Config | str | Path, study: Study | None = None) -> Optimization:
+    """Solve the config's design problem with IPOPT and re-simulate the result.
+
+    The objective, limits, bounds and start come from ``cfg.optimize``. A failed solve
+    does not raise: :attr:`Optimization.success` is ``False`` and ``status`` says why.
+    """
+    study = study or Study(_as_config(cfg))
+    base = study.evaluate(study.cfg.vehicle.design)
+    sol = study.optimize(base)
+    opt = study.evaluate(sol.design)  # the forward simulator re-scores the optimum
+    return Optimization(
+        baseline=_simulation(study, base), optimum=_simulation(study, opt),
+        J_baseline=study.objective(base.metrics, base.metrics),
+        J=study.objective(opt.metrics, base.metrics), success=sol.success, status=sol.status,
+        active=sol.active, violated=violations(study, opt.metrics), solution=sol)
+
+
+def with_default_sweep(cfg: Config) -> Config:
+    """The config, with the default sweep (``a_rms, l_rms, d_max``) if it has none."""
+    return cfg if cfg.pareto is not None else dataclasses.replace(cfg, pareto=ParetoConfig())
+
+
+def pareto(cfg: Config | str | Path, journal: str | Path | None = None, *, workers: int = 1,
+           dask: str | None = None, resume: bool = False, quiet: bool = True,
+           study: Study | None = None) -> ParetoRun:
+    """Run the config's Pareto sweep (the default sweep if it has no ``pareto:``).
+
+    Parameters
+    ----------
+    journal : path, optional
+        Where finished points are journalled (for ``resume``); default a temporary file.
+    workers : int
+        Worker processes (1: this process).
+    dask : str, optional
+        A Dask scheduler address or ``local``.
+    resume : bool
+        Keep the journal's finished points.
+    quiet : bool
+        No progress line.
+    """
+    import tempfile
+
+    from .sweep import prime, run_sweep
+
+    cfg = with_default_sweep(_as_config(cfg))
+    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+        raise ConfigError("workers", f"must be an integer >= 1, got {workers!r}")
+    study = study if study is not None and study.cfg.pareto == cfg.pareto else Study(cfg)
+    base = study.evaluate(cfg.vehicle.design)
+    prime(study, base)
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(journal) if journal is not None else Path(tmp) / "journal.jsonl"
+        res = run_sweep(cfg, path, workers=workers, dask=dask, resume=resume, quiet=quiet)
+    obj = tuple(cfg.pareto.objectives)
+    ref = None if cfg.pareto.reference is None else [cfg.pareto.reference[k] for k in obj]
+    front = make_front(res.records, obj, np.array([res.utopia[k] for k in obj]),
+                       np.array([res.nadir[k] for k in obj]), ref)
+    return ParetoRun(objectives=obj, X=front.X, F=front.F, records=res.records, front=front,
+                     baseline=_simulation(study, base), wall_s=time.perf_counter() - t0,
+                     utopia=res.utopia, nadir=res.nadir, anchors=res.anchors)

@@ -1,0 +1,81 @@
+"""Figures an engineer reads without the code: units, limits, static levels, legends,
+and which study and design they show."""
+
+import numpy as np
+import pytest
+from conftest import CONFIGS
+
+import halfcar_opt as hc
+import halfcar_opt.cli
+from halfcar_opt import plots
+
+
+def _legend(ax):
+    return [t.get_text() for t in ax.get_legend().get_texts()]
+
+
+@pytest.fixture(scope="module")
+def avalon():
+    sim = hc.simulate(CONFIGS / "avalon_paper.yaml")
+    return sim, sim.study.timeseries(sim.evaluation)
+
+
+def test_wheel_forces_show_total_axle_load_static_level_and_lift_off(avalon):
+    sim, cols = avalon
+    static = sim.study.model.static_tyre_load
+    fig = plots.wheel_forces({"baseline": cols}, static, "title")
+    for ax, side, W in zip(fig.axes, ("f", "r"), static, strict=True):
+        legend = _legend(ax)
+        assert any(t.startswith("static load") for t in legend)
+        assert "lift-off (load 0)" in legend
+        line = ax.get_lines()[0]
+        # the curve is the total load of the axle's two tyres, in kN
+        np.testing.assert_allclose(line.get_ydata(), (W + cols[f"T_{side}"][1]) * 1e-3)
+        assert "axle load [kN]" in ax.get_ylabel()
+    # the study's headline is visible: the tyres leave the road (total load below 0)
+    assert min(ax.get_lines()[0].get_ydata().min() for ax in fig.axes) < 0
+    assert sim.metrics["min_tyre_load"] < 0
+
+
+def test_a_limit_far_off_a_small_response_is_named_not_drawn():
+    sim = hc.simulate(CONFIGS / "sldemo.yaml")  # ~10 mm deflection against a 100 mm limit
+    cols = sim.study.timeseries(sim.evaluation)
+    fig = plots.deflections({"baseline": cols}, 0.10)
+    for ax in fig.axes:
+        assert "limit d_max <= 100 mm (off scale)" in _legend(ax)
+        lo, hi = ax.get_ylim()
+        assert hi < 30 and lo > -30  # mm: the response fills the axes
+    fig = plots.deflections({"baseline": cols}, 0.012)  # a limit near the response: drawn
+    assert "limit d_max <= 12 mm" in _legend(fig.axes[0])
+
+
+def test_single_design_figures_name_the_study_and_design(tmp_path):
+    out = tmp_path / "b"
+    assert hc.cli.main(["simulate", str(CONFIGS / "sldemo.yaml"), "--out", str(out),
+                        "--quiet"]) == 0
+    sim = hc.simulate(CONFIGS / "sldemo.yaml")
+    title = f"sldemo, baseline: {plots.design_label(sim.design)}"
+    fig = plots.body_acceleration({"baseline": sim.study.timeseries(sim.evaluation)}, title)
+    assert "Kf 28000 N/m" in fig.get_suptitle() and "sldemo" in fig.get_suptitle()
+
+
+def test_pareto_figures_label_axes_with_names_and_units():
+    F = np.array([[1.0, 0.10, 0.3], [1.2, 0.09, 0.2], [1.5, 0.08, 0.25]])
+    names = ("a_rms", "d_max", "l_rms")
+    fig = plots.pareto_pair(F, F, names, 0, 1, np.array([1.4, 0.095, 0.3]), 1)
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "body acceleration RMS a_rms [m/s^2]"
+    assert ax.get_ylabel() == "peak suspension deflection d_max [m]"
+    assert "colour: l_rms" in ax.get_title()  # why the baseline may seem to beat the front
+    assert fig.axes[1].get_ylabel().endswith("l_rms [-]")  # the colour bar
+    assert "solved, not on the front" not in _legend(ax)  # nothing hidden under the front
+    more = np.vstack([F, [[1.6, 0.1, 0.4]]])
+    assert "solved, not on the front" in _legend(plots.pareto_pair(
+        more, F, names, 0, 1, F[0], 1).axes[0])
+    par = plots.pareto_parallel(F, names, F[0], 1)
+    assert len(par.axes[0].get_xticklabels()) == 3
+    des = plots.pareto_designs(np.array([[15e3, 15e3, 500, 900], [2e4, 15e3, 700, 800],
+                                         [3e4, 15e3, 900, 700]]), F, "a_rms", 1,
+                               {k: (15e3, 8e4) if k[0] == "K" else (500, 8e3)
+                                for k in ("Kf", "Kr", "Cf", "Cr")})
+    assert any(t.startswith("bounds 15000") for t in _legend(des.axes[0]))
