@@ -29,7 +29,7 @@ import yaml
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
-from halfcar_opt import app
+from halfcar_opt import api, app
 from halfcar_opt.config import Config, load_config
 from halfcar_opt.reference import Reference
 from halfcar_opt.results import provenance
@@ -218,9 +218,9 @@ def ours(cfg: Config):
     S = prob.solver.stats()
     evals = sum(v for k, v in S.items() if k.startswith("t_wall_nlp"))
     t1 = time.perf_counter()
-    opt = st.evaluate(sol.design)
+    o = api.optimization(st, base, sol)
     with tempfile.TemporaryDirectory() as d:
-        app.write_optimization(Path(d), st, base, sol, opt, provenance(cfg))
+        app.write_optimization(Path(d), o, provenance(cfg), csv_every=1)
     write = time.perf_counter() - t1
     t2 = time.perf_counter()
     again = st.optimize(base)  # the build reused: what a second solve costs

@@ -1,5 +1,5 @@
 # Toyota Avalon XLE 2015 crossing a road hump: exactly the seed paper's case, on the
-# paper's own 2-DOF model (massless wheels), with MODEL.md's sign corrections.
+# paper's own 2-DOF model (massless wheels), with docs/model.md's sign corrections.
 model: rigid
 
 vehicle:
@@ -27,7 +27,7 @@ scenario:
   T: 10.0             # s
   dt: 0.001           # s, RK4 step; the grid also lands on every hump entry/exit
 
-# The design problem: MODEL.md's default (equal weights on a_rms, l_rms, d_max, each
+# The design problem: docs/model.md's default (equal weights on a_rms, l_rms, d_max, each
 # normalised by the vehicle's own design; d_max <= 0.10 m; static deflection <= 0.15 m).
 optimize:
   weights: {a_rms: 0.3333333333333333, l_rms: 0.3333333333333333, d_max: 0.3333333333333333}

@@ -219,8 +219,12 @@ def optimize(cfg: Config | str | Path, study: Study | None = None) -> Optimizati
     """
     study = study or Study(_as_config(cfg))
     base = study.evaluate(study.cfg.vehicle.design)
-    sol = study.optimize(base)
-    opt = study.evaluate(sol.design)  # the forward simulator re-scores the optimum
+    return optimization(study, base, study.optimize(base))
+
+
+def optimization(study: Study, base: Evaluation, sol: Solution) -> Optimization:
+    """Package a solve: re-simulate its design (the forward simulator is the judge)."""
+    opt = study.evaluate(sol.design)
     return Optimization(
         baseline=_simulation(study, base), optimum=_simulation(study, opt),
         J_baseline=study.objective(base.metrics, base.metrics),

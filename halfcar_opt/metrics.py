@@ -1,4 +1,4 @@
-"""Metrics of MODEL.md, defined once as CasADi expressions of the model outputs.
+"""Metrics of docs/model.md, defined once as CasADi expressions of the model outputs.
 
 The same definitions serve the optimiser (symbolically, inside the NLP) and the report
 (numerically, on a simulated trajectory), so the two cannot drift apart:
@@ -42,7 +42,7 @@ def running_integrands(model: HalfCarModel) -> ca.Function:
     """``c(y)``: integrands of the :data:`RUNNING` metrics (their units squared).
 
     ``l_rms`` uses the dynamic tyre load relative to the static tyre load of each axle
-    (MODEL.md: in the tyre model that includes the axle's unsprung weight).
+    (docs/model.md: in the tyre model that includes the axle's unsprung weight).
     """
     y = ca.SX.sym("y", len(OUTPUT_NAMES))
     Wf, Wr = model.static_tyre_load
@@ -133,7 +133,7 @@ def metrics_from_samples(q: np.ndarray, s_samples: np.ndarray, design_values: np
 def objective_coefficients(weights: dict[str, float], norm: dict[str, float]
                            ) -> dict[str, float]:
     """The objective as a linear form in the metrics: ``J = sum_i c_i f_i``,
-    ``c_i = w_i / f_i(p0)`` (MODEL.md), for the metrics with a non-zero weight."""
+    ``c_i = w_i / f_i(p0)`` (docs/model.md), for the metrics with a non-zero weight."""
     return {k: w / norm[k] for k, w in weights.items() if w}
 
 

@@ -2,7 +2,7 @@
 
 This module sits at the bottom of the package (it imports nothing of ours), so the
 config validator, the metric definitions and the result writers all spell a name the
-same way (MODEL.md, "Names in result files").
+same way (docs/model.md, "Names in result files").
 """
 
 from __future__ import annotations
@@ -73,6 +73,6 @@ METRICS: dict[str, MetricInfo] = {
 PEAK_METRICS: tuple[str, ...] = ("d_max", "peak_zdd", "peak_thetadd")
 FLOOR_METRICS: tuple[str, ...] = ("min_tyre_load",)
 
-#: The three metrics of MODEL.md's default objective, in order.
+#: The three metrics of docs/model.md's default objective, in order.
 DEFAULT_OBJECTIVES: tuple[str, ...] = ("a_rms", "l_rms", "d_max")
 OBJECTIVE_METRICS: tuple[str, ...] = tuple(k for k, v in METRICS.items() if v.objective)

@@ -1,4 +1,4 @@
-"""An independent reference simulator: MODEL.md's equations in plain numpy, integrated
+"""An independent reference simulator: docs/model.md's equations in plain numpy, integrated
 by scipy's adaptive DOP853 at tight tolerances, piecewise between the instants where
 the inputs are not smooth.
 

@@ -4,7 +4,7 @@ A profile ``h(s)`` (m, over distance ``s`` in m from where the front wheel meets
 smooth between its *breaks*, where its slope (or curvature) jumps. A fixed-step
 integrator must (i) put grid points on the instants a wheel passes a break and (ii)
 evaluate each step on the smooth piece it lies on, i.e. take one-sided limits at the
-step's ends, or RK4 falls to first order (MODEL.md, "Road input"). So every profile
+step's ends, or RK4 falls to first order (docs/model.md, "Road input"). So every profile
 evaluates ``h`` and ``h'`` *on a named piece*, extended to the piece's closed ends.
 """
 

@@ -1,4 +1,4 @@
-"""Half-car dynamics as CasADi SX functions (MODEL.md "rigid" and "tyre" models).
+"""Half-car dynamics as CasADi SX functions (docs/model.md "rigid" and "tyre" models).
 
 Conventions: ``z`` up, ``theta`` nose down, everything measured from static
 equilibrium; body points above the axles ``z_bf = z - Lf theta``, ``z_br = z + Lr theta``.
@@ -24,7 +24,7 @@ import numpy as np
 
 from .config import VehicleConfig
 
-G = 9.81  # m/s^2, MODEL.md
+G = 9.81  # m/s^2, docs/model.md
 
 RIGID_STATES: tuple[tuple[str, str], ...] = (
     ("z", "m"), ("zd", "m/s"), ("theta", "rad"), ("thetad", "rad/s"))

@@ -63,7 +63,7 @@ def test_success_and_resimulation_reproduces_the_nlp(name):
     for k, v in sol.metrics.items():
         assert resim[k] == pytest.approx(v, rel=1e-6), k
     assert feasible(st, resim, design_vector(sol.design))
-    # MODEL.md: over a hump, softer is better until the static-deflection limit stops it
+    # docs/model.md: over a hump, softer is better until the static-deflection limit stops it
     assert "static_defl_f <= 0.15" in sol.active and "static_defl_r <= 0.15" in sol.active
     assert sol.J < 1.0
 

@@ -70,7 +70,7 @@ def _agree(cfg, rel=1e-3):
 
 @pytest.mark.parametrize("name", CASES)
 def test_every_metric_agrees_with_adaptive_reference(name):
-    # MODEL.md asks for 0.5 %; measured at 1 ms: 1e-10 (rigid) to 4e-5 (tyre peaks)
+    # docs/model.md asks for 0.5 %; measured at 1 ms: 1e-10 (rigid) to 4e-5 (tyre peaks)
     _agree(load_config(CONFIGS / f"{name}.yaml"))
 
 
@@ -95,7 +95,7 @@ def test_tyre_damping_agrees_with_adaptive_reference():
 
 @pytest.mark.parametrize("name", ["avalon_paper", "avalon"])
 def test_aligned_grid_keeps_fourth_order_at_coarse_steps(name):
-    # MODEL.md: with the grid on the kinks and one-sided road values, a 5 ms step stays
+    # docs/model.md: with the grid on the kinks and one-sided road values, a 5 ms step stays
     # close to the reference on the integral metrics (not aligned it is ~1 % off)
     cfg = load_config(CONFIGS / f"{name}.yaml")
     cfg = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, dt=0.005))
@@ -148,7 +148,7 @@ def test_tyre_model_has_wheel_hop_modes_near_the_unsprung_frequency():
 
 
 def test_simulated_rear_axle_meets_the_hump_a_wheelbase_later():
-    # MODEL.md: the rear axle follows 0.691 s later at 15 km/h; read off the simulated run
+    # docs/model.md: the rear axle follows 0.691 s later at 15 km/h; read off the simulated run
     cfg = load_config(CONFIGS / "avalon_paper.yaml")
     st = Study(cfg)
     cols = st.timeseries(st.evaluate(cfg.vehicle.design))

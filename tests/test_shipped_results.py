@@ -1,0 +1,40 @@
+"""The shipped results/ are what the README's command writes from the shipped configs."""
+
+import csv
+import json
+
+import pytest
+from conftest import CONFIGS, REPO
+
+from halfcar_opt.config import config_to_dict, load_config
+from halfcar_opt.integrate import make_grid
+from halfcar_opt.road import road_input
+
+SHIPPED = ["avalon", "avalon_paper", "sldemo"]
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_bundle_is_whole_and_made_from_the_shipped_config(name):
+    folder = REPO / "results" / name
+    man = json.loads((folder / "manifest.json").read_text())
+    assert man["tool"] == "halfcar-opt" and man["command"] == "run"
+    listed = {p.relative_to(folder).as_posix() for p in folder.rglob("*")} - {"manifest.json"}
+    assert set(man["files"]) == listed  # nothing missing, nothing added
+    summary = json.loads((folder / "summary.json").read_text())
+    cfg = load_config(CONFIGS / f"{name}.yaml")
+    assert summary["config"] == json.loads(json.dumps(config_to_dict(cfg)))
+    assert summary["result"] == "optimal"
+    # the documented command writes every grid node (--csv-every 1)
+    grid = make_grid(road_input(cfg), cfg.scenario.T, cfg.scenario.dt)
+    with open(folder / "baseline" / "timeseries.csv", newline="") as fh:
+        rows = sum(1 for _ in csv.reader(fh)) - 1
+    assert rows == grid.N + 1
+    assert (folder / "pareto").is_dir() == (cfg.pareto is not None)
+
+
+def test_no_shipped_text_points_outside_the_repository():
+    texts = [REPO / "README.md", *REPO.glob("docs/*.md"), *REPO.glob("halfcar_opt/*.py"),
+             *REPO.glob("examples/*.py"), *REPO.glob("configs/*.yaml")]
+    for path in texts:
+        body = path.read_text()
+        assert "../shared" not in body and "MODEL" + ".md" not in body, path
