@@ -31,7 +31,8 @@ moment:
 
 scenario:
   T: 10.0             # s
-  dt: 0.001           # s, RK4 step; the grid also lands on every hump entry/exit
+  dt: auto            # RK4 step: the coarsest with every metric in use within tol
+  tol: 1.0e-4         # relative discretisation error (estimated by step doubling)
 
 # The design problem: docs/model.md's default (equal weights on a_rms, l_rms, d_max, each
 # normalised by the vehicle's own design; d_max <= 0.10 m; static deflection <= 0.15 m).

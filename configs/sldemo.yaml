@@ -27,4 +27,4 @@ moment:
 
 scenario:
   T: 10.0             # s
-  dt: 0.001           # s
+  dt: auto            # RK4 step: the coarsest with every metric in use within tol

@@ -53,6 +53,9 @@ class Simulation:
         The unit of each series.
     warnings : list of str
         Physics warnings about the scenario (coarse step, unsettled horizon).
+    accuracy : dict
+        The step and how it was chosen, and the estimated relative discretisation error
+        of every metric in use (:meth:`halfcar_opt.accuracy.StepReport.as_dict`).
     """
 
     design: dict[str, float]
@@ -62,6 +65,7 @@ class Simulation:
     series: dict[str, np.ndarray] = field(repr=False)
     series_units: dict[str, str] = field(repr=False)
     warnings: list[str]
+    accuracy: dict
     study: Study = field(repr=False, compare=False)
     evaluation: Evaluation = field(repr=False, compare=False)
 
@@ -179,7 +183,8 @@ def _simulation(study: Study, ev: Evaluation) -> Simulation:
     return Simulation(design=ev.design, metrics=ev.metrics, static=ev.static, modes=ev.modes,
                       series={k: v for k, (_, v) in cols.items()},
                       series_units={k: u for k, (u, _) in cols.items()},
-                      warnings=list(study.warnings), study=study, evaluation=ev)
+                      warnings=list(study.warnings), accuracy=study.step.as_dict(),
+                      study=study, evaluation=ev)
 
 
 def simulate(cfg: Config | str | Path, design: dict[str, float] | None = None,
@@ -196,7 +201,9 @@ def simulate(cfg: Config | str | Path, design: dict[str, float] | None = None,
         A study of ``cfg`` already built (to reuse its model and grid).
     """
     study = study or Study(_as_config(cfg))
-    return _simulation(study, study.evaluate(design_of(study.cfg, design)))
+    design = design_of(study.cfg, design)
+    study.check(design, "simulated design")
+    return _simulation(study, study.evaluate(design))
 
 
 def violations(study: Study, metrics: dict[str, float]) -> list[str]:
@@ -216,10 +223,27 @@ def optimize(cfg: Config | str | Path, study: Study | None = None) -> Optimizati
 
     The objective, limits, bounds and start come from ``cfg.optimize``. A failed solve
     does not raise: :attr:`Optimization.success` is ``False`` and ``status`` says why.
+    The optimum is checked on half the step; with ``scenario.dt: auto`` a check that
+    misses ``scenario.tol`` halves the step and solves again from the coarse optimum
+    (at most :data:`MAX_REFINEMENTS` times). ``Optimization.baseline.study.step`` says
+    what was done and how accurate every metric is.
     """
     study = study or Study(_as_config(cfg))
     base = study.evaluate(study.cfg.vehicle.design)
-    return optimization(study, base, study.optimize(base))
+    sol = study.optimize(base)
+    step = study.check(sol.design, "optimum")
+    while (step.auto and sol.success and step.worst > step.tol
+           and step.refinements < MAX_REFINEMENTS):
+        step = dataclasses.replace(step, dt=study.dt / 2, refinements=step.refinements + 1)
+        study = Study(study.cfg, study.threads, dt=step.dt, step=step)
+        base = study.evaluate(study.cfg.vehicle.design)
+        sol = study.optimize(base, start=sol.design)  # warm: from the coarse optimum
+        step = study.check(sol.design, "optimum")
+    return optimization(study, base, sol)
+
+
+#: Grid halvings :func:`optimize` may make after an optimum fails the accuracy check.
+MAX_REFINEMENTS = 3
 
 
 def optimization(study: Study, base: Evaluation, sol: Solution) -> Optimization:
@@ -264,11 +288,13 @@ def pareto(cfg: Config | str | Path, journal: str | Path | None = None, *, worke
         raise ConfigError("workers", f"must be an integer >= 1, got {workers!r}")
     study = study if study is not None and study.cfg.pareto == cfg.pareto else Study(cfg)
     base = study.evaluate(cfg.vehicle.design)
-    prime(study, base)
+    # every worker solves on the study's grid: its step is given, not chosen again
+    fixed = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, dt=study.dt))
+    prime(study, base, fixed)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(journal) if journal is not None else Path(tmp) / "journal.jsonl"
-        res = run_sweep(cfg, path, workers=workers, dask=dask, resume=resume, quiet=quiet)
+        res = run_sweep(fixed, path, workers=workers, dask=dask, resume=resume, quiet=quiet)
     obj = tuple(cfg.pareto.objectives)
     ref = None if cfg.pareto.reference is None else [cfg.pareto.reference[k] for k in obj]
     front = make_front(res.records, obj, np.array([res.utopia[k] for k in obj]),

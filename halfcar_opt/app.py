@@ -86,9 +86,9 @@ def write_evaluation(folder: Path, sim: api.Simulation, meta: dict, csv_every: i
     write_json(folder / "metrics.json", {
         "design": ev.design, "metrics": ev.metrics, "static": ev.static, "modes": ev.modes,
         "units": {"design": DESIGN_UNITS, "metrics": {k: METRICS[k].unit for k in ev.metrics}},
-        "grid": {"intervals": study.grid.N, "dt_nominal": study.cfg.scenario.dt,
+        "grid": {"intervals": study.grid.N, "dt": study.dt,
                  "dt_longest": float(study.grid.h.max())},
-        "warnings": sim.warnings, **meta})
+        "accuracy": sim.accuracy, "warnings": sim.warnings, **meta})
     title = f"{study.cfg.name}, {label}: {plots.design_label(ev.design)}"
     runs = {label: cols}
     static = study.model.static_tyre_load
@@ -135,10 +135,24 @@ def simulate(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int 
 
     write_bundle(dest, fill, meta)
     _say(quiet, f"{cfg.name}: {cfg.model} model, {sim.study.grid.N} RK4 steps")
+    _say(quiet, accuracy_line(sim.accuracy))
     _say(quiet, metric_table({"baseline": {**sim.design, **sim.metrics}},
                              DESIGN_NAMES + REPORTED))
     _say(quiet, f"wrote {dest}")
     return 0
+
+
+def accuracy_line(acc: dict) -> str:
+    """One line: the step, how it was chosen, the worst estimated metric error."""
+    how = f"auto for tol {acc['tol']:g}" if acc["auto"] else "from the config"
+    if acc["refinements"]:
+        how += f", refined {acc['refinements']}x after the optimum's check"
+    err = acc["estimated_error"]
+    worst = max(err, key=err.get) if err else None
+    est = (f"estimated error {err[worst]:.1e} ({worst}) at the {acc['checked_at']}"
+           if worst else "no grid-dependent metric")
+    flag = "" if acc["meets_tol"] else f"  ABOVE tol {acc['tol']:g}"
+    return f"grid: dt {acc['dt'] * 1e3:g} ms ({how}); {est}{flag}"
 
 
 def _pct(before: dict[str, float], after: dict[str, float]) -> dict[str, float | None]:
@@ -160,8 +174,9 @@ def optimization_summary(o: api.Optimization, meta: dict) -> dict:
         "solver": {**sol.stats, "J_nlp": sol.J, "metrics_nlp": sol.metrics,
                    "variables": prob.n_var, "constraints": prob.n_con,
                    "shooting_intervals": prob.K, "rk4_steps": study.grid.N,
-                   "steps_per_interval": prob.steps, "dt_nominal": study.cfg.scenario.dt,
+                   "steps_per_interval": prob.steps, "dt": study.dt,
                    "dt_longest": float(study.grid.h.max())},
+        "accuracy": o.optimum.accuracy,
         "active": o.active,
         "violated": o.violated,
         "warnings": study.warnings,
@@ -215,8 +230,8 @@ def run(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
     config has a ``pareto:`` section -> ``<output>/<name>/``."""
     dest = destination(cfg, out, "run")
     study = Study(cfg)
-    _say(quiet, f"{cfg.name}: {cfg.model} model, {study.grid.N} RK4 steps; optimising "
-         f"{', '.join(DESIGN_NAMES)} ...")
+    _say(quiet, f"{cfg.name}: {cfg.model} model, {study.grid.N} RK4 steps of "
+         f"{study.dt * 1e3:g} ms; optimising {', '.join(DESIGN_NAMES)} ...")
     o = api.optimize(cfg, study=study)
     _warn(study.warnings)
     meta = _meta(cfg, "run")
@@ -240,6 +255,7 @@ def run(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
     sol = o.solution
     _say(quiet, f"IPOPT: {sol.status}, {sol.iterations} iterations, build {sol.build_s:.1f} s, "
          f"solve {sol.solve_s:.1f} s; active: {', '.join(sol.active) or 'none'}")
+    _say(quiet, accuracy_line(o.optimum.accuracy))
     if swept is not None:
         _say_front(quiet, swept[0])
     _say(quiet, f"wrote {dest}")

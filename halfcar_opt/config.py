@@ -22,7 +22,7 @@ from .names import (
     OBJECTIVE_METRICS,
     PEAK_METRICS,
 )
-from .schema import ConfigError, build, meta_field
+from .schema import ConfigError, as_number, build, meta_field
 
 MODEL_KINDS = ("rigid", "tyre")
 ROAD_KINDS = ("circular_hump", "cosine_hump", "step", "table")
@@ -79,11 +79,15 @@ class MomentConfig:
 
 @dataclass(frozen=True)
 class ScenarioConfig:
-    """Simulation window ``[0, T]`` and the fixed RK4 step."""
+    """Simulation window ``[0, T]`` and the RK4 step."""
 
     T: float = _f(unit="s", doc="horizon", check=">0")
-    dt: float = _f(0.001, unit="s", doc="RK4 step (the grid also lands on every kink "
-                   "of the inputs)", check=">0")
+    dt: Any = _f("auto", unit="s", doc="RK4 step, or 'auto': the coarsest step on which "
+                 "every metric in use is estimated within tol (the grid also lands on every "
+                 "kink of the inputs)")
+    tol: float = _f(1e-4, doc="relative discretisation error allowed on every metric in "
+                    "use (dt: auto chooses the step for it; the optimum is checked against "
+                    "it)", check=">0")
 
 
 @dataclass(frozen=True)
@@ -286,9 +290,26 @@ def config_from_dict(data: Any, base: Path | None = None, name: str = "study",
         raise ConfigError("name", f"use letters, digits, '_', '-', '.' only, got {cfg.name!r}")
     _validate_vehicle(cfg.vehicle, cfg.model)
     road = _validate_road(cfg.road, base)
-    if cfg.scenario.dt > cfg.scenario.T:
-        raise ConfigError("scenario.dt", f"step {cfg.scenario.dt:g} s exceeds the horizon "
-                          f"T = {cfg.scenario.T:g} s")
+    dt = cfg.scenario.dt
+    if dt != "auto":
+        if isinstance(dt, str):  # PyYAML reads 1e-3 as a string: the loader's number rule
+            try:
+                dt = as_number(dt, "scenario.dt")
+            except ConfigError:
+                raise ConfigError("scenario.dt", f"expected a step in s or 'auto', got "
+                                  f"{dt!r}") from None
+        if isinstance(dt, bool) or not isinstance(dt, int | float):
+            raise ConfigError("scenario.dt", f"expected a step in s or 'auto', got {dt!r}")
+        dt = float(dt)
+        cfg = replace(cfg, scenario=replace(cfg.scenario, dt=dt))
+        if not dt > 0:
+            raise ConfigError("scenario.dt", f"must be > 0, got {dt:g}")
+        if dt > cfg.scenario.T:
+            raise ConfigError("scenario.dt", f"step {dt:g} s exceeds the horizon "
+                              f"T = {cfg.scenario.T:g} s")
+    if not cfg.scenario.tol < 0.1:
+        raise ConfigError("scenario.tol", f"a relative error, expected < 0.1, got "
+                          f"{cfg.scenario.tol:g}")
     opt = _validate_optimize(cfg.optimize, cfg.vehicle, merge=not resolved)
     for k, val in cfg.vehicle.design.items():
         lo, hi = opt.bounds[k]

@@ -17,6 +17,11 @@ from .road import RoadInput
 from .vehicle import NU, HalfCarModel
 
 NQ = len(RUNNING)
+#: Interior points of every step (fractions of it) where the peak and floor signals are
+#: sampled too, on the step's cubic Hermite interpolant of the states. Node samples
+#: alone miss a peak between two nodes by about |s''| h^2 / 8; at quarter steps that
+#: error is 16x smaller, and the interpolant itself is accurate to O(h^4).
+INTERIOR: tuple[float, ...] = (0.25, 0.5, 0.75)
 
 
 @dataclass(frozen=True)
@@ -30,10 +35,13 @@ class Grid:
     U : ndarray, shape (3*NU, N)
         Per interval, the inputs at its start, midpoint and end, each evaluated on the
         interval's own smooth piece (one-sided limits at the ends).
+    V : ndarray, shape (len(INTERIOR)*NU, N)
+        Per interval, the inputs at its :data:`INTERIOR` sample points.
     """
 
     t: np.ndarray
     U: np.ndarray
+    V: np.ndarray
 
     @property
     def h(self) -> np.ndarray:
@@ -79,7 +87,53 @@ def make_grid(road: RoadInput, T: float, dt: float) -> Grid:
     t0, t1 = t[:-1], t[1:]
     tm = (t0 + t1) / 2
     U = np.vstack([road.evaluate(t0, tm), road.evaluate(tm, tm), road.evaluate(t1, tm)])
-    return Grid(t, U)
+    V = np.vstack([road.evaluate(t0 + f * (t1 - t0), tm) for f in INTERIOR])
+    return Grid(t, U, V)
+
+
+def interior_states(model: HalfCarModel) -> ca.Function:
+    """The states at the :data:`INTERIOR` points of one step, from the cubic Hermite
+    interpolant of its end states and their derivatives (``ode`` at the step's one-sided
+    end inputs): accurate to O(h^4), like the RK4 nodes themselves.
+
+    Returns
+    -------
+    casadi.Function
+        ``(x0, x1, p, u0, u1, h) -> X`` with ``X`` of shape ``(nx, len(INTERIOR))``.
+    """
+    nx = model.nx
+    x0, x1 = ca.SX.sym("x0", nx), ca.SX.sym("x1", nx)
+    p = ca.SX.sym("p", 4)
+    u0, u1 = ca.SX.sym("u0", NU), ca.SX.sym("u1", NU)
+    h = ca.SX.sym("h")
+    f0, f1 = model.ode(x0, p, u0), model.ode(x1, p, u1)
+    cols = [(2 * th**3 - 3 * th**2 + 1) * x0 + (th**3 - 2 * th**2 + th) * h * f0
+            + (3 * th**2 - 2 * th**3) * x1 + (th**3 - th**2) * h * f1 for th in INTERIOR]
+    return ca.Function("interior_states", [x0, x1, p, u0, u1, h], [ca.horzcat(*cols)],
+                       ["x0", "x1", "p", "u0", "u1", "h"], ["X"])
+
+
+def interior_signals(model: HalfCarModel) -> ca.Function:
+    """The peak/floor signals at the :data:`INTERIOR` points of one step.
+
+    Returns
+    -------
+    casadi.Function
+        ``(x0, x1, p, u0, u1, v, h) -> s`` with ``s`` of shape ``(NS, len(INTERIOR))``:
+        the outputs at the :func:`interior_states`, with the inputs ``v`` at those points.
+    """
+    nx = model.nx
+    x0, x1 = ca.SX.sym("x0", nx), ca.SX.sym("x1", nx)
+    p = ca.SX.sym("p", 4)
+    u0, u1 = ca.SX.sym("u0", NU), ca.SX.sym("u1", NU)
+    v = ca.SX.sym("v", len(INTERIOR) * NU)
+    h = ca.SX.sym("h")
+    X = interior_states(model)(x0, x1, p, u0, u1, h)
+    sig = sample_signals(model)
+    cols = [sig(model.outputs(X[:, j], p, v[j * NU:(j + 1) * NU]))
+            for j in range(len(INTERIOR))]
+    return ca.Function("interior_signals", [x0, x1, p, u0, u1, v, h], [ca.horzcat(*cols)],
+                       ["x0", "x1", "p", "u0", "u1", "v", "h"], ["s"])
 
 
 def rk4_step(model: HalfCarModel) -> ca.Function:
@@ -125,8 +179,9 @@ class Trajectory:
         Running quadratures over the window.
     y_start, y_end : ndarray (NY, N)
         Outputs at each interval's start (right limits) and end (left limits).
-    s_samples : ndarray (6, 2N)
-        Peak/floor signals at both one-sided limits of the nodes.
+    s_samples : ndarray (6, (2 + len(INTERIOR)) N)
+        Peak/floor signals at both one-sided limits of the nodes and at the interior
+        points of every step.
     design_values : ndarray (4,)
         Design metrics of the simulated design.
     """
@@ -143,6 +198,11 @@ class Trajectory:
     def y_nodes(self) -> np.ndarray:
         """Outputs at every node, right limits except at the last (NY, N+1)."""
         return np.hstack([self.y_start, self.y_end[:, -1:]])
+
+
+def model_outputs(model: HalfCarModel, x: np.ndarray, p: ca.DM, u: np.ndarray) -> np.ndarray:
+    """The model's outputs at many points at once: states ``x`` (nx, n), inputs ``u``."""
+    return np.array(model.outputs.map(x.shape[1])(x, p, u))
 
 
 class Simulator:
@@ -168,8 +228,11 @@ class Simulator:
         xs = ca.SX.sym("x", nx)
         y = model.outputs(xs, p, yu)
         self._out = ca.Function("ys", [xs, p, yu], [y, sample_signals(model)(y)]).map(N)
+        self._inner = interior_signals(model).map(N)
+        self._states_between = interior_states(model).map(N)
         self._design = design_metrics(model)
         self._U = ca.DM(grid.U)
+        self._V = ca.DM(grid.V)
         self._H = ca.DM(grid.h).T
 
     def run(self, p: np.ndarray, x0: np.ndarray | None = None) -> Trajectory:
@@ -186,7 +249,42 @@ class Simulator:
         x = np.hstack([x0[:, None], xa[:nx]])
         ys, ss = self._out(x[:, :-1], p, self.grid.u_start)
         ye, se = self._out(x[:, 1:], p, self.grid.u_end)
+        si = self._inner(x[:, :-1], x[:, 1:], p, self.grid.u_start, self.grid.u_end, self._V,
+                         self._H)
         return Trajectory(
             t=self.grid.t, x=x, q=xa[nx:, -1].copy(), y_start=np.array(ys), y_end=np.array(ye),
-            s_samples=np.hstack([np.array(ss), np.array(se)]),
+            s_samples=np.hstack([np.array(ss), np.array(se), np.array(si)]),
             design_values=np.array(self._design(p)).ravel())
+
+    def dense(self, tr: Trajectory, p: np.ndarray) -> tuple[np.ndarray, ...]:
+        """A run at every node and every :data:`INTERIOR` point of every step, for time
+        series: ``t`` (n,), states (nx, n), inputs (NU, n), outputs (NY, n).
+
+        Between the nodes the states are the Hermite interpolant the peak metrics are
+        sampled on, so a series' extreme is the metric (at a node: the right-hand limit,
+        at the last node the left one).
+        """
+        g, m = self.grid, len(INTERIOR)
+        p = ca.DM(np.asarray(p, dtype=float))
+        Xi = np.array(self._states_between(tr.x[:, :-1], tr.x[:, 1:], p, g.u_start, g.u_end,
+                                           self._H))  # (nx, m N), step-major
+        N = g.N
+
+        def interleave(node_vals: np.ndarray, inner: np.ndarray, last: np.ndarray) -> np.ndarray:
+            rows = node_vals.shape[0]
+            both = np.concatenate([node_vals[:, :, None], inner.reshape(rows, N, m)], axis=2)
+            return np.hstack([both.reshape(rows, N * (m + 1)), last[:, None]])
+
+        t = interleave(g.t[None, :-1], (g.t[:-1, None] + np.outer(g.h, INTERIOR)).reshape(1, -1),
+                       g.t[-1:])[0]
+        x = interleave(tr.x[:, :-1], Xi, tr.x[:, -1])
+        v = g.V.reshape(m, NU, N).transpose(1, 2, 0).reshape(NU, N * m)  # step-major
+        u = interleave(g.u_start, v, g.u_end[:, -1])
+        # where the inputs jump, the left-hand limit too: a row just before the node's own
+        jumps = 1 + np.flatnonzero(np.any(g.u_end[:, :-1] != g.u_start[:, 1:], axis=0))
+        at = jumps * (m + 1)
+        t = np.insert(t, at, g.t[jumps])
+        x = np.insert(x, at, tr.x[:, jumps], axis=1)
+        u = np.insert(u, at, g.u_end[:, jumps - 1], axis=1)
+        y = model_outputs(self.model, x, p, u)
+        return t, x, u, y

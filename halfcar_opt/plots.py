@@ -44,9 +44,16 @@ def metric_axis(name: str) -> str:
 
 
 def _figure(rows: int, title: str, subtitle: str = "", height: float = 2.4) -> tuple:
-    fig = Figure(figsize=(8, height * rows + 0.9), layout="constrained")
+    # fixed margins (inches), not a layout engine: the time histories all share one
+    # shape, and constrained layout would double the cost of every figure
+    text = title + (f"\n{subtitle}" if subtitle else "")
+    top = 0.2 + 0.19 * (text.count("\n") + 1)
+    w, h = 8.0, height * rows + top + 0.55
+    fig = Figure(figsize=(w, h))
+    fig.subplots_adjust(left=0.95 / w, right=1 - 0.2 / w, top=1 - top / h, bottom=0.5 / h,
+                        hspace=0.12 * rows)
     axes = np.atleast_1d(fig.subplots(rows, 1, sharex=True))
-    fig.suptitle(title + (f"\n{subtitle}" if subtitle else ""), fontsize=10)
+    fig.suptitle(text, fontsize=10, y=1 - 0.1 / h, va="top")
     return fig, axes
 
 

@@ -28,7 +28,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .integrate import Grid, Trajectory, rk4_step
+from .integrate import INTERIOR, Grid, Trajectory, interior_signals, rk4_step
 from .interrupt import solver_output
 from .metrics import (
     CONTINUOUS,
@@ -62,6 +62,12 @@ WARM_IPOPT: dict[str, Any] = {
     "warm_start_slack_bound_push": 1e-9, "warm_start_mult_bound_push": 1e-9, "mu_init": 1e-6,
 }
 ACTIVE_RTOL = 1e-6  # a limit is active where the value is this close to it
+#: Peak and floor rows go on the intervals where a run comes within this fraction of its
+#: peak (or of its deepest dip below the static load); elsewhere a peak would have to
+#: double to matter, and :meth:`DesignProblem.missed` would catch it.
+SCREEN = 0.5
+#: A run's sample beyond the NLP's bound by more than this (relative) is a missed peak.
+MISS_RTOL = 1e-7
 
 
 @dataclass(frozen=True)
@@ -90,6 +96,10 @@ class Solution:
         Design bounds and metric limits that hold with equality.
     history : dict
         Per iteration: ``obj``, ``inf_pr``, ``inf_du``.
+    rows_at : int
+        Shooting intervals that carried peak and floor rows.
+    screen_rounds : int
+        Rebuilds with more rows after a peak was found outside them.
     w, lam_g, lam_x : ndarray
         Last iterate and its multipliers (kept on failure too; used for warm starts).
     """
@@ -108,13 +118,16 @@ class Solution:
     w: np.ndarray = field(repr=False)
     lam_g: np.ndarray = field(repr=False)
     lam_x: np.ndarray = field(repr=False)
+    rows_at: int = 0
+    screen_rounds: int = 0
 
     @property
     def stats(self) -> dict[str, Any]:
         """Solver statistics for result files."""
         return {"success": self.success, "status": self.status, "message": self.message,
                 "iterations": self.iterations, "build_s": self.build_s,
-                "solve_s": self.solve_s}
+                "solve_s": self.solve_s, "intervals_with_peak_rows": self.rows_at,
+                "screen_rounds": self.screen_rounds}
 
 
 def _floor(a: np.ndarray, lo: float) -> np.ndarray:
@@ -147,12 +160,17 @@ class DesignProblem:
         RK4 steps of the grid per shooting interval. The steps are the simulator's own
         (same ``h``, same one-sided inputs), unrolled inside the interval, so the NLP
         and the forward simulation share one discretisation whatever ``steps`` is.
+    rows_at : ndarray of bool, optional
+        The shooting intervals that carry the peak and floor rows (default: those where
+        the reference run comes near its peak, :meth:`screen`). The other intervals carry
+        only their gap constraints; :meth:`missed` finds a peak the screen left out, for a
+        rebuild with more rows.
     """
 
     def __init__(self, model: HalfCarModel, grid: Grid, T: float, metrics: tuple[str, ...],
                  reference: Trajectory, p_ref: np.ndarray,
                  ipopt: dict[str, Any] | None = None, steps: int = 1,
-                 threads: int | None = None) -> None:
+                 threads: int | None = None, rows_at: np.ndarray | None = None) -> None:
         t0 = time.perf_counter()
         self.threads = min(2, os.cpu_count() or 1) if threads is None else int(threads)
         self.model, self.grid, self.T, self.steps = model, grid, T, int(steps)
@@ -175,9 +193,54 @@ class DesignProblem:
                                for m in self.peaks])
         self.f_ref = {m: _floor(np.max(np.abs(sig[SIGNAL_ROWS[m]])), 1e-9) for m in self.floors}
         self.w_scale = np.concatenate([self.x_ref, self.q_ref, self.p_ref, self.s_ref])
+        self.reference, self.ipopt_options = reference, dict(ipopt or {})
+        self.rows_at = self.screen(reference) if rows_at is None else np.asarray(rows_at, bool)
         self._build_interval()
-        self._build_nlp(ipopt or {})
+        self._build_nlp(self.ipopt_options)
         self.build_s = time.perf_counter() - t0
+
+    # ------------------------------------------------------------------ screening
+    def interval_values(self, traj: Trajectory, name: str) -> np.ndarray:
+        """Per shooting interval: the peak ``max |s|`` (peak metric) or the smallest value
+        ``min s`` (floor metric) of ``name``'s signals over all the samples of its steps."""
+        N, n_in = self.grid.N, len(INTERIOR)
+        sig = traj.s_samples[SIGNAL_ROWS[name]]
+        start, end, mid = sig[:, :N], sig[:, N:2 * N], sig[:, 2 * N:].reshape(-1, N, n_in)
+        if name in PEAK:
+            per_step = np.maximum(np.abs(start).max(0), np.abs(end).max(0))
+            per_step = np.maximum(per_step, np.abs(mid).max(axis=(0, 2)))
+        else:
+            per_step = np.minimum(np.minimum(start.min(0), end.min(0)), mid.min(axis=(0, 2)))
+        steps = per_step[self.k0:]
+        pad = self.K * self.steps - len(steps)
+        steps = np.concatenate([steps, np.full(pad, steps[-1])]).reshape(self.K, self.steps)
+        return steps.max(1) if name in PEAK else steps.min(1)
+
+    def screen(self, traj: Trajectory) -> np.ndarray:
+        """The intervals where a run comes within :data:`SCREEN` of its peak (or its
+        deepest dip below the static tyre load, for a floor): where rows are needed."""
+        keep = np.zeros(self.K, dtype=bool)
+        for name in self.peaks:
+            v = self.interval_values(traj, name)
+            keep |= v >= SCREEN * v.max()
+        for name in self.floors:
+            rest = min(self.model.static_tyre_load)
+            depth = rest - self.interval_values(traj, name)
+            keep |= depth >= SCREEN * depth.max()
+        return keep
+
+    def missed(self, traj: Trajectory, sol: Solution,
+               limits: dict[str, tuple[float | None, float | None]]) -> np.ndarray:
+        """Intervals without rows where the run of a solution breaks what the NLP assumed:
+        a peak above the NLP's epigraph bound, or a floor below its limit."""
+        out = np.zeros(self.K, dtype=bool)
+        for name in self.peaks:
+            out |= self.interval_values(traj, name) > sol.metrics[name] * (1 + MISS_RTOL)
+        for name in self.floors:
+            lo = limits.get(name, (None, None))[0]
+            if lo is not None:
+                out |= self.interval_values(traj, name) < lo - MISS_RTOL * abs(lo)
+        return out & ~self.rows_at
 
     # ------------------------------------------------------------------ building
     def _chunk_grid(self) -> None:
@@ -194,7 +257,8 @@ class DesignProblem:
         n = g.N - k0
         K = -(-n // M)
         pad = K * M - n
-        U = np.hstack([g.U[:, k0:], np.repeat(g.U[:, -1:], pad, axis=1)])
+        UV = np.vstack([g.U, g.V])  # per step: RK4 stage inputs, then interior-sample inputs
+        U = np.hstack([UV[:, k0:], np.repeat(UV[:, -1:], pad, axis=1)])
         H = np.concatenate([g.h[k0:], np.zeros(pad)])
         self.k0, self.K = k0, K
         self.U_chunks = U.T.reshape(K, M * U.shape[0]).T  # column k: steps of interval k
@@ -209,37 +273,42 @@ class DesignProblem:
     def _build_interval(self) -> None:
         """``(w_k, w_k+1, U, H) -> (gaps, path)`` for one shooting interval, in SX."""
         m, M, nu3 = self.model, self.steps, 3 * NU
+        nuv = nu3 + len(INTERIOR) * NU
         wk, wn = ca.SX.sym("wk", self.nw), ca.SX.sym("wn", self.nw)
-        U, H = ca.SX.sym("U", nu3 * M), ca.SX.sym("H", M)
+        U, H = ca.SX.sym("U", nuv * M), ca.SX.sym("H", M)
         x, q, p, s = self._split(wk)
         xn, qn, pn, sn = self._split(wn)
-        step, sig = rk4_step(m), sample_signals(m)
-        starts, ends = [], []
+        step, sig, inner = rk4_step(m), sample_signals(m), interior_signals(m)
+        starts, ends, mids = [], [], []
         for j in range(M):
-            u = U[j * nu3:(j + 1) * nu3]
+            u, v = U[j * nuv:j * nuv + nu3], U[j * nuv + nu3:(j + 1) * nuv]
             xf, dq = step(x, p, u, H[j])
             starts.append(sig(m.outputs(x, p, u[:NU])))   # right limits at the step's start
             ends.append(sig(m.outputs(xf, p, u[2 * NU:])))  # left limits at its end
+            between = inner(x, xf, p, u[:NU], u[2 * NU:], v, H[j])  # on the Hermite cubic
+            mids += [between[:, c] for c in range(len(INTERIOR))]
             x, q = xf, q + dq[self.q_idx]
         gaps = (ca.vertcat(x, q, p, s) - ca.vertcat(xn, qn, pn, sn)) / self.w_scale  # close gaps
+        # the samples of the simulator's metrics: both one-sided limits at the nodes (a
+        # continuous signal has one value there) and the interior points of every step
+        every = [*starts, *ends, *mids]
         path: list[ca.SX] = []
         for i, name in enumerate(self.peaks):
             rows = SIGNAL_ROWS[name]
-            samples = ends if name in CONTINUOUS else [v for pair in zip(starts, ends,
-                                                                          strict=True)
-                                                       for v in pair]
-            for smp in samples:  # epigraph: -S <= signal <= S
+            for smp in ([*ends, *mids] if name in CONTINUOUS else every):
+                # epigraph: -S <= signal <= S
                 path += [(s[i] - smp[rows]) / self.s_ref[i], (s[i] + smp[rows]) / self.s_ref[i]]
         self._floor_rows: dict[str, np.ndarray] = {}
         for name in self.floors:
             rows = SIGNAL_ROWS[name]
             first = self.nw + sum(int(r.numel()) for r in path)
-            for smp in (v for pair in zip(starts, ends, strict=True) for v in pair):
+            for smp in every:
                 path.append(smp[rows] / self.f_ref[name])
             last = self.nw + sum(int(r.numel()) for r in path)
             self._floor_rows[name] = np.arange(first, last)
         path_v = ca.vertcat(*path) if path else ca.SX(0, 1)
         self._interval = ca.Function("interval", [wk, wn, U, H], [gaps, path_v])
+        self._gaps_only = ca.Function("interval_gaps", [wk, wn, U, H], [gaps])
 
     def _metric_exprs(self, w0: ca.MX, wN: ca.MX) -> dict[str, ca.MX]:
         """Each metric in use with a value (not the floors, which are pointwise rows only),
@@ -261,18 +330,27 @@ class DesignProblem:
         K = self.K
         W = ca.MX.sym("W", self.nw, K + 1)
         c = ca.MX.sym("c", len(self.metrics))  # objective coefficient of each metric
-        # the intervals are independent: evaluate them (and their derivatives) on threads
-        fmap = self._interval.map(K, "thread", self.threads) if self.threads > 1 else \
-            self._interval.map(K, "serial")
-        gaps, path = fmap(W[:, :K], W[:, 1:], ca.DM(self.U_chunks), ca.DM(self.H_chunks))
+        U, H = ca.DM(self.U_chunks), ca.DM(self.H_chunks)
+        self.full, self.bare = np.flatnonzero(self.rows_at), np.flatnonzero(~self.rows_at)
+
+        def mapped(fun: ca.Function, idx: np.ndarray) -> list[ca.MX]:
+            # the intervals are independent: evaluate them (and derivatives) on threads
+            n, i = len(idx), idx.tolist()
+            fm = fun.map(n, "thread", self.threads) if self.threads > 1 else fun.map(n)
+            return fm.call([W[:, i], W[:, [k + 1 for k in i]], U[:, i], H[:, i]])
+
+        rows = []
+        if len(self.full):  # gaps and path rows of an interval together (close in the KKT)
+            rows.append(ca.vec(ca.vertcat(*mapped(self._interval, self.full))))
+        if len(self.bare):
+            rows.append(ca.vec(mapped(self._gaps_only, self.bare)[0]))
         vals = self._metric_exprs(W[:, 0], W[:, K])
         self._val_idx = [i for i, n in enumerate(self.metrics) if n in vals]
         vals_used = ca.vertcat(*vals.values())
         f = sum(c[i] * vals[self.metrics[i]] for i in self._val_idx)
-        # interval-interleaved rows (gaps and path rows of interval k together): banded KKT
-        g_int = ca.vertcat(gaps, path)
-        g = ca.vertcat(ca.vec(g_int), vals_used)
-        self.ng_int = g_int.shape[0]
+        g = ca.vertcat(*rows, vals_used)
+        self.ng_int = self.nw + self._interval.size1_out(1)  # rows of an interval with rows
+        self.n_int = self.ng_int * len(self.full) + self.nw * len(self.bare)
         self._metric_fun = ca.Function("metric_values", [ca.vec(W)], [vals_used])
         self._nlp = {"x": ca.vec(W), "p": c, "f": f, "g": g}
         self._ipopt = {**DEFAULT_IPOPT, **ipopt}
@@ -336,12 +414,13 @@ class DesignProblem:
             lbx[ip + j, 0] = bounds[k][0] / self.p_ref[j]
             ubx[ip + j, 0] = bounds[k][1] / self.p_ref[j]
         lbx[ip + 4:] = 0.0  # epigraph bounds are non-negative
-        lbg = np.zeros((self.ng_int, K))
-        ubg = np.zeros((self.ng_int, K))
+        lbg = np.zeros((self.ng_int, len(self.full)))
+        ubg = np.zeros((self.ng_int, len(self.full)))
         ubg[nw:] = np.inf  # epigraph rows >= 0
         for name, rows in self._floor_rows.items():
             lo = limits.get(name, (None, None))[0]
             lbg[rows] = -np.inf if lo is None else lo / self.f_ref[name]
+        gap0 = np.zeros(nw * len(self.bare))  # the intervals without rows: gaps closed
         lbv, ubv = [], []
         for i in self._val_idx:
             lo, hi = limits.get(self.metrics[i], (None, None))
@@ -350,9 +429,11 @@ class DesignProblem:
         coef = objective_coefficients(weights, f_norm)
         c = [coef.get(n, 0.0) for n in self.metrics]
         args = {"x0": w0, "p": c, "lbx": lbx.ravel(order="F"), "ubx": ubx.ravel(order="F"),
-                "lbg": np.concatenate([lbg.ravel(order="F"), lbv]),
-                "ubg": np.concatenate([ubg.ravel(order="F"), ubv])}
+                "lbg": np.concatenate([lbg.ravel(order="F"), gap0, lbv]),
+                "ubg": np.concatenate([ubg.ravel(order="F"), gap0, ubv])}
         solver = self.solver
+        if lam_g0 is not None and len(lam_g0) != self.n_con:
+            lam_g0 = lam_x0 = None  # multipliers of another row set (a rebuild): primal only
         if lam_g0 is not None:
             args.update(lam_g0=lam_g0, lam_x0=lam_x0)
             if self._warm_solver is None:  # built once, on the first warm start
@@ -379,7 +460,7 @@ class DesignProblem:
                 active.append(f"{k} >= {lo * self.p_ref[j]:.6g}")
             if abs(ps - hi) <= ACTIVE_RTOL * max(abs(hi), 1.0):
                 active.append(f"{k} <= {hi * self.p_ref[j]:.6g}")
-        n_int = self.ng_int * self.K
+        n_int = self.n_int
         for i, (lo, hi) in zip(self._val_idx, zip(args["lbg"][n_int:], args["ubg"][n_int:],
                                                    strict=True), strict=True):
             v = metrics[self.metrics[i]]
@@ -397,4 +478,5 @@ class DesignProblem:
             design={k: float(v) for k, v in zip(DESIGN_NAMES, p, strict=True)},
             J=float(res["f"]), metrics=metrics, active=active,
             history={k: list(map(float, it.get(k, []))) for k in ("obj", "inf_pr", "inf_du")},
-            w=w, lam_g=np.array(res["lam_g"]).ravel(), lam_x=np.array(res["lam_x"]).ravel())
+            w=w, lam_g=np.array(res["lam_g"]).ravel(), lam_x=np.array(res["lam_x"]).ravel(),
+            rows_at=len(self.full))

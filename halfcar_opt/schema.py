@@ -45,7 +45,8 @@ def meta_field(default: Any = MISSING, *, unit: str = "", doc: str = "", check: 
 _SCI = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)[eE][+-]?\d+$")
 
 
-def _float(v: Any, path: str) -> float:
+def as_number(v: Any, path: str) -> float:
+    """A config number: int or float, or a string in scientific notation."""
     # PyYAML (YAML 1.1) reads 1e-3 as a string; accept exactly that spelling.
     if isinstance(v, str) and _SCI.match(v.strip()):
         v = float(v)
@@ -72,7 +73,7 @@ def _coerce(tp: Any, v: Any, path: str, check: str | None = None) -> Any:
         (inner,) = [a for a in args if a is not type(None)]
         return _coerce(inner, v, path, check)
     if tp is float:
-        out = _float(v, path)
+        out = as_number(v, path)
         _check(out, check, path)
         return out
     if tp is int:

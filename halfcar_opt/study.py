@@ -6,18 +6,29 @@ Everything here is data in, data out; writing files and drawing figures happen l
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
-from .checks import box_corners, check_horizon, check_step
+from .accuracy import Ladder, StepReport, choose_step
+from .checks import (
+    LONGEST_STEP,
+    box_corners,
+    check_horizon,
+    check_step,
+    largest_stable_step,
+)
 from .config import Config, validate
-from .integrate import Grid, Simulator, Trajectory, make_grid
+from .integrate import Grid, Trajectory, make_grid
 from .metrics import metrics_from_samples, modal_analysis, objective_value, static_loads
 from .names import DESIGN_NAMES
 from .problem import DesignProblem, Solution
 from .road import RoadInput, road_input
 from .vehicle import INPUT_NAMES, OUTPUT_NAMES, HalfCarModel, build_model
+
+#: Rebuilds of the NLP with more peak rows that one solve may take.
+MAX_SCREEN_ROUNDS = 3
 
 
 def design_vector(design: dict[str, float]) -> np.ndarray:
@@ -66,20 +77,45 @@ class Study:
         Threads for the NLP's function evaluations (default: up to 2 cores).
     """
 
-    def __init__(self, cfg: Config, threads: int | None = None) -> None:
+    def __init__(self, cfg: Config, threads: int | None = None, dt: float | None = None,
+                 step: StepReport | None = None) -> None:
         cfg = validate(cfg)  # a Config made in Python is checked like a loaded file
         self.cfg, self.threads = cfg, threads
         self.model: HalfCarModel = build_model(cfg.vehicle, cfg.model)
         self.road: RoadInput = road_input(cfg)
-        self.grid: Grid = make_grid(self.road, cfg.scenario.T, cfg.scenario.dt)
-        p0 = design_vector(cfg.vehicle.design)
+        T, p0 = cfg.scenario.T, design_vector(cfg.vehicle.design)
+        self.ladder = Ladder(self.model, self.road, T)
         #: Physics warnings about the scenario (coarse step, unsettled horizon), one line each.
-        self.warnings: list[str] = check_horizon(self.model, self.road, cfg.scenario.T, p0)
-        self.warnings += check_step(self.model, cfg.scenario.dt, float(self.grid.h.max()),
-                                    [p0], "the vehicle's design")
-        self.simulator = Simulator(self.model, self.grid)
+        self.warnings: list[str] = check_horizon(self.model, self.road, T, p0)
+        auto = cfg.scenario.dt == "auto"
+        if dt is None and auto:
+            # stable for every design the optimiser may visit, then as coarse as tol allows
+            corners = box_corners(cfg.optimize.bounds, DESIGN_NAMES)
+            h_stable, _ = largest_stable_step(self.model, [*corners, p0])
+            start = design_vector(cfg.optimize.start or cfg.vehicle.design)
+            step = choose_step(self.ladder, start, self.used_metrics, cfg.scenario.tol,
+                               h_stable / LONGEST_STEP)
+            dt = step.dt
+        elif dt is None:
+            dt = cfg.scenario.dt
+        #: How the step was chosen and the estimated error of every metric on it.
+        self.step: StepReport = step or StepReport(dt=dt, auto=auto, tol=cfg.scenario.tol)
+        self.dt = float(dt)
+        self.grid: Grid = make_grid(self.road, T, self.dt)
+        if not auto:  # an explicit step: refuse what RK4 cannot take, warn when coarse
+            self.warnings += check_step(self.model, self.dt, float(self.grid.h.max()),
+                                        [p0], "the vehicle's design")
+        self.simulator = self.ladder.simulator(self.dt)
         self._problem: DesignProblem | None = None
-        self._box_checked = False
+        self._box_checked = auto  # an automatic step is stable over the whole box
+
+    def check(self, design: dict[str, float], label: str) -> StepReport:
+        """Estimate the discretisation error of every metric at ``design`` (a run at half
+        the step) and record it in :attr:`step` as checked at ``label``."""
+        self.step.errors = self.ladder.errors(self.dt, design_vector(design),
+                                              self.used_metrics)
+        self.step.checked_at = label
+        return self.step
 
     @property
     def used_metrics(self) -> tuple[str, ...]:
@@ -100,7 +136,7 @@ class Study:
         names = tuple(dict.fromkeys(self.used_metrics + tuple(extra_metrics)))
         if not self._box_checked:  # the optimiser may visit the whole box (start included)
             self.warnings += check_step(
-                self.model, self.cfg.scenario.dt, float(self.grid.h.max()),
+                self.model, self.dt, float(self.grid.h.max()),
                 box_corners(self.cfg.optimize.bounds, DESIGN_NAMES),
                 "the design box (optimize.bounds)")
             self._box_checked = True
@@ -137,8 +173,30 @@ class Study:
         prob = self.problem(tuple(weights) + tuple(limits))
         p = design_vector(start)
         w0 = prob.initial_guess(self.simulator.run(p), p)
-        return prob.solve(weights=weights, f_norm=baseline.metrics, limits=limits,
+        return self.solve(prob, weights=weights, f_norm=baseline.metrics, limits=limits,
                           bounds=o.bounds, w0=w0)
+
+    def solve(self, prob: DesignProblem, **kw) -> Solution:
+        """``prob.solve(**kw)``, then the forward simulation of the result checked against
+        what the NLP assumed: where a peak or floor lies outside the intervals that carry
+        its rows, those intervals get rows and the solve is repeated from the result.
+
+        The returned solution meets every limit on every sample of the simulator, as the
+        full NLP's would; ``Solution.screen_rounds`` counts the rebuilds.
+        """
+        sol = prob.solve(**kw)
+        for rounds in range(1, MAX_SCREEN_ROUNDS + 1):
+            tr = self.simulator.run(design_vector(sol.design))
+            missed = prob.missed(tr, sol, kw["limits"])
+            if not sol.success or not missed.any():
+                break
+            prob = self._problem = DesignProblem(
+                prob.model, prob.grid, prob.T, prob.metrics, prob.reference, prob.p_ref,
+                prob.ipopt_options, prob.steps, prob.threads,
+                rows_at=prob.rows_at | missed | prob.screen(tr))
+            sol = dataclasses.replace(prob.solve(**{**kw, "w0": sol.w, "lam_g0": None,
+                                                    "lam_x0": None}), screen_rounds=rounds)
+        return sol
 
     def objective(self, metrics: dict[str, float], baseline: dict[str, float],
                   weights: dict[str, float] | None = None) -> float:
@@ -162,8 +220,10 @@ class Study:
     def timeseries(self, ev: Evaluation, every: int = 1) -> dict[str, tuple[str, np.ndarray]]:
         """Columns for ``timeseries.csv`` and the figures: ``{name: (unit, values)}``.
 
-        Inputs and outputs at a node are right-hand limits (the last node: left).
-        ``every > 1`` keeps every n-th node, plus the kinks and the last node.
+        One row at every grid node and at every interior sample point of every step
+        (:meth:`Simulator.dense`): the samples the peak metrics are taken from. Inputs and
+        outputs at a node are right-hand limits (the last node: left). ``every > 1`` keeps
+        every n-th row, plus the kinks and the last row.
         """
         cols = self._columns(ev)
         if every <= 1:
@@ -176,15 +236,13 @@ class Study:
         return {k: (u, v[keep]) for k, (u, v) in cols.items()}
 
     def _columns(self, ev: Evaluation) -> dict[str, tuple[str, np.ndarray]]:
-        tr, g = ev.trajectory, self.grid
-        cols: dict[str, tuple[str, np.ndarray]] = {"t": ("s", tr.t)}
+        t, x, u, y = self.simulator.dense(ev.trajectory, design_vector(ev.design))
+        cols: dict[str, tuple[str, np.ndarray]] = {"t": ("s", t)}
         for i, (name, unit) in enumerate(zip(self.model.state_names, self.model.state_units,
                                              strict=True)):
-            cols[name] = (unit, tr.x[i])
-        u = np.hstack([g.u_start, g.u_end[:, -1:]])
+            cols[name] = (unit, x[i])
         for i, (name, unit) in enumerate(INPUT_NAMES):
             cols[name] = (unit, u[i])
-        y = tr.y_nodes
         for i, (name, unit) in enumerate(OUTPUT_NAMES):
             cols[name] = (unit, y[i])
         return cols

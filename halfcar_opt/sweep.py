@@ -46,9 +46,10 @@ def _context(cfg: Config, threads: int | None) -> tuple[Study, Evaluation]:
     return _CONTEXT[key]
 
 
-def prime(study: Study, base: Evaluation) -> None:
-    """Let in-process solves reuse a study (and its built NLP) the caller already has."""
-    _CONTEXT[config_key(study.cfg)] = (study, base)
+def prime(study: Study, base: Evaluation, cfg: Config | None = None) -> None:
+    """Let in-process solves of ``cfg`` (default: the study's own) reuse a study (and its
+    built NLP) the caller already has."""
+    _CONTEXT[config_key(cfg or study.cfg)] = (study, base)
 
 
 def config_key(cfg: Config) -> str:
@@ -78,8 +79,8 @@ def solve_point(cfg: Config, spec: PointSpec, ranges: dict[str, float], warm: An
         p = design_vector(warm or cfg.vehicle.design)
         w0 = prob.initial_guess(st.simulator.run(p), p)
     t0 = time.perf_counter()
-    sol = prob.solve(weights=spec.weights, f_norm=ranges, limits=limits,
-                     bounds=cfg.optimize.bounds, w0=w0, lam_g0=lam[0], lam_x0=lam[1])
+    sol = st.solve(prob, weights=spec.weights, f_norm=ranges, limits=limits,
+                   bounds=cfg.optimize.bounds, w0=w0, lam_g0=lam[0], lam_x0=lam[1])
     metrics = st.metrics(design_vector(sol.design))  # the forward simulator is the judge
     record = {"id": spec.id, "kind": spec.kind, "chain": spec.chain, "success": sol.success,
               "status": sol.status, "iterations": sol.iterations,

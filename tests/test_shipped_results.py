@@ -7,8 +7,7 @@ import pytest
 from conftest import CONFIGS, REPO
 
 from halfcar_opt.config import config_to_dict, load_config
-from halfcar_opt.integrate import make_grid
-from halfcar_opt.road import road_input
+from halfcar_opt.study import Study
 
 SHIPPED = ["avalon", "avalon_paper", "sldemo"]
 
@@ -24,11 +23,13 @@ def test_shipped_bundle_is_whole_and_made_from_the_shipped_config(name):
     cfg = load_config(CONFIGS / f"{name}.yaml")
     assert summary["config"] == json.loads(json.dumps(config_to_dict(cfg)))
     assert summary["result"] == "optimal"
-    # the documented command writes every grid node (--csv-every 1)
-    grid = make_grid(road_input(cfg), cfg.scenario.T, cfg.scenario.dt)
+    # the documented command writes every row of the series (--csv-every 1), on the
+    # step that dt: auto chooses today
+    st = Study(cfg)
+    assert summary["accuracy"]["dt"] == st.dt and summary["accuracy"]["meets_tol"]
     with open(folder / "baseline" / "timeseries.csv", newline="") as fh:
         rows = sum(1 for _ in csv.reader(fh)) - 1
-    assert rows == grid.N + 1
+    assert rows == len(st.timeseries(st.evaluate(cfg.vehicle.design))["t"][1])
     assert (folder / "pareto").is_dir() == (cfg.pareto is not None)
 
 

@@ -107,7 +107,7 @@ def test_aligned_grid_keeps_fourth_order_at_coarse_steps(name):
 
 @pytest.mark.parametrize("name", ["avalon_paper", "avalon"])
 def test_at_rest_without_input_stays_at_rest(name):
-    cfg, _, sim = _quiet(name, T=10.0)
+    cfg, _, sim = _quiet(name, T=10.0, dt=0.005)
     tr = sim.run(design_vector(cfg.vehicle.design))
     assert np.all(tr.x == 0.0)
     assert np.all(tr.q == 0.0)
@@ -158,7 +158,7 @@ def test_simulated_rear_axle_meets_the_hump_a_wheelbase_later():
     assert t_f == pytest.approx(6.0, abs=1e-12)
     assert t_r - t_f == pytest.approx(0.6912, abs=1e-4)
     # the crest (0.1 m) passes each axle 0.108 s after it meets the hump
-    assert t[np.argmax(hr)] - t[np.argmax(hf)] == pytest.approx(0.6912, abs=cfg.scenario.dt)
+    assert t[np.argmax(hr)] - t[np.argmax(hf)] == pytest.approx(0.6912, abs=st.dt)
     assert hr.max() == pytest.approx(0.1, abs=1e-5)
 
 
@@ -179,18 +179,18 @@ def test_circular_hump_geometry_matches_model_md():
 def test_grid_lands_on_every_kink_and_steps_stay_near_dt():
     cfg = load_config(CONFIGS / "avalon_paper.yaml")
     road = road_input(cfg)
-    g = make_grid(road, cfg.scenario.T, cfg.scenario.dt)
+    g = make_grid(road, cfg.scenario.T, 0.001)
     for k in road.kinks(cfg.scenario.T):
         assert np.min(np.abs(g.t - k)) == 0.0
-    assert g.h.min() >= cfg.scenario.dt / 3 - 1e-15
-    assert g.h.max() <= cfg.scenario.dt * 4 / 3 + 1e-15
+    assert g.h.min() >= 0.001 / 3 - 1e-15
+    assert g.h.max() <= 0.001 * 4 / 3 + 1e-15
     t = grid_times(1.0, 0.1, np.array([0.55, 0.501]))
     assert 0.55 in t and 0.501 in t and 0.5 not in t
 
 
 def test_one_sided_inputs_on_each_step():
     cfg = load_config(CONFIGS / "avalon_paper.yaml")
-    g = make_grid(road_input(cfg), cfg.scenario.T, cfg.scenario.dt)
+    g = make_grid(road_input(cfg), cfg.scenario.T, 0.001)
     k = int(np.flatnonzero(g.t == 6.0)[0])
     # the step ending at hump entry sees the flat road; the one starting there the arc
     assert g.u_end[1, k - 1] == 0.0

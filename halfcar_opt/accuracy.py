@@ -1,0 +1,121 @@
+"""Accuracy control of the grid: the discretisation error of every metric, estimated by
+step doubling, and the RK4 step chosen for a tolerance (``scenario.dt: auto``).
+
+The error of a metric on a step ``h`` is estimated from the same run at ``h/2``:
+``err(h) ~ |m(h) - m(h/2)| * 2^q / (2^q - 1)``. The integrals converge at ``q = 4``,
+the sampled peaks at ``q >= 2`` (a peak between two samples), so the bound takes
+``q = 2`` (the factor 4/3), which is safe for both. Errors are relative to the metric's
+own size, except the smallest tyre load, which may cross zero: it is relative to the
+static tyre load.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .integrate import Simulator, make_grid
+from .metrics import DESIGN, metrics_from_samples
+from .road import RoadInput
+from .vehicle import HalfCarModel
+
+#: Step-doubling factor 2^q / (2^q - 1) for the slowest-converging metrics (q = 2).
+DOUBLING = 4 / 3
+#: The ladder of steps (s) that ``dt: auto`` tries, coarsest first.
+LADDER = (0.02, 0.01, 0.005, 0.0025, 0.002, 0.001, 0.0005, 0.00025, 0.0001)
+
+
+@dataclass
+class StepReport:
+    """How the step was chosen and how accurate the metrics are on it.
+
+    Attributes
+    ----------
+    dt : float
+        The step (s) of the grid in use.
+    auto : bool
+        Chosen by :func:`choose_step` (``dt: auto``) or given in the config.
+    tol : float
+        Relative error asked for every metric in use.
+    trials : list of dict
+        Each step tried: ``{dt, worst: metric, error}`` (auto only).
+    errors : dict
+        Estimated relative error of each metric at the design last checked.
+    checked_at : str
+        Which design ``errors`` belong to (``start`` or ``optimum``).
+    refinements : int
+        Grid halvings after a solve whose optimum failed the check.
+    """
+
+    dt: float
+    auto: bool
+    tol: float
+    trials: list[dict] = field(default_factory=list)
+    errors: dict[str, float] = field(default_factory=dict)
+    checked_at: str = "start"
+    refinements: int = 0
+
+    @property
+    def worst(self) -> float:
+        """The largest estimated relative error (0 if none was estimated)."""
+        return max(self.errors.values(), default=0.0)
+
+    def as_dict(self) -> dict:
+        """For result files."""
+        return {"dt": self.dt, "auto": self.auto, "tol": self.tol, "trials": self.trials,
+                "estimated_error": self.errors, "checked_at": self.checked_at,
+                "worst_error": self.worst, "meets_tol": self.worst <= self.tol,
+                "refinements": self.refinements}
+
+
+def _scale(name: str, value: float, model: HalfCarModel) -> float:
+    if name == "min_tyre_load":
+        return min(model.static_tyre_load)
+    return max(abs(value), 1e-300)
+
+
+class Ladder:
+    """Simulators of one model and road on several steps, built on first use."""
+
+    def __init__(self, model: HalfCarModel, road: RoadInput, T: float) -> None:
+        self.model, self.road, self.T = model, road, T
+        self._sims: dict[float, Simulator] = {}
+
+    def simulator(self, dt: float) -> Simulator:
+        """The simulator on step ``dt`` (built once)."""
+        if dt not in self._sims:
+            self._sims[dt] = Simulator(self.model, make_grid(self.road, self.T, dt))
+        return self._sims[dt]
+
+    def metrics(self, dt: float, p: np.ndarray) -> dict[str, float]:
+        """Every metric of design ``p`` on step ``dt``."""
+        tr = self.simulator(dt).run(p)
+        return metrics_from_samples(tr.q, tr.s_samples, tr.design_values, self.T)
+
+    def errors(self, dt: float, p: np.ndarray, names: tuple[str, ...]) -> dict[str, float]:
+        """Estimated relative discretisation error of each of ``names`` on step ``dt``
+        (design metrics, which need no grid, have none)."""
+        a, b = self.metrics(dt, p), self.metrics(dt / 2, p)
+        return {k: float(DOUBLING * abs(a[k] - b[k]) / _scale(k, b[k], self.model))
+                for k in names if k not in DESIGN}
+
+
+def choose_step(ladder: Ladder, p: np.ndarray, names: tuple[str, ...], tol: float,
+                largest: float) -> StepReport:
+    """The coarsest step of :data:`LADDER` (no larger than ``largest``) on which every
+    metric of ``names`` is estimated within ``tol`` at design ``p``.
+
+    Falls back to the finest step of the ladder when none meets ``tol`` (the report
+    says so).
+    """
+    steps = [h for h in LADDER if h <= largest] or [largest]
+    report = StepReport(dt=steps[-1], auto=True, tol=tol)
+    for h in steps:
+        err = ladder.errors(h, p, names)
+        worst = max(err, key=err.get) if err else ""
+        report.trials.append({"dt": h, "worst": worst, "error": err.get(worst, 0.0)})
+        report.dt, report.errors = h, err
+        if not err or err[worst] <= tol:
+            break
+    return report

@@ -1,0 +1,117 @@
+"""The accuracy-controlled grid and the lean NLP: the automatic step meets its tolerance
+against an independent adaptive reference, peaks are right between samples on a coarse
+step, a coarse optimum is refined, and the screened NLP finds the full NLP's optimum."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from conftest import CONFIGS
+
+import halfcar_opt as hc
+from halfcar_opt.accuracy import StepReport
+from halfcar_opt.config import load_config
+from halfcar_opt.problem import DesignProblem
+from halfcar_opt.reference import Reference
+from halfcar_opt.study import Study, design_vector
+
+USED = ("a_rms", "l_rms", "d_max")
+PEAKS = ("d_max", "peak_zdd", "peak_thetadd", "min_tyre_load")
+
+
+def _rel(ours, ref, name, static):
+    scale = static if name == "min_tyre_load" else abs(ref[name])
+    return abs(ours[name] - ref[name]) / scale
+
+
+@pytest.mark.parametrize("name", ["avalon_paper", "avalon", "sldemo"])  # sldemo: a step road
+def test_auto_step_meets_tol_against_the_adaptive_reference(name):
+    cfg = load_config(CONFIGS / f"{name}.yaml")
+    assert cfg.scenario.dt == "auto"
+    st = Study(cfg)
+    p = design_vector(cfg.vehicle.design)
+    ref = Reference(cfg).metrics(p)
+    ours = st.metrics(p)
+    static = min(st.model.static_tyre_load)
+    for k in USED:
+        assert _rel(ours, ref, k, static) <= cfg.scenario.tol, (k, st.dt)
+        # and the estimate the report gives is no smaller than the error it estimates
+        assert st.step.errors[k] >= 0.5 * _rel(ours, ref, k, static) or \
+            _rel(ours, ref, k, static) < 1e-7, k
+    assert st.dt >= 0.005  # coarser than the old fixed 1 ms: that is the point
+
+
+@pytest.mark.parametrize(("name", "dt"), [("avalon", 0.005), ("avalon_paper", 0.02)])
+def test_peaks_between_samples_match_the_reference_on_a_coarse_step(name, dt):
+    # peaks are sampled on each step's Hermite interpolant, not only at the nodes: on
+    # these steps node samples alone missed d_max by 0.2 % (tyre, 5 ms)
+    cfg = load_config(CONFIGS / f"{name}.yaml")
+    cfg = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, dt=dt))
+    st = Study(cfg)
+    p = design_vector(cfg.vehicle.design)
+    ref, ours = Reference(cfg).metrics(p), st.metrics(p)
+    for k in PEAKS:
+        assert _rel(ours, ref, k, min(st.model.static_tyre_load)) < 1e-4, k
+
+
+def test_a_coarse_optimum_is_refined_until_it_meets_tol():
+    cfg = load_config(CONFIGS / "avalon.yaml")
+    coarse = Study(cfg, dt=0.02, step=StepReport(dt=0.02, auto=True, tol=cfg.scenario.tol))
+    forced = hc.optimize(cfg, study=coarse)
+    acc = forced.optimum.accuracy
+    assert acc["refinements"] >= 1 and acc["dt"] < 0.02 and acc["meets_tol"]
+    normal = hc.optimize(cfg)
+    assert forced.success and normal.success
+    assert forced.J == pytest.approx(normal.J, rel=2 * cfg.scenario.tol)
+
+
+def test_an_explicit_step_is_kept_checked_and_reported():
+    cfg = load_config(CONFIGS / "avalon_paper.yaml")
+    cfg = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, dt=0.01))
+    sim = hc.simulate(cfg)
+    acc = sim.accuracy
+    assert acc["dt"] == 0.01 and not acc["auto"] and acc["refinements"] == 0
+    assert set(acc["estimated_error"]) == set(USED) and acc["meets_tol"]
+
+
+@pytest.fixture(scope="module")
+def tyre_study():
+    cfg = load_config(CONFIGS / "avalon.yaml")
+    st = Study(cfg)
+    return st, st.evaluate(cfg.vehicle.design)
+
+
+def _solve_with_rows(st, base, rows_at):
+    prob = st.problem()
+    full = DesignProblem(prob.model, prob.grid, prob.T, prob.metrics, prob.reference,
+                         prob.p_ref, prob.ipopt_options, prob.steps, prob.threads,
+                         rows_at=rows_at)
+    st._problem = full
+    p = design_vector(st.cfg.vehicle.design)
+    return st.solve(full, weights=st.cfg.optimize.weights, f_norm=base.metrics,
+                    limits=st.limits, bounds=st.cfg.optimize.bounds,
+                    w0=full.initial_guess(st.simulator.run(p), p))
+
+
+def test_screened_nlp_finds_the_full_nlps_optimum(tyre_study):
+    st, base = tyre_study
+    screened = st.optimize(base)
+    assert 0 < screened.rows_at < st.problem().K  # rows only where the peak can be
+    full = _solve_with_rows(st, base, np.ones(st.problem().K, dtype=bool))
+    assert screened.success and full.success
+    assert screened.J == pytest.approx(full.J, rel=1e-8)
+    np.testing.assert_allclose(design_vector(screened.design), design_vector(full.design),
+                               rtol=1e-6)
+
+
+def test_a_peak_outside_the_screened_rows_is_found_and_the_solve_repeated(tyre_study):
+    st, base = tyre_study
+    K = st.problem().K
+    wrong = np.zeros(K, dtype=bool)
+    wrong[0] = True  # rows only where nothing happens: the NLP's d_max bound is blind
+    sol = _solve_with_rows(st, base, wrong)
+    assert sol.screen_rounds >= 1 and sol.success
+    m = st.metrics(design_vector(sol.design))
+    assert m["d_max"] == pytest.approx(sol.metrics["d_max"], rel=1e-7)  # no sample above S
+    ref = st.optimize(base)
+    assert sol.J == pytest.approx(ref.J, rel=1e-8)
