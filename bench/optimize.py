@@ -1,16 +1,22 @@
 """Benchmark: our RK4 multiple-shooting + IPOPT solve of the Avalon design problem against
-what a user would write instead, in one run.
+what a practitioner would write instead, all in one run.
 
     python bench/optimize.py [--models rigid,tyre] [--repeat 3] [--skip-ivp]
 
-(a) scipy SLSQP, every evaluation a ``solve_ivp`` simulation (RK45, rtol 1e-6,
-    max_step 5 ms so the 0.216 s hump is not stepped over), finite-difference gradients;
-(b) an expert's version: SLSQP on a numpy fixed-step RK4 simulator (1 ms), vectorised
-    over the designs of a finite-difference gradient so one batch gives J and its gradient.
+(a) the typical scipy loop: SLSQP, every evaluation a ``solve_ivp`` run (RK45, rtol 1e-6,
+    max_step 5 ms so the 0.216 s hump is not stepped over), finite-difference gradients,
+    the static-deflection limits as stiffness bounds;
+(b) the expert's: SLSQP on the exact affine map of an RK4 step (``bench/affine.py``,
+    ``Phi, G*`` per design and step length, the recursion batched over designs) on the
+    same kink-aligned 1 ms grid, whose data is built once outside the timing; the
+    finite-difference gradient is one batch of 5 designs;
+(c) ours, as ``halfcar-opt`` runs it: ``dt: auto`` (the step chosen for tol 1e-4), build
+    + solve, the optimum checked on half the step.
 
-Every optimum is re-scored by one accurate simulation (halfcar_opt.reference: DOP853,
-rtol 1e-11, piecewise between kinks). Prints wall times (build included), optima, J,
-the ratios, where our time goes, and how our solve grows with the number of intervals.
+Every optimum is re-scored by the independent adaptive reference (halfcar_opt.reference:
+DOP853, rtol 1e-11). Prints medians, ratios, where our time goes, our time per step per
+IPOPT iteration on four grids, and a cold run (a fresh process: there is no compile
+cache, ours builds its functions in every process) against warm runs.
 """
 
 from __future__ import annotations
@@ -26,31 +32,36 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from affine import AffineRK4
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
-from halfcar_opt import api, app
-from halfcar_opt.config import Config, load_config
+from halfcar_opt import api, app, plots
+from halfcar_opt.config import Config, ConfigError, load_config
 from halfcar_opt.reference import Reference
 from halfcar_opt.results import provenance
 from halfcar_opt.study import Study, design_vector
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = {"rigid": REPO / "configs" / "avalon_paper.yaml", "tyre": REPO / "configs" / "avalon.yaml"}
+NAMES = ("Kf", "Kr", "Cf", "Cr")
 
 
 # ----------------------------------------------------------------------------- (a), (b)
 class UserProblem:
-    """The same objective and limits as ours, written the way a user would."""
+    """The same objective and limits as ours, written the way a user would: the design
+    scaled by the vehicle's, the static-deflection limits as lower stiffness bounds."""
 
     def __init__(self, cfg: Config, simulate):
         self.cfg, self.simulate = cfg, simulate
         v = cfg.vehicle
         L = v.Lf + v.Lr
-        self.Wf, self.Wr = v.mass * 9.81 * v.Lr / L, v.mass * 9.81 * v.Lf / L
+        Wf, Wr = v.mass * 9.81 * v.Lr / L, v.mass * 9.81 * v.Lf / L
         self.p0 = design_vector(v.design)
-        self.lo = np.array([cfg.optimize.bounds[k][0] for k in ("Kf", "Kr", "Cf", "Cr")])
-        self.hi = np.array([cfg.optimize.bounds[k][1] for k in ("Kf", "Kr", "Cf", "Cr")])
+        self.lo = np.array([cfg.optimize.bounds[k][0] for k in NAMES])
+        self.hi = np.array([cfg.optimize.bounds[k][1] for k in NAMES])
+        self.lo[0] = max(self.lo[0], Wf / (2 * 0.15))  # static deflection <= 0.15 m
+        self.lo[1] = max(self.lo[1], Wr / (2 * 0.15))
         self.f0 = self.simulate(self.p0[:, None])[:, 0]
         self.evals = 0
         self._cache: dict[tuple, np.ndarray] = {}  # SLSQP asks for f and g at the same x
@@ -58,16 +69,13 @@ class UserProblem:
     def J(self, f):
         return np.sum(f / self.f0[:, None], axis=0) / 3
 
-    def solve(self, jac):
-        cons = [{"type": "ineq", "fun": lambda x: 0.15 - self.Wf / (2 * x[0] * self.p0[0])},
-                {"type": "ineq", "fun": lambda x: 0.15 - self.Wr / (2 * x[1] * self.p0[1])},
-                {"type": "ineq", "fun": self.dmax_margin, **({"jac": self.dmax_jac} if jac
-                                                              else {})}]
-        opts = {"ftol": 1e-10, "maxiter": 200} | ({} if jac else {"eps": 1e-3})
-        x0 = np.ones(4)
-        return minimize(self.obj, x0, jac=self.obj_jac if jac else None, method="SLSQP",
-                        bounds=list(zip(self.lo / self.p0, self.hi / self.p0, strict=True)),
-                        constraints=cons, options=opts)
+    def solve(self, batch_gradient: bool):
+        cons = [{"type": "ineq", "fun": self.dmax_margin,
+                 **({"jac": self.dmax_jac} if batch_gradient else {})}]
+        opts = {"ftol": 1e-10, "maxiter": 200} | ({} if batch_gradient else {"eps": 1e-3})
+        return minimize(self.obj, np.ones(4), jac=self.obj_jac if batch_gradient else None,
+                        method="SLSQP", constraints=cons, options=opts,
+                        bounds=list(zip(self.lo / self.p0, self.hi / self.p0, strict=True)))
 
     def _eval(self, x):
         key = tuple(np.round(x, 15))
@@ -82,20 +90,22 @@ class UserProblem:
     def dmax_margin(self, x):
         return 0.10 - self._eval(x)[2]
 
-    # (b): one vectorised batch gives value and forward-difference gradient
-    def _grad(self, x, h=1e-6):
-        X = np.hstack([x[:, None], x[:, None] + h * np.eye(4)])
-        self.evals += 5
-        F = self.simulate(X * self.p0[:, None])
-        return F, h
+    # (b): one batch of 5 designs gives the value and the forward-difference gradient
+    def _batch(self, x, h=1e-6):
+        key = ("batch", *np.round(x, 15))
+        if key not in self._cache:
+            X = np.hstack([x[:, None], x[:, None] + h * np.eye(4)])
+            self.evals += 5
+            self._cache[key] = self.simulate(X * self.p0[:, None])
+        return self._cache[key], h
 
     def obj_jac(self, x):
-        F, h = self._grad(x)
+        F, h = self._batch(x)
         J = self.J(F)
         return (J[1:] - J[0]) / h
 
     def dmax_jac(self, x):
-        F, h = self._grad(x)
+        F, h = self._batch(x)
         return -(F[2, 1:] - F[2, 0]) / h
 
 
@@ -179,55 +189,30 @@ def simulate_ivp(cfg: Config):
     return run
 
 
-def simulate_rk4(cfg: Config, dt: float = 1e-3):
-    """(b): fixed-step RK4 in numpy, all designs of a batch at once."""
-    nx = 8 if cfg.model == "tyre" else 4
-    t = np.arange(0.0, cfg.scenario.T + dt / 2, dt)
-
-    # the road does not depend on the design: evaluate it once, at nodes and midpoints
-    (a, b, c, e), M = _road(cfg, t)
-    (am, bm, cm, em), Mm = _road(cfg, t + dt / 2)
-    node = [((a[k], b[k], c[k], e[k]), M[k]) for k in range(len(t))]
-    mid = [((am[k], bm[k], cm[k], em[k]), Mm[k]) for k in range(len(t))]
-
-    def run(P):
-        B = P.shape[1]
-        X = np.zeros((nx, B))
-        zdd, Tf, Tr, df, dr = (np.zeros((len(t), B)) for _ in range(5))
-        for k in range(len(t)):
-            d, zdd[k], Tf[k], Tr[k], df[k], dr[k] = _rhs_road(cfg, node[k], X, P)
-            if k == len(t) - 1:
-                break
-            k2 = _rhs_road(cfg, mid[k], X + dt / 2 * d, P)[0]
-            k3 = _rhs_road(cfg, mid[k], X + dt / 2 * k2, P)[0]
-            k4 = _rhs_road(cfg, node[k + 1], X + dt * k3, P)[0]
-            X = X + dt / 6 * (d + 2 * k2 + 2 * k3 + k4)
-        return _metrics_from_samples(cfg, t, zdd, Tf, Tr, df, dr)
-    return run
-
-
 # ----------------------------------------------------------------------------- ours
 def ours(cfg: Config):
-    """Build + solve as summary.json reports them; also the time to write the bundle."""
+    """What ``halfcar-opt`` does before writing: ``api.optimize`` (the step choice, model,
+    grid, NLP build, solve, the optimum's check on half the step and its re-simulation),
+    timed whole; then the bundle written, and a re-solve on the built NLP."""
     t0 = time.perf_counter()
-    st = Study(cfg)
-    base = st.evaluate(cfg.vehicle.design)
-    prob = st.problem()
-    build = time.perf_counter() - t0
-    sol = st.optimize(base)
-    S = prob.solver.stats()
+    o = api.optimize(cfg)
+    total = time.perf_counter() - t0
+    st, sol = o.baseline.study, o.solution
+    S = st.problem().solver.stats()
     evals = sum(v for k, v in S.items() if k.startswith("t_wall_nlp"))
     t1 = time.perf_counter()
-    o = api.optimization(st, base, sol)
     with tempfile.TemporaryDirectory() as d:
-        app.write_optimization(Path(d), o, provenance(cfg), csv_every=1)
+        figures: list = []
+        app.write_optimization(Path(d), o, provenance(cfg), 1, figures)
+        plots.render(figures)
     write = time.perf_counter() - t1
     t2 = time.perf_counter()
-    again = st.optimize(base)  # the build reused: what a second solve costs
-    return {"build": build, "solve": sol.solve_s, "total": build + sol.solve_s,
+    again = st.optimize(o.baseline.evaluation)  # the build reused: what a second solve costs
+    return {"build": sol.build_s, "solve": sol.solve_s, "total": total,
             "evals": evals, "ipopt": sol.solve_s - evals, "write": write,
             "resolve": time.perf_counter() - t2, "it": sol.iterations, "p": sol.design,
-            "J": sol.J, "ok": sol.success and again.success}
+            "J": sol.J, "ok": o.success and again.success, "dt": st.dt, "rows": sol.rows_at,
+            "K": st.problem().K}
 
 
 def score(cfg: Config, ref: Reference, p, f0):
@@ -239,67 +224,98 @@ def with_dt(cfg: Config, dt: float) -> Config:
     return dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, dt=dt))
 
 
+def affine(cfg: Config):
+    """(b)'s simulator, its grid data built here (outside the timed optimisation)."""
+    return AffineRK4(with_dt(cfg, 1e-3)).metrics
+
+
+def whole_process(model: str) -> float:
+    """Wall time of one ``halfcar-opt CONFIG`` process without a Pareto sweep (s)."""
+    tmp = Path(tempfile.mkdtemp())
+    doc = yaml.safe_load(CONFIG[model].read_text())
+    doc.pop("pareto", None)
+    (tmp / CONFIG[model].name).write_text(yaml.safe_dump(doc))
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "halfcar_opt.cli", str(tmp / CONFIG[model].name),
+                    "--out", str(tmp / "out"), "--quiet"], check=True)
+    return time.perf_counter() - t0
+
+
+def cold_ours(model: str) -> float:
+    """Build + solve of ours in a fresh process: everything built from nothing."""
+    code = ("import time, halfcar_opt as hc; from halfcar_opt.study import Study; "
+            f"cfg = hc.load_config({str(CONFIG[model])!r}); t = time.perf_counter(); "
+            "st = Study(cfg); b = st.evaluate(cfg.vehicle.design); s = st.optimize(b); "
+            "print(time.perf_counter() - t)")
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                         text=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--models", default="rigid,tyre")
-    ap.add_argument("--repeat", type=int, default=3, help="runs of ours (median)")
+    ap.add_argument("--repeat", type=int, default=3, help="runs of ours and (b) (median)")
     ap.add_argument("--skip-ivp", action="store_true", help="skip the slow (a)")
     args = ap.parse_args()
     for model in args.models.split(","):
         cfg = load_config(CONFIG[model])
         ref = Reference(cfg)
         f0 = ref.metrics(design_vector(cfg.vehicle.design))
-        print(f"\n=== {cfg.name} ({model} model), T = {cfg.scenario.T} s, dt = "
-              f"{cfg.scenario.dt * 1e3:g} ms")
+        print(f"\n=== {cfg.name} ({model} model), T = {cfg.scenario.T} s")
         runs = [ours(cfg) for _ in range(args.repeat)]
         med = {k: statistics.median(r[k] for r in runs) for k in
                ("build", "solve", "total", "evals", "ipopt", "write", "resolve")}
         o = runs[0]
         J_o, d_o = score(cfg, ref, o["p"], f0)
-        # the whole process, without a configured Pareto sweep (bench/pareto.py times that)
-        tmp = Path(tempfile.mkdtemp())
-        doc = yaml.safe_load(CONFIG[model].read_text())
-        doc.pop("pareto", None)
-        (tmp / CONFIG[model].name).write_text(yaml.safe_dump(doc))
-        t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, "-m", "halfcar_opt.cli",
-                               str(tmp / CONFIG[model].name), "--out", str(tmp / "out"),
-                               "--quiet"], check=True)
-        whole = time.perf_counter() - t0
-        rows = [("ours (RK4 MS + IPOPT)", med["total"], o["p"], J_o, d_o, f"{o['it']} it")]
-        for label, sim, jac, skip in (("(a) SLSQP + solve_ivp", simulate_ivp, False,
-                                       args.skip_ivp),
-                                      ("(b) SLSQP + numpy RK4", simulate_rk4, True, False)):
-            if skip:
-                continue
-            t0 = time.perf_counter()
-            up = UserProblem(cfg, sim(cfg))
-            res = up.solve(jac)
-            wall = time.perf_counter() - t0
+        rows = [("(c) ours: RK4 MS + IPOPT", [r["total"] for r in runs], o["p"], J_o, d_o,
+                 f"{o['it']} it, dt {o['dt'] * 1e3:g} ms auto, {o['rows']} of {o['K']} "
+                 "intervals with peak rows")]
+        alts = [("(b) SLSQP + affine RK4", affine, True, args.repeat)]
+        if not args.skip_ivp:
+            alts.insert(0, ("(a) SLSQP + solve_ivp", simulate_ivp, False, 1))
+        for label, make, batch, reps in alts:
+            sim = make(cfg)  # grid data, outside the timing
+            walls, res, up = [], None, None
+            for _ in range(reps):
+                t0 = time.perf_counter()
+                up = UserProblem(cfg, sim)
+                res = up.solve(batch)
+                walls.append(time.perf_counter() - t0)
             J_u, d_u = score(cfg, ref, res.x * up.p0, f0)
-            rows.append((label, wall, dict(zip(("Kf", "Kr", "Cf", "Cr"), res.x * up.p0,
-                                               strict=True)), J_u, d_u,
-                         f"{up.evals} sims, {res.message[:28]}"))
-        print(f"{'method':24s}{'wall s':>9s}{'Kf':>9s}{'Kr':>9s}{'Cf':>8s}{'Cr':>8s}"
-              f"{'J (ref)':>11s}{'dJ %':>8s}{'d_max':>8s}{'ratio':>8s}  note")
-        for label, wall, p, J, d, note in rows:
-            print(f"{label:24s}{wall:9.2f}{p['Kf']:9.0f}{p['Kr']:9.0f}{p['Cf']:8.0f}"
-                  f"{p['Cr']:8.0f}{J:11.6f}{100 * (J / J_o - 1):8.3f}{d:8.4f}"
-                  f"{wall / med['total']:8.1f}  {note}")
-        print(f"ours, median of {args.repeat}: build {med['build']:.2f} s (model, grid, NLP, "
-              f"IPOPT set-up) + solve {med['solve']:.2f} s = {med['total']:.2f} s; in the solve: "
-              f"function evaluations {med['evals']:.2f} s, IPOPT's own {med['ipopt']:.2f} s; "
-              f"re-solve on the built NLP {med['resolve']:.2f} s; re-simulating and writing "
-              f"the bundle {med['write']:.2f} s")
-        print(f"whole 'halfcar-opt {CONFIG[model].name}' process (import, build, solve, "
-              f"figures, files): {whole:.2f} s (rc {proc.returncode})")
+            rows.append((label, walls, dict(zip(NAMES, res.x * up.p0, strict=True)), J_u,
+                         d_u, f"{up.evals} sims, {res.message[:24]}"))
+        ours_t = statistics.median(rows[0][1])
+        print(f"{'method':26s}{'median s':>9s}{'Kf':>8s}{'Kr':>8s}{'Cf':>7s}{'Cr':>7s}"
+              f"{'J (ref)':>10s}{'dJ %':>8s}{'d_max':>8s}{'x ours':>8s}  note")
+        for label, walls, p, J, d, note in rows:
+            w = statistics.median(walls)
+            print(f"{label:26s}{w:9.2f}{p['Kf']:8.0f}{p['Kr']:8.0f}{p['Cf']:7.0f}"
+                  f"{p['Cr']:7.0f}{J:10.6f}{100 * (J / J_o - 1):8.3f}{d:8.4f}"
+                  f"{w / ours_t:8.1f}  {note}")
+        whole = whole_process(model)
+        cold = cold_ours(model)
+        print(f"ours, median of {args.repeat}: {med['total']:.2f} s in all, of which NLP build "
+              f"{med['build']:.2f} s + solve {med['solve']:.2f} s; "
+              f"in the solve: function evaluations {med['evals']:.2f} s, IPOPT's own "
+              f"{med['ipopt']:.2f} s; re-solve on the built NLP {med['resolve']:.2f} s; "
+              f"re-simulating and writing the bundle {med['write']:.2f} s")
+        print(f"cold (fresh process, build + solve): {cold:.2f} s; warm: {med['total']:.2f} s")
+        a_t = [statistics.median(r[1]) for r in rows if r[0].startswith("(a)")]
+        print(f"whole 'halfcar-opt {CONFIG[model].name}' process (import, step choice, build, "
+              f"solve, check, figures, files): {whole:.2f} s"
+              + (f"; (a) / whole process = {a_t[0] / whole:.1f}x" if a_t else ""))
         print(f"{'dt ms':>6s}{'steps':>8s}{'NLP vars':>10s}{'build s':>9s}{'solve s':>9s}"
               f"{'iters':>7s}{'ms/iter':>9s}{'us/iter/step':>14s}")
-        for dt in (4e-3, 2e-3, 1e-3, 5e-4):
+        for dt in (2e-2, 1e-2, 5e-3, 1e-3):
             st = Study(with_dt(cfg, dt))
             base = st.evaluate(cfg.vehicle.design)
             t0 = time.perf_counter()
-            prob = st.problem()
+            try:
+                prob = st.problem()
+            except ConfigError as exc:  # beyond RK4's stability limit over the design box
+                print(f"{dt * 1e3:6.1f}  refused: {exc.reason[:60]}")
+                continue
             b = time.perf_counter() - t0
             s = st.optimize(base)
             print(f"{dt * 1e3:6.1f}{st.grid.N:8d}{prob.n_var:10d}{b:9.2f}{s.solve_s:9.2f}"

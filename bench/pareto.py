@@ -1,125 +1,127 @@
-"""Benchmark: our Pareto sweep against pymoo's NSGA-II on the same objectives and limits.
+"""Benchmark: our default Pareto sweep against pymoo's NSGA-II, in one run.
 
-    python bench/pareto.py [--config configs/avalon_paper.yaml] [--points 25]
-                           [--factor 10] [--workers 2]
+    python bench/pareto.py [--config configs/avalon_paper.yaml] [--workers 2]
+                           [--generations 150] [--pop 40]
 
-For a 2-D (a_rms, d_max) and a 3-D (a_rms, d_max, l_rms) front: our epsilon-constraint
-sweep (warm-started, and once cold-started for comparison), then NSGA-II whose every
-evaluation is a forward simulation (our RK4 simulator, the fastest we have), given
-``factor`` times our wall time. Both fronts are scored by the exact hypervolume against
-the same reference point (our anchors' nadir + 10 % of the range). Requires pymoo.
+Ours: exactly ``halfcar-opt pareto CONFIG`` (the default sweep, epsilon-constraint on
+``a_rms, l_rms, d_max``, 25 points + 3 anchors, warm-started chains, ``dt: auto``) as a
+process, wall time of the whole process. NSGA-II: population 40, 150 generations (a
+fixed budget), every generation one batched call of the expert's affine-map RK4
+(``bench/affine.py``) at 2 ms on the kink-aligned grid, its data built outside the timing;
+the design box as bounds, ``d_max <= 0.10 m`` and the static-deflection limits as
+constraints. Both final fronts are re-scored by our simulator on the accuracy-controlled
+grid (so both are judged by one yardstick), normalised by the vehicle's own metrics, and
+scored by the exact hypervolume against the reference point 1.1 in every objective.
+Requires pymoo (``pip install -e ".[bench]"``).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import multiprocessing
+import json
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from affine import AffineRK4
 
-from halfcar_opt.config import Config, ParetoConfig, load_config
+from halfcar_opt.config import load_config
 from halfcar_opt.names import DESIGN_NAMES
-from halfcar_opt.pareto import hypervolume, make_front, non_dominated
-from halfcar_opt.study import Study
-from halfcar_opt.sweep import run_sweep
+from halfcar_opt.pareto import hypervolume, non_dominated
+from halfcar_opt.study import Study, design_vector
 
 REPO = Path(__file__).resolve().parents[1]
-_STUDY: dict[str, Study] = {}
+OBJ = ("a_rms", "l_rms", "d_max")
 
 
-def _evaluate(args: tuple[Config, np.ndarray, tuple[str, ...]]) -> np.ndarray:
-    """One design -> objectives and constraint violations (<= 0 feasible), in a worker."""
-    cfg, p, obj = args
-    st = _STUDY.get(cfg.name) or _STUDY.setdefault(cfg.name, Study(cfg, threads=1))
-    m = st.metrics(p)
-    g = [m[k] - hi for k, (lo, hi) in st.limits.items() if hi is not None]
-    g += [lo - m[k] for k, (lo, hi) in st.limits.items() if lo is not None]
-    return np.array([m[k] for k in obj] + g)
-
-
-def nsga2(cfg: Config, obj: tuple[str, ...], seconds: float, workers: int, pop: int = 40):
-    """NSGA-II on the design box, stopped after ``seconds``; returns its feasible front."""
+def nsga2(cfg, generations: int, pop: int):
+    """NSGA-II on the design box; returns its final feasible designs, evaluations, wall."""
     from pymoo.algorithms.moo.nsga2 import NSGA2
     from pymoo.core.problem import Problem
     from pymoo.optimize import minimize
-    from pymoo.termination import get_termination
 
-    o = cfg.optimize
+    sim = AffineRK4(dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario,
+                                                                          dt=2e-3)))
+    o, v = cfg.optimize, cfg.vehicle
     lo = np.array([o.bounds[k][0] for k in DESIGN_NAMES])
     hi = np.array([o.bounds[k][1] for k in DESIGN_NAMES])
-    n_con = sum((lim[0] is not None) + (lim[1] is not None)
-                for lim in ((c.min, c.max) for c in o.constraints.values()))
-    pool = multiprocessing.get_context("spawn").Pool(workers)
-    evals = [0]
+    L = v.Lf + v.Lr
+    W = np.array([v.mass * 9.81 * v.Lr / L, v.mass * 9.81 * v.Lf / L])
+    d_lim = o.constraints["d_max"].max
 
     class Suspension(Problem):
         def __init__(self):
-            super().__init__(n_var=4, n_obj=len(obj), n_ieq_constr=n_con, xl=lo, xu=hi)
+            super().__init__(n_var=4, n_obj=3, n_ieq_constr=3, xl=lo, xu=hi)
 
         def _evaluate(self, X, out, *args, **kwargs):
-            R = np.array(pool.map(_evaluate, [(cfg, x, obj) for x in X]))
-            evals[0] += len(X)
-            out["F"], out["G"] = R[:, :len(obj)], R[:, len(obj):]
+            F = sim.metrics(X.T)  # the whole population in one batch: (3, pop)
+            out["F"] = F.T
+            static = W[None, :] / (2 * X[:, :2])  # static deflection, m
+            out["G"] = np.column_stack([F[2] - d_lim, static - 0.15])
 
     t0 = time.perf_counter()
-    res = minimize(Suspension(), NSGA2(pop_size=pop), get_termination("time", seconds),
-                   seed=1, verbose=False)
+    res = minimize(Suspension(), NSGA2(pop_size=pop), ("n_gen", generations), seed=1,
+                   verbose=False)
     wall = time.perf_counter() - t0
-    pool.close()
-    F = res.F if res.F is not None else np.zeros((0, len(obj)))
-    F = np.atleast_2d(F)
-    return F[non_dominated(F)], evals[0], wall
+    X = np.atleast_2d(res.X) if res.X is not None else np.zeros((0, 4))
+    return X, sim.evals, wall
 
 
-def ours(cfg: Config, workers: int, warm: bool):
+def ours(config: Path, workers: int):
     with tempfile.TemporaryDirectory() as d:
+        out = Path(d) / "front"
         t0 = time.perf_counter()
-        res = run_sweep(cfg, Path(d) / "j.jsonl", workers=workers, quiet=True, warm_start=warm)
+        subprocess.run([sys.executable, "-m", "halfcar_opt.cli", "pareto", str(config),
+                        "--out", str(out), "--workers", str(workers), "--quiet"], check=True)
         wall = time.perf_counter() - t0
-    obj = tuple(cfg.pareto.objectives)
-    u = np.array([res.utopia[k] for k in obj])
-    n = np.array([res.nadir[k] for k in obj])
-    return res, make_front(res.records, obj, u, n), wall
+        pj = json.loads((out / "pareto.json").read_text())
+    X = np.array([[d[k] for k in DESIGN_NAMES] for d in pj["front"]["designs"]])
+    return X, pj, wall
+
+
+def rescored_hv(st: Study, X: np.ndarray, f0: np.ndarray) -> tuple[float, int]:
+    """Hypervolume of designs ``X`` re-simulated by ``st``, normalised by ``f0``, against
+    the reference point 1.1; the infeasible ones (by the same simulation) dropped."""
+    F = []
+    for p in X:
+        m = st.metrics(p)
+        if all((lo is None or m[k] >= lo * (1 - 1e-9)) and (hi is None or m[k] <= hi * (1 + 1e-9))
+               for k, (lo, hi) in st.limits.items()):
+            F.append([m[k] for k in OBJ])
+    F = np.array(F) / f0 if F else np.zeros((0, 3))
+    F = F[non_dominated(F)] if len(F) else F
+    return hypervolume(F, np.full(3, 1.1)), len(F)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--config", default=str(REPO / "configs" / "avalon_paper.yaml"))
-    ap.add_argument("--points", type=int, default=25)
-    ap.add_argument("--factor", type=float, default=10.0,
-                    help="NSGA-II gets this many times our wall time")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--dt", type=float, default=None,
-                    help="RK4 step for both methods (default: the config's)")
+    ap.add_argument("--generations", type=int, default=150)
+    ap.add_argument("--pop", type=int, default=40)
     args = ap.parse_args()
-    base = load_config(args.config)
-    if args.dt:
-        base = dataclasses.replace(base, scenario=dataclasses.replace(base.scenario, dt=args.dt))
-    for obj in (("a_rms", "d_max"), ("a_rms", "d_max", "l_rms")):
-        cfg = dataclasses.replace(base, pareto=ParetoConfig(objectives=obj, points=args.points))
-        res, front, wall = ours(cfg, args.workers, warm=True)
-        res_c, front_c, wall_c = ours(cfg, args.workers, warm=False)
-        its = sum(r["iterations"] for r in res.records)
-        its_c = sum(r["iterations"] for r in res_c.records)
-        F_n, n_eval, wall_n = nsga2(cfg, obj, args.factor * wall, args.workers)
-        ref = front.reference
-        hv, hv_n = front.hypervolume, hypervolume(F_n, ref)
-        print(f"\n=== {cfg.name}, {len(obj)}-D front {obj}, dt {cfg.scenario.dt * 1e3:g} ms, "
-              f"{args.workers} workers, reference {np.round(ref, 5)}")
-        print(f"{'method':34s}{'wall s':>9s}{'evals':>10s}{'front':>7s}{'hypervolume':>14s}")
-        print(f"{'ours, warm-started':34s}{wall:9.1f}{len(res.records):>10d}"
-              f"{len(front.ids):7d}{hv:14.6g}   ({its} IPOPT iterations)")
-        print(f"{'ours, cold-started':34s}{wall_c:9.1f}{len(res_c.records):>10d}"
-              f"{len(front_c.ids):7d}{front_c.hypervolume:14.6g}   ({its_c} IPOPT iterations)")
-        print(f"{'NSGA-II (pop 40), forward sims':34s}{wall_n:9.1f}{n_eval:10d}{len(F_n):7d}"
-              f"{hv_n:14.6g}")
-        print(f"ratios: NSGA-II time / ours {wall_n / wall:.1f}, hypervolume ours / NSGA-II "
-              f"{hv / hv_n if hv_n else float('inf'):.4f}; cold / warm sweep time "
-              f"{wall_c / wall:.2f}")
+    cfg = load_config(args.config)
+    st = Study(cfg)
+    base = st.metrics(design_vector(cfg.vehicle.design))
+    f0 = np.array([base[k] for k in OBJ])
+    X_o, pj, wall_o = ours(Path(args.config), args.workers)
+    X_n, n_eval, wall_n = nsga2(cfg, args.generations, args.pop)
+    hv_o, n_o = rescored_hv(st, X_o, f0)
+    hv_n, n_n = rescored_hv(st, X_n, f0)
+    print(f"=== {cfg.name}: 3-D front {OBJ}, objectives / vehicle's own, reference 1.1; "
+          f"both re-scored on our {st.dt * 1e3:g} ms grid")
+    print(f"{'method':44s}{'wall s':>8s}{'evals':>9s}{'front':>7s}{'hypervolume':>13s}")
+    print(f"{'ours: halfcar-opt pareto (whole process)':44s}{wall_o:8.1f}"
+          f"{pj['points']['total']:>9d}{n_o:7d}{hv_o:13.6g}   (sweep alone "
+          f"{pj['time_s']['wall']:.1f} s, {pj['points']['success']} solved)")
+    print(f"{f'NSGA-II pop {args.pop}, {args.generations} gen, affine RK4 2 ms':44s}"
+          f"{wall_n:8.1f}{n_eval:9d}{n_n:7d}{hv_n:13.6g}")
+    print(f"ratios: NSGA-II time / ours {wall_n / wall_o:.2f}; hypervolume ours / NSGA-II "
+          f"{hv_o / hv_n if hv_n else float('inf'):.4f}")
 
 
 if __name__ == "__main__":

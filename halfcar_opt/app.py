@@ -77,8 +77,9 @@ def _d_limit(study: Study) -> float | None:
 
 
 def write_evaluation(folder: Path, sim: api.Simulation, meta: dict, csv_every: int,
-                     label: str) -> None:
-    """One design's files: ``timeseries.csv``, ``metrics.json`` and its figures."""
+                     label: str, figures: list[plots.Job]) -> None:
+    """One design's files: ``timeseries.csv``, ``metrics.json``; its figures join
+    ``figures`` (drawn by the caller, all at once)."""
     study, ev = sim.study, sim.evaluation
     cols = study.timeseries(ev)
     write_timeseries(folder / "timeseries.csv",
@@ -92,15 +93,15 @@ def write_evaluation(folder: Path, sim: api.Simulation, meta: dict, csv_every: i
     title = f"{study.cfg.name}, {label}: {plots.design_label(ev.design)}"
     runs = {label: cols}
     static = study.model.static_tyre_load
-    plots.save(plots.inputs(cols, study.cfg.name), folder / "inputs.png")
-    plots.save(plots.wheel_forces(runs, static, title), folder / "wheel_forces.png")
-    plots.save(plots.body_rates(runs, title), folder / "body_rates.png")
-    plots.save(plots.deflections(runs, _d_limit(study), title), folder / "deflections.png")
-    plots.save(plots.body_acceleration(runs, title), folder / "body_acceleration.png")
+    figures += [(plots.inputs, (cols, study.cfg.name), folder / "inputs.png"),
+                (plots.wheel_forces, (runs, static, title), folder / "wheel_forces.png"),
+                (plots.body_rates, (runs, title), folder / "body_rates.png"),
+                (plots.deflections, (runs, _d_limit(study), title), folder / "deflections.png"),
+                (plots.body_acceleration, (runs, title), folder / "body_acceleration.png")]
     win = hump_window(study)
     if win is not None:
-        plots.save(plots.zoom(plots.wheel_forces(runs, static, title), *win),
-                   folder / "wheel_forces_zoom.png")
+        figures.append((plots.zoomed, (plots.wheel_forces, *win, runs, static, title),
+                        folder / "wheel_forces_zoom.png"))
 
 
 def metric_table(columns: dict[str, dict[str, float]], names: tuple[str, ...],
@@ -131,7 +132,9 @@ def simulate(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int 
 
     def fill(d: Path) -> None:
         (d / "baseline").mkdir()
-        write_evaluation(d / "baseline", sim, meta, csv_every, "baseline")
+        figures: list[plots.Job] = []
+        write_evaluation(d / "baseline", sim, meta, csv_every, "baseline", figures)
+        plots.render(figures)
 
     write_bundle(dest, fill, meta)
     _say(quiet, f"{cfg.name}: {cfg.model} model, {sim.study.grid.N} RK4 steps")
@@ -186,8 +189,10 @@ def optimization_summary(o: api.Optimization, meta: dict) -> dict:
         **meta}
 
 
-def write_optimization(folder: Path, o: api.Optimization, meta: dict, csv_every: int) -> None:
-    """The main job's bundle: summary, optimum fragment, both runs, overlays, convergence."""
+def write_optimization(folder: Path, o: api.Optimization, meta: dict, csv_every: int,
+                       figures: list[plots.Job]) -> None:
+    """The main job's bundle: summary, optimum fragment, both runs, overlays, convergence;
+    the figures join ``figures``."""
     study = o.baseline.study
     write_json(folder / "summary.json", optimization_summary(o, meta))
     state = "optimum" if o.success else f"LAST ITERATE of a FAILED solve ({o.status})"
@@ -197,23 +202,25 @@ def write_optimization(folder: Path, o: api.Optimization, meta: dict, csv_every:
     label = "optimum" if o.success else "last iterate"
     for name, sim, lab in (("baseline", o.baseline, "baseline"), ("optimum", o.optimum, label)):
         (folder / name).mkdir()
-        write_evaluation(folder / name, sim, meta, csv_every, lab)
+        write_evaluation(folder / name, sim, meta, csv_every, lab, figures)
     runs = {"baseline": study.timeseries(o.baseline.evaluation),
             "optimum": study.timeseries(o.optimum.evaluation)}
     title = (f"{study.cfg.name}: baseline {plots.design_label(o.baseline.design)}\n"
              f"optimum {plots.design_label(o.optimum.design)}")
     d_lim, static = _d_limit(study), study.model.static_tyre_load
-    plots.save(plots.body_acceleration(runs, title), folder / "compare_body_acceleration.png")
-    plots.save(plots.wheel_forces(runs, static, title), folder / "compare_wheel_forces.png")
-    plots.save(plots.deflections(runs, d_lim, title), folder / "compare_deflections.png")
+    figures += [
+        (plots.body_acceleration, (runs, title), folder / "compare_body_acceleration.png"),
+        (plots.wheel_forces, (runs, static, title), folder / "compare_wheel_forces.png"),
+        (plots.deflections, (runs, d_lim, title), folder / "compare_deflections.png")]
     win = hump_window(study)
     if win is not None:
-        for name, fig in (("body_acceleration", plots.body_acceleration(runs, title)),
-                          ("deflections", plots.deflections(runs, d_lim, title))):
-            plots.save(plots.zoom(fig, *win), folder / f"compare_{name}_zoom.png")
+        figures += [(plots.zoomed, (plots.body_acceleration, *win, runs, title),
+                     folder / "compare_body_acceleration_zoom.png"),
+                    (plots.zoomed, (plots.deflections, *win, runs, d_lim, title),
+                     folder / "compare_deflections_zoom.png")]
     if o.solution.history["obj"]:
-        plots.save(plots.convergence(o.solution.history, f"{study.cfg.name}: {o.status}"),
-                   folder / "convergence.png")
+        figures.append((plots.convergence, (o.solution.history, f"{study.cfg.name}: "
+                                            f"{o.status}"), folder / "convergence.png"))
 
 
 def _sweep(cfg: Config, dest: Path, study: Study, quiet: bool, workers: int | None,
@@ -240,10 +247,12 @@ def run(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
         swept = _sweep(cfg, dest, study, quiet, workers, dask, resume)
 
     def fill(d: Path) -> None:
-        write_optimization(d, o, meta, csv_every)
+        figures: list[plots.Job] = []
+        write_optimization(d, o, meta, csv_every, figures)
         if swept is not None:
             (d / "pareto").mkdir()
-            write_pareto(d / "pareto", cfg, swept[0], swept[1], meta)
+            write_pareto(d / "pareto", cfg, swept[0], swept[1], meta, figures)
+        plots.render(figures)
 
     write_bundle(dest, fill, meta)
     if swept is not None:
@@ -280,8 +289,9 @@ def _point_row(rec: dict, objectives: tuple[str, ...], on_front: bool) -> dict:
 
 
 def write_pareto(folder: Path, cfg: Config, prun: api.ParetoRun, journal: Path,
-                 meta: dict) -> None:
-    """``pareto.csv``, ``pareto.json``, the point journal and the front's figures."""
+                 meta: dict, figures: list[plots.Job]) -> None:
+    """``pareto.csv``, ``pareto.json``, the point journal; the front's figures join
+    ``figures``."""
     front, obj = prun.front, prun.objectives
     on = set(front.ids)
     write_table(folder / "pareto.csv", [_point_row(r, obj, r["id"] in on)
@@ -310,13 +320,14 @@ def write_pareto(folder: Path, cfg: Config, prun: api.ParetoRun, journal: Path,
     bF = np.array([base[k] for k in obj])
     for a, b in pairs(obj):
         i, j = obj.index(a), obj.index(b)
-        plots.save(plots.pareto_pair(F_all, front.F, obj, i, j, bF, front.knee, cfg.name),
-                   folder / f"front_{a}_{b}.png")
+        figures.append((plots.pareto_pair, (F_all, front.F, obj, i, j, bF, front.knee,
+                                            cfg.name), folder / f"front_{a}_{b}.png"))
     if len(obj) == 3:
-        plots.save(plots.pareto_parallel(front.F, obj, bF, front.knee, cfg.name),
-                   folder / "front_parallel.png")
-    plots.save(plots.pareto_designs(front.X, front.F, obj[0], front.knee, cfg.optimize.bounds,
-                                    cfg.name), folder / "front_designs.png")
+        figures.append((plots.pareto_parallel, (front.F, obj, bF, front.knee, cfg.name),
+                        folder / "front_parallel.png"))
+    figures.append((plots.pareto_designs, (front.X, front.F, obj[0], front.knee,
+                                           cfg.optimize.bounds, cfg.name),
+                    folder / "front_designs.png"))
 
 
 def _say_front(quiet: bool, prun: api.ParetoRun) -> None:
@@ -341,7 +352,12 @@ def pareto(cfg: Config, out: Path | None, quiet: bool = False, workers: int | No
     _warn(study.warnings)
     prun, journal = _sweep(cfg, dest, study, quiet, workers, dask, resume)
     meta = _meta(cfg, "pareto")
-    write_bundle(dest, lambda d: write_pareto(d, cfg, prun, journal, meta), meta)
+    def fill(d: Path) -> None:
+        figures: list[plots.Job] = []
+        write_pareto(d, cfg, prun, journal, meta, figures)
+        plots.render(figures)
+
+    write_bundle(dest, fill, meta)
     journal.unlink(missing_ok=True)  # the bundle holds its copy
     _say_front(quiet, prun)
     _say(quiet, f"wrote {dest} ({time.perf_counter() - t0:.0f} s)")

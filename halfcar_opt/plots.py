@@ -12,7 +12,10 @@ levels drawn and in the legend, and a title naming the study and the design.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import multiprocessing
+import os
+import signal
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +34,58 @@ def save(fig: Figure, path: Path) -> Path:
     """Save a figure as PNG (120 dpi); the figure is garbage once unreferenced."""
     fig.savefig(path, dpi=120)
     return path
+
+
+#: Seconds (plus 2 per figure) to wait for the drawing processes before drawing here.
+RENDER_TIMEOUT = 30.0
+#: A figure to draw: the function that builds it, its arguments, and the PNG to write.
+Job = tuple[Callable[..., Figure], tuple, Path]
+
+
+def _render(job: Job) -> None:
+    fn, args, path = job
+    save(fn(*args), path)
+
+
+def _child_signals() -> None:
+    # a forked drawer inherits the CLI's handlers: Ctrl-C is the parent's to handle, and
+    # the parent's terminate() must end it at once
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def render(jobs: list[Job], processes: int | None = None) -> None:
+    """Draw and save every figure of ``jobs``.
+
+    Rendering text and lines is matplotlib's pure-Python work: threads do not help, so
+    the figures are drawn in forked processes (up to the cores, default 2); where fork
+    is not available, one after the other. A failure in any figure is raised here.
+    """
+    n = min(processes or 2, os.cpu_count() or 1, len(jobs))
+    if n > 1 and "fork" in multiprocessing.get_all_start_methods():
+        pool = multiprocessing.get_context("fork").Pool(n, initializer=_child_signals)
+        try:
+            # a forked child can in rare cases inherit a lock another thread held: never
+            # wait on it for long, draw here instead
+            pool.map_async(_render, jobs, chunksize=1).get(RENDER_TIMEOUT + 2 * len(jobs))
+            pool.close()
+        except multiprocessing.TimeoutError:
+            pool.terminate()
+            for job in jobs:
+                _render(job)
+        except BaseException:
+            pool.terminate()
+            raise
+        finally:
+            pool.join()
+    else:
+        for job in jobs:
+            _render(job)
+
+
+def zoomed(fn: Callable[..., Figure], t0: float, t1: float, *args) -> Figure:
+    """``fn(*args)`` limited to the time window ``[t0, t1]`` s (:func:`zoom`)."""
+    return zoom(fn(*args), t0, t1)
 
 
 def design_label(design: dict[str, float]) -> str:

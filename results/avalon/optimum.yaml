@@ -1,7 +1,7 @@
 # avalon: optimum, halfcar-opt 0.1.0.
 # Per-corner springs (N/m) and dampers (N s/m); merge into a config's vehicle:.
 vehicle:
-  Kf: 29412.968751057226
-  Kr: 21926.03125097028
-  Cf: 1587.9144553959154
-  Cr: 1346.7514132804095
+  Kf: 29412.96875105756
+  Kr: 21926.031250969038
+  Cf: 1587.2326444625508
+  Cr: 1346.2114425802351

@@ -1,7 +1,7 @@
 # avalon_paper: optimum, halfcar-opt 0.1.0.
 # Per-corner springs (N/m) and dampers (N s/m); merge into a config's vehicle:.
 vehicle:
-  Kf: 29412.96875084735
-  Kr: 21926.031250858527
-  Cf: 1852.643462929072
-  Cr: 1244.4093824665567
+  Kf: 29412.968750848144
+  Kr: 21926.03125085398
+  Cf: 1851.0862069927127
+  Cr: 1241.5282341265745
