@@ -4,8 +4,8 @@ what a practitioner would write instead, all in one run.
     python bench/optimize.py [--models rigid,tyre] [--repeat 3] [--skip-ivp]
 
 (a) the typical scipy loop: SLSQP, every evaluation a ``solve_ivp`` run (RK45, rtol 1e-6,
-    max_step 5 ms so the 0.216 s hump is not stepped over), finite-difference gradients,
-    the static-deflection limits as stiffness bounds;
+    max_step 5 ms so the 0.216 s hump is not stepped over) of a plain-float RHS,
+    finite-difference gradients, the static-deflection limits as stiffness bounds;
 (b) the expert's: SLSQP on the exact affine map of an RK4 step (``bench/affine.py``,
     ``Phi, G*`` per design and step length, the recursion batched over designs) on the
     same kink-aligned 1 ms grid, whose data is built once outside the timing; the
@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import statistics
 import subprocess
 import sys
@@ -170,17 +171,51 @@ def _metrics_from_samples(cfg, t, zdd, Tf, Tr, df, dr):
     return np.array([a, ll, d])
 
 
+def _scalar_rhs(cfg: Config, p):
+    """The RHS as a user writes it for ``solve_ivp``: plain floats and ``math``, no numpy
+    on scalars (which would make every call several times slower)."""
+    v, r, mo = cfg.vehicle, cfg.road, cfg.moment
+    Kf, Kr, Cf, Cr = map(float, p)
+    m, Iy, a, b, V, t0 = v.mass, v.Iyy, v.Lf, v.Lr, r.speed, r.t_start
+    Lh, H, L = r.length, r.height, a + b
+    R = (Lh**2 / 4 + H**2) / (2 * H)
+    tyre = cfg.model == "tyre"
+
+    def road(s):
+        if 0.0 <= s < Lh:
+            root = math.sqrt(max(R * R - (s - Lh / 2) ** 2, 1e-300))
+            return root - (R - H), -(s - Lh / 2) / root * V
+        return 0.0, 0.0
+
+    def f(t, x):
+        s = V * (t - t0)
+        hf, hdf = road(s)
+        hr, hdr = road(s - L)
+        M = mo.M0 if t >= mo.t_on else 0.0
+        z, zd, th, thd = x[0], x[1], x[2], x[3]
+        wf, wdf, wr, wdr = (x[4], x[5], x[6], x[7]) if tyre else (hf, hdf, hr, hdr)
+        Ff = 2 * Kf * (wf - z + a * th) + 2 * Cf * (wdf - zd + a * thd)
+        Fr = 2 * Kr * (wr - z - b * th) + 2 * Cr * (wdr - zd - b * thd)
+        dx = [zd, (Ff + Fr) / m, thd, (-a * Ff + b * Fr + M) / Iy]
+        if tyre:
+            Tf = 2 * v.kt * (hf - wf) + 2 * v.ct * (hdf - wdf)
+            Tr = 2 * v.kt * (hr - wr) + 2 * v.ct * (hdr - wdr)
+            dx += [wdf, (Tf - Ff) / (2 * v.muf), wdr, (Tr - Fr) / (2 * v.mur)]
+        return dx
+    return f
+
+
 def simulate_ivp(cfg: Config):
-    """(a): one solve_ivp RK45 run per design, metrics on a 1 ms output grid."""
+    """(a): one solve_ivp RK45 run per design (scalar RHS), metrics from its dense
+    output on a 1 ms grid (vectorised, once per run)."""
     nx = 8 if cfg.model == "tyre" else 4
     t_eval = np.arange(0.0, cfg.scenario.T + 5e-4, 1e-3)
 
     def run(P):
         out = []
         for p in P.T:
-            f = lambda t, x, p=p: _rhs_batch(cfg, t, x[:, None], p[:, None])[0][:, 0]  # noqa: E731
-            sol = solve_ivp(f, (0.0, cfg.scenario.T), np.zeros(nx), method="RK45", rtol=1e-6,
-                            atol=1e-9, max_step=5e-3, t_eval=t_eval)
+            sol = solve_ivp(_scalar_rhs(cfg, p), (0.0, cfg.scenario.T), np.zeros(nx),
+                            method="RK45", rtol=1e-6, atol=1e-9, max_step=5e-3, t_eval=t_eval)
             _, zdd, Tf, Tr, df, dr = _rhs_batch(cfg, sol.t[:, None], sol.y[:, :, None],
                                                 p[:, None, None])
             out.append(_metrics_from_samples(cfg, sol.t, zdd[:, 0], Tf[:, 0], Tr[:, 0],

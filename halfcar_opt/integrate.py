@@ -177,8 +177,6 @@ class Trajectory:
         States at the nodes.
     q : ndarray (NQ,)
         Running quadratures over the window.
-    y_start, y_end : ndarray (NY, N)
-        Outputs at each interval's start (right limits) and end (left limits).
     s_samples : ndarray (6, (2 + len(INTERIOR)) N)
         Peak/floor signals at both one-sided limits of the nodes and at the interior
         points of every step.
@@ -189,15 +187,8 @@ class Trajectory:
     t: np.ndarray
     x: np.ndarray
     q: np.ndarray
-    y_start: np.ndarray
-    y_end: np.ndarray
     s_samples: np.ndarray
     design_values: np.ndarray
-
-    @property
-    def y_nodes(self) -> np.ndarray:
-        """Outputs at every node, right limits except at the last (NY, N+1)."""
-        return np.hstack([self.y_start, self.y_end[:, -1:]])
 
 
 def model_outputs(model: HalfCarModel, x: np.ndarray, p: ca.DM, u: np.ndarray) -> np.ndarray:
@@ -227,7 +218,7 @@ class Simulator:
         yu = ca.SX.sym("u", NU)
         xs = ca.SX.sym("x", nx)
         y = model.outputs(xs, p, yu)
-        self._out = ca.Function("ys", [xs, p, yu], [y, sample_signals(model)(y)]).map(N)
+        self._signals = ca.Function("signals", [xs, p, yu], [sample_signals(model)(y)]).map(N)
         self._inner = interior_signals(model).map(N)
         self._states_between = interior_states(model).map(N)
         self._design = design_metrics(model)
@@ -247,12 +238,12 @@ class Simulator:
         x0 = np.zeros(nx) if x0 is None else np.asarray(x0, dtype=float)
         xa = np.array(self._roll(np.concatenate([x0, np.zeros(NQ)]), p, self._U, self._H))
         x = np.hstack([x0[:, None], xa[:nx]])
-        ys, ss = self._out(x[:, :-1], p, self.grid.u_start)
-        ye, se = self._out(x[:, 1:], p, self.grid.u_end)
+        ss = self._signals(x[:, :-1], p, self.grid.u_start)  # right limits at step starts
+        se = self._signals(x[:, 1:], p, self.grid.u_end)  # left limits at step ends
         si = self._inner(x[:, :-1], x[:, 1:], p, self.grid.u_start, self.grid.u_end, self._V,
                          self._H)
         return Trajectory(
-            t=self.grid.t, x=x, q=xa[nx:, -1].copy(), y_start=np.array(ys), y_end=np.array(ye),
+            t=self.grid.t, x=x, q=xa[nx:, -1].copy(),
             s_samples=np.hstack([np.array(ss), np.array(se), np.array(si)]),
             design_values=np.array(self._design(p)).ravel())
 
