@@ -149,13 +149,15 @@ def check_destination(dest: Path) -> Path:
             if foreign:
                 raise DestinationError(f"the bundle {dest} holds {foreign[0]!r}, which "
                                        "halfcar-opt did not write; it is left alone")
-    parent = dest.parent
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-        probe = tempfile.mkdtemp(prefix=f".tmp-{dest.name}-", dir=parent)
-        os.rmdir(probe)
-    except OSError as exc:
-        raise DestinationError(f"cannot write in {parent}: {exc.strerror}") from None
+    # the nearest folder that exists must take the bundle (nothing is created yet: a run
+    # refused later for bad input leaves no empty folders behind)
+    base = dest.parent
+    while not base.exists():
+        base = base.parent
+    if not base.is_dir():
+        raise DestinationError(f"cannot write in {dest.parent}: {base} is not a folder")
+    if not os.access(base, os.W_OK | os.X_OK):
+        raise DestinationError(f"cannot write in {base}: permission denied")
     return dest
 
 
@@ -175,7 +177,11 @@ def bundle(dest: Path, meta: dict[str, Any] | None = None) -> Iterator[Path]:
     On any exception the temporary folder is removed and ``dest`` is left as it was.
     """
     dest = check_destination(dest)
-    tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{dest.name}-", dir=dest.parent))
+    try:
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{dest.name}-", dir=dest.parent))
+    except OSError as exc:
+        raise DestinationError(f"cannot write in {dest.parent}: {exc.strerror}") from None
     umask = os.umask(0)
     os.umask(umask)
     tmp.chmod(0o777 & ~umask)  # mkdtemp makes it private; a bundle is an ordinary folder

@@ -234,3 +234,15 @@ def test_importing_the_package_and_its_plots_leaves_matplotlib_alone():
     env = {**os.environ, "MPLBACKEND": "svg"}
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert r.returncode == 0, r.stderr
+
+
+def test_a_refused_run_leaves_no_folder_behind(tmp_path, monkeypatch, capsys):
+    # the default bundle goes to results/<name>/: a run refused for bad input (here a
+    # step RK4 cannot take) must not have created results/ first
+    monkeypatch.chdir(tmp_path)
+    d = config_dict("avalon")
+    d["scenario"]["dt"] = 0.05
+    cfg = _write(tmp_path, d)
+    assert main([str(cfg)]) == 2
+    assert "scenario.dt" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.yaml"]
