@@ -240,6 +240,7 @@ def run(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
     _say(quiet, f"{cfg.name}: {cfg.model} model, {study.grid.N} RK4 steps of "
          f"{study.dt * 1e3:g} ms; optimising {', '.join(DESIGN_NAMES)} ...")
     o = api.optimize(cfg, study=study)
+    study = o.baseline.study  # the refined one, if the optimum's check halved the step
     _warn(study.warnings)
     meta = _meta(cfg, "run")
     swept = None

@@ -13,6 +13,7 @@ import casadi as ca
 import numpy as np
 
 from .metrics import RUNNING, design_metrics, running_integrands, sample_signals
+from .names import N_DESIGN
 from .road import RoadInput
 from .vehicle import NU, HalfCarModel
 
@@ -103,7 +104,7 @@ def interior_states(model: HalfCarModel) -> ca.Function:
     """
     nx = model.nx
     x0, x1 = ca.SX.sym("x0", nx), ca.SX.sym("x1", nx)
-    p = ca.SX.sym("p", 4)
+    p = ca.SX.sym("p", N_DESIGN)
     u0, u1 = ca.SX.sym("u0", NU), ca.SX.sym("u1", NU)
     h = ca.SX.sym("h")
     f0, f1 = model.ode(x0, p, u0), model.ode(x1, p, u1)
@@ -124,7 +125,7 @@ def interior_signals(model: HalfCarModel) -> ca.Function:
     """
     nx = model.nx
     x0, x1 = ca.SX.sym("x0", nx), ca.SX.sym("x1", nx)
-    p = ca.SX.sym("p", 4)
+    p = ca.SX.sym("p", N_DESIGN)
     u0, u1 = ca.SX.sym("u0", NU), ca.SX.sym("u1", NU)
     v = ca.SX.sym("v", len(INTERIOR) * NU)
     h = ca.SX.sym("h")
@@ -147,7 +148,7 @@ def rk4_step(model: HalfCarModel) -> ca.Function:
         increments of :data:`halfcar_opt.metrics.RUNNING`.
     """
     x = ca.SX.sym("x", model.nx)
-    p = ca.SX.sym("p", 4)
+    p = ca.SX.sym("p", N_DESIGN)
     u = ca.SX.sym("u", 3 * NU)
     h = ca.SX.sym("h")
     c = running_integrands(model)
@@ -209,7 +210,7 @@ class Simulator:
         nx, N = model.nx, grid.N
         step = rk4_step(model)
         xa = ca.SX.sym("xa", nx + NQ)
-        p = ca.SX.sym("p", 4)
+        p = ca.SX.sym("p", N_DESIGN)
         u = ca.SX.sym("u", 3 * NU)
         h = ca.SX.sym("h")
         xf, dq = step(xa[:nx], p, u, h)

@@ -1,12 +1,15 @@
 """Metrics of docs/model.md, defined once as CasADi expressions of the model outputs.
 
-The same definitions serve the optimiser (symbolically, inside the NLP) and the report
+Each metric is one entry of the registry :data:`halfcar_opt.names.METRICS` (its kind
+and its expression of the outputs); this module turns the registry into CasADi
+functions. The same definitions serve the optimiser (symbolically, inside the NLP) and the report
 (numerically, on a simulated trajectory), so the two cannot drift apart:
 
 * *running* metrics are RMS values ``sqrt(q / T)`` of a quadrature ``q = int c(y) dt``
   that the RK4 step integrates alongside the states;
 * *peak* metrics are ``max |s(y)|`` over samples taken at both one-sided limits of every
-  grid node (the inputs, and so the accelerations, jump at the kinks);
+  grid node (the inputs, and so the accelerations, jump at the kinks) and at the interior
+  points of every step;
 * *floor* metrics are ``min s(y)`` over the same samples;
 * *design* metrics depend on the design ``p`` only (static deflection, natural
   frequencies).
@@ -17,59 +20,56 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .names import FLOOR_METRICS, PEAK_METRICS
+from .names import METRICS, N_DESIGN, of_kind
 from .vehicle import OUTPUT_NAMES, G, HalfCarModel
 
-_Y = {name: i for i, (name, _) in enumerate(OUTPUT_NAMES)}
-
-#: Running metrics, in the order of the quadrature vector ``q``.
-RUNNING: tuple[str, ...] = ("a_rms", "l_rms", "rms_thetadd", "rms_defl")
-#: Peak metrics ``max |signal|``.
-PEAK: tuple[str, ...] = PEAK_METRICS
-#: Floor metrics ``min signal``.
-FLOOR: tuple[str, ...] = FLOOR_METRICS
-#: Metrics of the design alone.
-DESIGN: tuple[str, ...] = ("static_defl_f", "static_defl_r", "f_bounce", "f_pitch")
+#: The metrics of each kind (registry order): running metrics in the order of the
+#: quadrature vector ``q``, peaks ``max |signal|``, floors ``min signal``, and the
+#: metrics of the design alone.
+RUNNING: tuple[str, ...] = of_kind("rms")
+PEAK: tuple[str, ...] = of_kind("peak")
+FLOOR: tuple[str, ...] = of_kind("floor")
+DESIGN: tuple[str, ...] = of_kind("design")
 #: Peak/floor metrics whose signal is continuous in time (positions): nodes suffice.
-CONTINUOUS: frozenset[str] = frozenset({"d_max"})
+CONTINUOUS: frozenset[str] = frozenset(k for k in PEAK if METRICS[k].continuous)
 
 
-def _y(y: ca.SX, name: str) -> ca.SX:
-    return y[_Y[name]]
+def _named(y: ca.SX, model: HalfCarModel) -> dict[str, ca.SX]:
+    return {name: y[i] for i, name in enumerate(model.output_names)}
 
 
 def running_integrands(model: HalfCarModel) -> ca.Function:
-    """``c(y)``: integrands of the :data:`RUNNING` metrics (their units squared).
+    """``c(y)``: integrands of the :data:`RUNNING` metrics (their units squared), from
+    the registry (:data:`halfcar_opt.names.METRICS`).
 
     ``l_rms`` uses the dynamic tyre load relative to the static tyre load of each axle
     (docs/model.md: in the tyre model that includes the axle's unsprung weight).
     """
-    y = ca.SX.sym("y", len(OUTPUT_NAMES))
-    Wf, Wr = model.static_tyre_load
-    c = ca.vertcat(
-        _y(y, "zdd") ** 2,
-        ((_y(y, "T_f") / Wf) ** 2 + (_y(y, "T_r") / Wr) ** 2) / 2,
-        _y(y, "thetadd") ** 2,
-        (_y(y, "d_f") ** 2 + _y(y, "d_r") ** 2) / 2)
-    return ca.Function("running_integrands", [y], [c], ["y"], ["c"])
+    y = ca.SX.sym("y", len(model.output_names))
+    terms = [METRICS[k].terms(_named(y, model), model.static_tyre_load)[0] for k in RUNNING]
+    return ca.Function("running_integrands", [y], [ca.vertcat(*terms)], ["y"], ["c"])
 
 
 def sample_signals(model: HalfCarModel) -> ca.Function:
-    """``s(y)``: one row per :data:`PEAK` and :data:`FLOOR` metric signal.
+    """``s(y)``: the signals of every :data:`PEAK` and :data:`FLOOR` metric, stacked in
+    registry order (rows of each metric: :data:`SIGNAL_ROWS`)."""
+    y = ca.SX.sym("y", len(model.output_names))
+    rows = [t for k in PEAK + FLOOR for t in METRICS[k].terms(_named(y, model),
+                                                               model.static_tyre_load)]
+    return ca.Function("sample_signals", [y], [ca.vertcat(*rows)], ["y"], ["s"])
 
-    Rows are ``d_max`` (2: front, rear), ``peak_zdd``, ``peak_thetadd``,
-    ``min_tyre_load`` (2: total front and rear tyre load in N).
-    """
-    y = ca.SX.sym("y", len(OUTPUT_NAMES))
-    Wf, Wr = model.static_tyre_load
-    s = ca.vertcat(_y(y, "d_f"), _y(y, "d_r"), _y(y, "zdd"), _y(y, "thetadd"),
-                   Wf + _y(y, "T_f"), Wr + _y(y, "T_r"))
-    return ca.Function("sample_signals", [y], [s], ["y"], ["s"])
+
+def _signal_rows() -> dict[str, slice]:
+    zeros = {name: 0.0 for name, _ in OUTPUT_NAMES}
+    out, first = {}, 0
+    for k in PEAK + FLOOR:
+        n = len(METRICS[k].terms(zeros, (1.0, 1.0)))
+        out[k], first = slice(first, first + n), first + n
+    return out
 
 
 #: Rows of :func:`sample_signals` that belong to each peak/floor metric.
-SIGNAL_ROWS: dict[str, slice] = {"d_max": slice(0, 2), "peak_zdd": slice(2, 3),
-                                 "peak_thetadd": slice(3, 4), "min_tyre_load": slice(4, 6)}
+SIGNAL_ROWS: dict[str, slice] = _signal_rows()
 
 
 def _ride_rate(K: ca.SX, model: HalfCarModel) -> ca.SX:
@@ -89,7 +89,7 @@ def design_metrics(model: HalfCarModel) -> ca.Function:
     ``K11/m < K22/Iyy``, else the upper.
     """
     v = model.vehicle
-    p = ca.SX.sym("p", 4)
+    p = ca.SX.sym("p", N_DESIGN)
     Kf, Kr = _ride_rate(p[0], model), _ride_rate(p[1], model)
     Wf, Wr = model.sprung_weight
     k11 = 2 * Kf + 2 * Kr
@@ -101,8 +101,10 @@ def design_metrics(model: HalfCarModel) -> ca.Function:
     lo, hi = (a + d - disc) / 2, (a + d + disc) / 2
     w2_bounce = ca.if_else(a <= d, lo, hi)
     w2_pitch = ca.if_else(a <= d, hi, lo)
-    out = ca.vertcat(Wf / (2 * p[0]), Wr / (2 * p[1]),
-                     ca.sqrt(w2_bounce) / (2 * np.pi), ca.sqrt(w2_pitch) / (2 * np.pi))
+    values = {"static_defl_f": Wf / (2 * p[0]), "static_defl_r": Wr / (2 * p[1]),
+              "f_bounce": ca.sqrt(w2_bounce) / (2 * np.pi),
+              "f_pitch": ca.sqrt(w2_pitch) / (2 * np.pi)}
+    out = ca.vertcat(*(values[k] for k in DESIGN))  # the registry's order
     return ca.Function("design_metrics", [p], [out], ["p"], ["m"])
 
 

@@ -20,6 +20,7 @@ one build.
 
 from __future__ import annotations
 
+import itertools
 import os
 import time
 from dataclasses import dataclass, field
@@ -130,6 +131,29 @@ class Solution:
                 "screen_rounds": self.screen_rounds}
 
 
+@dataclass(frozen=True)
+class NodeLayout:
+    """The blocks of one lifted shooting node ``w_k``, in order: states ``x``, running
+    quadratures ``q``, the design copy ``p`` and the epigraph bounds ``s`` of the peaks.
+    Declared once; every index into a node follows from it."""
+
+    x: slice
+    q: slice
+    p: slice
+    s: slice
+
+    @classmethod
+    def of(cls, nx: int, nq: int, npar: int, ns: int) -> NodeLayout:
+        """Blocks of sizes ``nx, nq, npar, ns``, one after the other."""
+        ends = np.cumsum([0, nx, nq, npar, ns])
+        return cls(*(slice(int(a), int(b)) for a, b in itertools.pairwise(ends)))
+
+    @property
+    def size(self) -> int:
+        """Entries of one node."""
+        return self.s.stop
+
+
 def _floor(a: np.ndarray, lo: float) -> np.ndarray:
     return np.maximum(np.abs(np.asarray(a, dtype=float)), lo)
 
@@ -182,7 +206,8 @@ class DesignProblem:
         self.floors = [m for m in self.metrics if m in FLOOR]
         self.q_idx = [RUNNING.index(m) for m in self.metrics if m in RUNNING]
         self.nx, self.nq, self.ns = model.nx, len(self.q_idx), len(self.peaks)
-        self.nw = self.nx + self.nq + 4 + self.ns
+        self.layout = NodeLayout.of(self.nx, self.nq, len(DESIGN_NAMES), self.ns)
+        self.nw = self.layout.size
         self._chunk_grid()
         # --- scaling from the reference run: every variable O(1)
         sig = reference.s_samples
@@ -266,9 +291,9 @@ class DesignProblem:
         self.nodes = np.minimum(k0 + M * np.arange(K + 1), g.N)  # grid index of each node
 
     def _split(self, w: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
-        a, b, c = self.nx, self.nx + self.nq, self.nx + self.nq + 4
-        sc = self.w_scale
-        return w[:a] * sc[:a], w[a:b] * sc[a:b], w[b:c] * sc[b:c], w[c:] * sc[c:]
+        """A node's blocks ``x, q, p, s`` in their units (the variables are scaled)."""
+        L, sc = self.layout, self.w_scale
+        return tuple(w[b] * sc[b] for b in (L.x, L.q, L.p, L.s))
 
     def _build_interval(self) -> None:
         """``(w_k, w_k+1, U, H) -> (gaps, path)`` for one shooting interval, in SX."""
@@ -365,19 +390,19 @@ class DesignProblem:
     # ------------------------------------------------------------------ solving
     def initial_guess(self, traj: Trajectory, p: np.ndarray) -> np.ndarray:
         """Lifted variables from a forward simulation of design ``p``: zero gaps."""
-        nx, nq = self.nx, self.nq
+        L = self.layout
         Wp = np.zeros((self.nw, self.K + 1))
-        Wp[:nx] = traj.x[:, self.nodes]
+        Wp[L.x] = traj.x[:, self.nodes]
         # the quadratures along the nodes, from the same RK4 step as the NLP's
         _, dq = rk4_step(self.model).map(self.grid.N)(traj.x[:, :-1], p, self.grid.U,
                                                        self.grid.h[None, :])
         dq = np.array(dq)[self.q_idx]
         dq[:, :self.k0] = 0.0
-        q = np.hstack([np.zeros((nq, 1)), np.cumsum(dq, axis=1)])
-        Wp[nx:nx + nq] = q[:, self.nodes]
-        Wp[nx + nq:nx + nq + 4] = np.asarray(p, dtype=float)[:, None]
-        for i, name in enumerate(self.peaks):
-            Wp[nx + nq + 4 + i] = np.max(np.abs(traj.s_samples[SIGNAL_ROWS[name]]))
+        q = np.hstack([np.zeros((self.nq, 1)), np.cumsum(dq, axis=1)])
+        Wp[L.q] = q[:, self.nodes]
+        Wp[L.p] = np.asarray(p, dtype=float)[:, None]
+        Wp[L.s] = np.array([np.max(np.abs(traj.s_samples[SIGNAL_ROWS[name]]))
+                            for name in self.peaks])[:, None]
         return (Wp / self.w_scale[:, None]).ravel(order="F")
 
     def solve(self, *, weights: dict[str, float], f_norm: dict[str, float],
@@ -402,18 +427,18 @@ class DesignProblem:
         lam_g0, lam_x0 : ndarray, optional
             Initial multipliers for a warm start.
         """
-        K, nw, ip = self.K, self.nw, self.nx + self.nq
+        K, nw, L = self.K, self.nw, self.layout
         for name in list(weights) + list(limits):
             if name not in self.metrics:
                 raise ValueError(f"metric {name!r} was not built into this problem")
         lbx = np.full((nw, K + 1), -np.inf)
         ubx = np.full((nw, K + 1), np.inf)
-        lbx[:ip, 0] = ubx[:ip, 0] = 0.0  # start at rest, quadratures from zero
-        lbx[self.nx:ip, K] = 0.0  # integrals of squares: keeps sqrt(q/T) real on every iterate
-        for j, k in enumerate(DESIGN_NAMES):
-            lbx[ip + j, 0] = bounds[k][0] / self.p_ref[j]
-            ubx[ip + j, 0] = bounds[k][1] / self.p_ref[j]
-        lbx[ip + 4:] = 0.0  # epigraph bounds are non-negative
+        for b in (L.x, L.q):  # start at rest, quadratures from zero
+            lbx[b, 0] = ubx[b, 0] = 0.0
+        lbx[L.q, K] = 0.0  # integrals of squares: keeps sqrt(q/T) real on every iterate
+        lbx[L.p, 0] = [bounds[k][0] for k in DESIGN_NAMES] / self.p_ref
+        ubx[L.p, 0] = [bounds[k][1] for k in DESIGN_NAMES] / self.p_ref
+        lbx[L.s] = 0.0  # epigraph bounds are non-negative
         lbg = np.zeros((self.ng_int, len(self.full)))
         ubg = np.zeros((self.ng_int, len(self.full)))
         ubg[nw:] = np.inf  # epigraph rows >= 0
@@ -448,14 +473,14 @@ class DesignProblem:
     def _solution(self, solver: ca.Function, res: dict, args: dict, solve_s: float) -> Solution:
         st = solver.stats()
         w = np.array(res["x"]).ravel()
-        ip = self.nx + self.nq
-        p = w[ip:ip + 4] * self.p_ref
+        P = self.layout.p  # the design block of the first node (its copies equal it)
+        p = w[P] * self.p_ref
         vals = np.array(self._metric_fun(w)).ravel()
         metrics = {self.metrics[i]: float(v) for i, v in zip(self._val_idx, vals, strict=True)}
         active = []
         for j, k in enumerate(DESIGN_NAMES):
-            lo, hi = args["lbx"][ip + j], args["ubx"][ip + j]
-            ps = w[ip + j]
+            lo, hi = args["lbx"][P][j], args["ubx"][P][j]
+            ps = w[P][j]
             if abs(ps - lo) <= ACTIVE_RTOL * max(abs(lo), 1.0):
                 active.append(f"{k} >= {lo * self.p_ref[j]:.6g}")
             if abs(ps - hi) <= ACTIVE_RTOL * max(abs(hi), 1.0):

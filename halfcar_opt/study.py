@@ -25,7 +25,7 @@ from .metrics import metrics_from_samples, modal_analysis, objective_value, stat
 from .names import DESIGN_NAMES
 from .problem import DesignProblem, Solution
 from .road import RoadInput, road_input
-from .vehicle import INPUT_NAMES, OUTPUT_NAMES, HalfCarModel, build_model
+from .vehicle import HalfCarModel, build_model
 
 #: Rebuilds of the NLP with more peak rows that one solve may take.
 MAX_SCREEN_ROUNDS = 3
@@ -238,11 +238,9 @@ class Study:
     def _columns(self, ev: Evaluation) -> dict[str, tuple[str, np.ndarray]]:
         t, x, u, y = self.simulator.dense(ev.trajectory, design_vector(ev.design))
         cols: dict[str, tuple[str, np.ndarray]] = {"t": ("s", t)}
-        for i, (name, unit) in enumerate(zip(self.model.state_names, self.model.state_units,
-                                             strict=True)):
-            cols[name] = (unit, x[i])
-        for i, (name, unit) in enumerate(INPUT_NAMES):
-            cols[name] = (unit, u[i])
-        for i, (name, unit) in enumerate(OUTPUT_NAMES):
-            cols[name] = (unit, y[i])
+        m = self.model
+        for names, units, values in ((m.state_names, m.state_units, x),
+                                     (m.input_names, m.input_units, u),
+                                     (m.output_names, m.output_units, y)):
+            cols.update({n: (un, v) for n, un, v in zip(names, units, values, strict=True)})
         return cols

@@ -23,6 +23,7 @@ import casadi as ca
 import numpy as np
 
 from .config import VehicleConfig
+from .names import N_DESIGN
 
 G = 9.81  # m/s^2, docs/model.md
 
@@ -53,6 +54,10 @@ class HalfCarModel:
         The data it was built from.
     state_names, state_units : tuple of str
         Labels of ``x``.
+    input_names, input_units : tuple of str
+        Labels of ``u`` (road under each axle, pitch moment).
+    output_names, output_units : tuple of str
+        Labels of ``y``.
     ode : casadi.Function
         ``(x, p, u) -> xdot``.
     outputs : casadi.Function
@@ -68,6 +73,10 @@ class HalfCarModel:
     vehicle: VehicleConfig
     state_names: tuple[str, ...]
     state_units: tuple[str, ...]
+    input_names: tuple[str, ...]
+    input_units: tuple[str, ...]
+    output_names: tuple[str, ...]
+    output_units: tuple[str, ...]
     ode: ca.Function
     outputs: ca.Function
     static_tyre_load: tuple[float, float]
@@ -109,7 +118,7 @@ def build_model(v: VehicleConfig, kind: str) -> HalfCarModel:
     """
     states = {"rigid": RIGID_STATES, "tyre": TYRE_STATES}[kind]
     x = ca.SX.sym("x", len(states))
-    p = ca.SX.sym("p", 4)
+    p = ca.SX.sym("p", N_DESIGN)
     u = ca.SX.sym("u", NU)
     Kf, Kr, Cf, Cr = ca.vertsplit(p)
     h_f, hd_f, h_r, hd_r, M = ca.vertsplit(u)
@@ -144,5 +153,8 @@ def build_model(v: VehicleConfig, kind: str) -> HalfCarModel:
     return HalfCarModel(
         kind=kind, vehicle=v,
         state_names=tuple(n for n, _ in states), state_units=tuple(s for _, s in states),
+        input_names=tuple(n for n, _ in INPUT_NAMES), input_units=tuple(u for _, u in INPUT_NAMES),
+        output_names=tuple(n for n, _ in OUTPUT_NAMES),
+        output_units=tuple(u for _, u in OUTPUT_NAMES),
         ode=ode, outputs=outputs, static_tyre_load=(float(static[0]), float(static[1])),
         sprung_weight=(W_f, W_r))
