@@ -281,7 +281,7 @@ def pareto(cfg: Config | str | Path, journal: str | Path | None = None, *, worke
     """
     import tempfile
 
-    from .sweep import prime, run_sweep
+    from .sweep import SweepContext, run_sweep
 
     cfg = with_default_sweep(_as_config(cfg))
     if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
@@ -290,7 +290,7 @@ def pareto(cfg: Config | str | Path, journal: str | Path | None = None, *, worke
     base = study.evaluate(cfg.vehicle.design)
     # every worker solves on the study's grid: its step is given, not chosen again
     fixed = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, dt=study.dt))
-    prime(study, base, fixed)
+    SweepContext.prime(study, base, fixed)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(journal) if journal is not None else Path(tmp) / "journal.jsonl"

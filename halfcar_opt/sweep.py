@@ -18,7 +18,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -33,23 +33,36 @@ BLAS_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 # ----------------------------------------------------------------------------- one point
-_CONTEXT: dict[str, tuple[Study, Evaluation]] = {}  # per process: built once, reused
+class SweepContext:
+    """What one process needs to solve points of one sweep: the study of its config (the
+    model, grid and built NLP) and the vehicle's own evaluation.
 
+    Built once per process and config (:meth:`of`) and reused by every point that
+    process solves; a caller that already has the study hands it over (:meth:`prime`).
+    Worker processes receive the config with each task and build their own.
+    """
 
-def _context(cfg: Config, threads: int | None) -> tuple[Study, Evaluation]:
-    key = config_key(cfg)
-    if key not in _CONTEXT:
-        st = Study(cfg, threads=threads)
-        base = st.evaluate(cfg.vehicle.design)
-        st.problem(tuple(cfg.pareto.objectives) if cfg.pareto else ())
-        _CONTEXT[key] = (st, base)
-    return _CONTEXT[key]
+    _built: ClassVar[dict[str, SweepContext]] = {}  # per process, by config_key
 
+    def __init__(self, study: Study, base: Evaluation) -> None:
+        self.study, self.base = study, base
 
-def prime(study: Study, base: Evaluation, cfg: Config | None = None) -> None:
-    """Let in-process solves of ``cfg`` (default: the study's own) reuse a study (and its
-    built NLP) the caller already has."""
-    _CONTEXT[config_key(cfg or study.cfg)] = (study, base)
+    @classmethod
+    def of(cls, cfg: Config, threads: int | None) -> SweepContext:
+        """The context of ``cfg`` in this process, built on first use."""
+        key = config_key(cfg)
+        if key not in cls._built:
+            st = Study(cfg, threads=threads)
+            base = st.evaluate(cfg.vehicle.design)
+            st.problem(tuple(cfg.pareto.objectives) if cfg.pareto else ())
+            cls._built[key] = cls(st, base)
+        return cls._built[key]
+
+    @classmethod
+    def prime(cls, study: Study, base: Evaluation, cfg: Config | None = None) -> None:
+        """Let in-process solves of ``cfg`` (default: the study's own) reuse a study (and
+        its built NLP) the caller already has."""
+        cls._built[config_key(cfg or study.cfg)] = cls(study, base)
 
 
 def config_key(cfg: Config) -> str:
@@ -66,7 +79,7 @@ def solve_point(cfg: Config, spec: PointSpec, ranges: dict[str, float], warm: An
     ``warm`` is ``None`` (start from the vehicle's design), a design dict (start from its
     simulation), or ``(w, lam_g, lam_x)`` of a neighbouring solution.
     """
-    st, _ = _context(cfg, threads)
+    st = SweepContext.of(cfg, threads).study
     prob = st.problem(tuple(cfg.pareto.objectives) if cfg.pareto else ())
     limits = dict(st.limits)
     for k, eps in spec.limits.items():  # an epsilon limit tightens any configured one
@@ -91,38 +104,31 @@ def solve_point(cfg: Config, spec: PointSpec, ranges: dict[str, float], warm: An
 
 
 # ----------------------------------------------------------------------------- executors
-class _Serial:
-    """Runs each task at submission; same interface as the pools."""
+class SerialExecutor(cf.Executor):
+    """Runs each task at submission, in this process (its futures are done at once)."""
 
-    def submit(self, fn, *args):
+    def submit(self, fn, /, *args, **kwargs) -> cf.Future:
         fut: cf.Future = cf.Future()
         try:
-            fut.set_result(fn(*args))
+            fut.set_result(fn(*args, **kwargs))
         except BaseException as exc:  # handed to the caller through .result()
             fut.set_exception(exc)
         return fut
 
-    def wait_first(self, pending):
-        return set(pending)
 
-    def close(self, abort: bool = False) -> None:
-        pass
-
-
-class _Pool:
+class WorkerPool(cf.ProcessPoolExecutor):
     """Worker processes (spawned, BLAS pinned to one thread each).
 
-    Workers ignore SIGINT and exit when this process dies (:func:`worker_init`); on an
-    interrupt :meth:`close` terminates them rather than letting them finish their solve.
+    Workers ignore SIGINT and exit when this process dies (:func:`worker_init`);
+    ``shutdown(abort=True)`` terminates them rather than letting them finish their solve.
     """
 
     def __init__(self, workers: int) -> None:
         saved = {k: os.environ.get(k) for k in BLAS_ENV}
         os.environ.update(dict.fromkeys(BLAS_ENV, "1"))  # inherited by the spawned workers
         try:
-            self.pool = cf.ProcessPoolExecutor(
-                workers, mp_context=multiprocessing.get_context("spawn"),
-                initializer=worker_init, initargs=(os.getpid(),))
+            super().__init__(workers, mp_context=multiprocessing.get_context("spawn"),
+                             initializer=worker_init, initargs=(os.getpid(),))
         finally:
             for k, v in saved.items():
                 if v is None:
@@ -130,22 +136,19 @@ class _Pool:
                 else:
                     os.environ[k] = v
 
-    def submit(self, fn, *args):
-        return self.pool.submit(fn, *args)
-
-    def wait_first(self, pending):
-        return cf.wait(pending, return_when=cf.FIRST_COMPLETED).done
-
-    def close(self, abort: bool = False) -> None:
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False,
+                 abort: bool = False) -> None:
         if abort:
             # the executor has no public "stop now"; its process table is the only handle
-            for proc in list(getattr(self.pool, "_processes", {}).values()):
+            for proc in list((getattr(self, "_processes", None) or {}).values()):
                 proc.terminate()
-        self.pool.shutdown(wait=True, cancel_futures=True)
+        super().shutdown(wait=wait, cancel_futures=cancel_futures)
 
 
-class _Dask:
-    """A Dask distributed cluster: ``address`` of a scheduler, or ``local``."""
+class DaskExecutor(cf.Executor):
+    """A Dask distributed cluster (``address`` of a scheduler, or ``local``) through the
+    ``concurrent.futures`` executor its client gives; shutting down closes the client
+    (and a local cluster with its workers)."""
 
     def __init__(self, address: str, workers: int) -> None:
         try:
@@ -153,7 +156,6 @@ class _Dask:
         except ImportError:
             raise SweepError("--dask needs the dask extra: pip install 'halfcar-opt[dask]'"
                              ) from None
-        self._d = distributed
         if address == "local":
             self.cluster = distributed.LocalCluster(
                 n_workers=workers, threads_per_worker=1, processes=True,
@@ -162,18 +164,29 @@ class _Dask:
         else:
             self.cluster = None
             self.client = distributed.Client(address)
+        self._ex = self.client.get_executor(pure=False)
 
-    def submit(self, fn, *args):
-        return self.client.submit(fn, *args, pure=False)
+    def submit(self, fn, /, *args, **kwargs) -> cf.Future:
+        return self._ex.submit(fn, *args, **kwargs)
 
-    def wait_first(self, pending):
-        return self._d.wait(list(pending), return_when="FIRST_COMPLETED").done
-
-    def close(self, abort: bool = False) -> None:
-        # a local cluster's workers go with it; a remote scheduler keeps its own
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False,
+                 abort: bool = False) -> None:
+        # a remote scheduler keeps its own workers; a local cluster's go with it
+        self._ex.shutdown(wait=wait and not abort)
         self.client.close()
         if self.cluster is not None:
             self.cluster.close()
+
+
+def executor(workers: int, dask: str | None) -> cf.Executor:
+    """The executor a sweep runs on: Dask, worker processes, or this process."""
+    if dask:
+        return DaskExecutor(dask, workers)
+    return WorkerPool(workers) if workers > 1 else SerialExecutor()
+
+
+def _first_done(pending: set[cf.Future]) -> set[cf.Future]:
+    return cf.wait(pending, return_when=cf.FIRST_COMPLETED).done
 
 
 # ----------------------------------------------------------------------------- journal
@@ -316,19 +329,14 @@ def run_sweep(cfg: Config, journal_path: Path, *, workers: int = 1, dask: str | 
     pc = cfg.pareto
     objectives = tuple(pc.objectives)
     journal = Journal(journal_path, config_key(cfg), resume)
-    if dask:
-        ex: Any = _Dask(dask, workers)
-    elif workers > 1:
-        ex = _Pool(workers)
-    else:
-        ex = _Serial()
+    ex = executor(workers, dask)
     threads = None if (workers == 1 and not dask) else 1
     prog = Progress(quiet)
     aborted = True  # until the sweep ends normally: terminate the workers on the way out
     try:
         anchors = anchor_specs(objectives)
         # anchors are normalised by the vehicle's own metrics; the sweep by the front's range
-        base = _context(cfg, threads)[1] if isinstance(ex, _Serial) else None
+        base = SweepContext.of(cfg, threads).base if isinstance(ex, SerialExecutor) else None
         f0 = base.metrics if base is not None else Study(cfg).metrics(
             design_vector(cfg.vehicle.design))
         norm0 = {k: f0[k] for k in objectives}
@@ -352,7 +360,10 @@ def run_sweep(cfg: Config, journal_path: Path, *, workers: int = 1, dask: str | 
         _polish(ex, cfg, specs, span, journal, threads, quiet)
         aborted = False
     finally:
-        ex.close(abort=aborted)
+        if isinstance(ex, SerialExecutor):
+            ex.shutdown()
+        else:
+            ex.shutdown(wait=True, cancel_futures=True, abort=aborted)
         journal.close()
     recs = [journal.records[s.id] for s in anchors + specs]
     return SweepResult(recs, [a.id for a in anchors], utopia, nadir, specs)
@@ -389,7 +400,6 @@ def _polish(ex, cfg: Config, specs: list[PointSpec], norm: dict[str, float], jou
         if best is None or not vals[best] < mine - 1e-9 * max(abs(mine), 1.0):
             continue
         fut = ex.submit(solve_point, cfg, spec, norm, journal.records[best]["design"], threads)
-        ex.wait_first({fut})
         new, _ = fut.result()
         if _own_value(new, spec, norm) < mine:
             new["polished_from"] = best
@@ -441,7 +451,7 @@ def _drive(ex, cfg: Config, specs: list[PointSpec], norm: dict[str, float],
     for c in list(todo):
         launch(c)
     while pending:
-        for fut in ex.wait_first(set(pending)):
+        for fut in _first_done(set(pending)):
             c, sid = pending.pop(fut)
             rec, nxt = fut.result()
             payload[sid] = nxt
