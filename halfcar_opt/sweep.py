@@ -386,9 +386,10 @@ def _own_value(rec: dict, spec: PointSpec, norm: dict[str, float]) -> float:
 def _polish(ex, cfg: Config, specs: list[PointSpec], norm: dict[str, float], journal: Journal,
             threads: int | None, quiet: bool) -> None:
     """Re-solve a point from any solved point that is feasible for it and better in its own
-    objective. Each solve is local, and a weighted sum over a nearly straight front has
-    minima at both ends that score almost the same; this leaves every point no worse than
-    any other the sweep found. Deterministic: it depends only on the records.
+    objective (a failed point: from the best feasible one). Each solve is local, and a
+    weighted sum over a nearly straight front has minima at both ends that score almost
+    the same; this leaves every point no worse than any other the sweep found.
+    Deterministic: it depends only on the records.
     """
     for planned in specs:
         rec = journal.records[planned.id]
@@ -397,7 +398,10 @@ def _polish(ex, cfg: Config, specs: list[PointSpec], norm: dict[str, float], jou
         vals = {r["id"]: _own_value(r, spec, norm) for r in journal.records.values()
                 if r["id"] != spec.id}
         best = min(vals, key=vals.get, default=None)
-        if best is None or not vals[best] < mine - 1e-9 * max(abs(mine), 1.0):
+        # a failed point scores inf: any feasible point is a start for it (IPOPT can call
+        # a point infeasible from a start that breaks its limits, though one meets them)
+        margin = 1e-9 * max(abs(mine), 1.0) if np.isfinite(mine) else 0.0
+        if best is None or not vals[best] < mine - margin:
             continue
         fut = ex.submit(solve_point, cfg, spec, norm, journal.records[best]["design"], threads)
         new, _ = fut.result()

@@ -12,9 +12,9 @@ import time
 import numpy as np
 import pytest
 import yaml
-from conftest import config_dict
+from conftest import CONFIGS, config_dict
 
-from halfcar_opt.config import ConfigError, config_from_dict, config_to_dict
+from halfcar_opt.config import ConfigError, config_from_dict, config_to_dict, load_config
 from halfcar_opt.pareto import AUGMENT, hypervolume, knee, non_dominated
 from halfcar_opt.study import Study, design_vector
 from halfcar_opt.sweep import run_sweep
@@ -256,3 +256,18 @@ def test_a_file_at_the_journals_place_that_is_not_a_journal_is_left_alone(tmp_pa
     err = capsys.readouterr().err.strip()
     assert rc == 2 and "is not a halfcar-opt sweep journal" in err
     assert theirs.read_text() == "my own notes\n"
+
+
+def test_a_point_called_infeasible_is_re_solved_from_a_feasible_one(tmp_path):
+    # sldemo's default 3-D sweep: six points between a row's ends were reported
+    # Infeasible_Problem_Detected from their warm starts (which break their d_max limit),
+    # though the row's lo end meets their limits; the polish pass must re-solve them
+    from halfcar_opt.api import with_default_sweep
+
+    cfg = with_default_sweep(load_config(CONFIGS / "sldemo.yaml"))
+    res = run_sweep(cfg, tmp_path / "j.jsonl", workers=1, quiet=True)
+    assert all(r["success"] for r in res.records), [(r["id"], r["status"]) for r in
+                                                     res.records if not r["success"]]
+    for r in res.records:  # and each meets its own limits, by the forward simulation
+        for k, eps in r["limits"].items():
+            assert r["metrics"][k] <= eps * (1 + 1e-7), (r["id"], k)
