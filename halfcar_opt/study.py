@@ -75,6 +75,16 @@ class Study:
         A validated config.
     threads : int, optional
         Threads for the NLP's function evaluations (default: up to 2 cores).
+    dt : float, optional
+        Use this RK4 step (s) instead of ``scenario.dt`` (or its automatic choice): the
+        refinement of an optimum that missed ``tol`` builds its study so.
+    step : StepReport, optional
+        The report to carry on with such a ``dt`` (how the step came about).
+
+    Raises
+    ------
+    ConfigError
+        A bad config, a step RK4 cannot take, a horizon that misses the event.
     """
 
     def __init__(self, cfg: Config, threads: int | None = None, dt: float | None = None,

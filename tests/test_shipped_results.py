@@ -38,4 +38,4 @@ def test_no_shipped_text_points_outside_the_repository():
              *REPO.glob("examples/*.py"), *REPO.glob("configs/*.yaml")]
     for path in texts:
         body = path.read_text()
-        assert "../shared" not in body and "MODEL" + ".md" not in body, path
+        assert "../" + "shared" not in body and "MODEL" + ".md" not in body, path
