@@ -248,36 +248,45 @@ class Journal:
 class Progress:
     """One status line on stderr: the phase, points done, failures, time elapsed and left.
 
-    The elapsed time runs from the start of the sweep; the time left is for the current
-    phase, from the rate of the points solved in it (anchors start cold and take longer
-    than the warm-started points that follow, so no rate is carried across phases).
+    The elapsed time runs from the start of the sweep. The time left is for the current
+    phase, from the rate at which its points finish once every worker has finished one:
+    a worker's first point carries its start-up (the model, the NLP, the warm-start
+    solver), and anchors start cold, so neither rate is carried over.
     """
 
-    def __init__(self, quiet: bool) -> None:
-        self.quiet, self.tty = quiet, sys.stderr.isatty()
+    def __init__(self, quiet: bool, workers: int = 1) -> None:
+        self.quiet, self.tty, self.workers = quiet, sys.stderr.isatty(), max(1, workers)
         self.start = time.perf_counter()
         self.name, self.total, self.done, self.failed = "", 0, 0, 0
-        self.solved, self.t_phase = 0, self.start
+        self.times: list[float] = []
 
     def phase(self, name: str, total: int, done: int) -> None:
         """Start phase ``name`` of ``total`` points, ``done`` of them already journalled."""
         self.name, self.total, self.done, self.failed = name, total, done, 0
-        self.solved, self.t_phase = 0, time.perf_counter()
+        self.times = [time.perf_counter()]
         if done and not self.quiet:
             print(f"pareto {name}: {done}/{total} points from the journal", file=sys.stderr)
 
+    def left(self) -> str:
+        """The phase's time left, from the completions after each worker's first."""
+        n, skip = len(self.times) - 1, self.workers
+        if self.done >= self.total:
+            return ""
+        if n <= skip:
+            return ", estimating the time left"
+        rate = (self.times[n] - self.times[skip]) / (n - skip)
+        return f", ~{rate * (self.total - self.done):.0f} s left in this phase"
+
     def update(self, rec: dict) -> None:
         self.done += 1
-        self.solved += 1
         self.failed += not rec["success"]
+        now = time.perf_counter()
+        self.times.append(now)
         if self.quiet:
             return
-        now = time.perf_counter()
-        left = (now - self.t_phase) / self.solved * (self.total - self.done)
         bar = "#" * int(20 * self.done / max(self.total, 1))
         line = (f"pareto {self.name:7s} [{bar:<20s}] {self.done}/{self.total}, "
-                f"{self.failed} failed, {now - self.start:.0f} s elapsed"
-                + (f", ~{left:.0f} s left in this phase" if self.done < self.total else ""))
+                f"{self.failed} failed, {now - self.start:.0f} s elapsed{self.left()}")
         print(("\r" + line) if self.tty else line, end="" if self.tty else "\n",
               file=sys.stderr, flush=True)
         if self.tty and self.done == self.total:
@@ -331,7 +340,7 @@ def run_sweep(cfg: Config, journal_path: Path, *, workers: int = 1, dask: str | 
     journal = Journal(journal_path, config_key(cfg), resume)
     ex = executor(workers, dask)
     threads = None if (workers == 1 and not dask) else 1
-    prog = Progress(quiet)
+    prog = Progress(quiet, workers if (workers > 1 or dask) else 1)
     aborted = True  # until the sweep ends normally: terminate the workers on the way out
     try:
         anchors = anchor_specs(objectives)
