@@ -12,6 +12,7 @@ levels drawn and in the legend, and a title naming the study and the design.
 
 from __future__ import annotations
 
+import itertools
 import multiprocessing
 import os
 import signal
@@ -112,11 +113,30 @@ def _figure(rows: int, title: str, subtitle: str = "", height: float = 2.4) -> t
     return fig, axes
 
 
+#: A line with more points than this is drawn from the minimum and maximum of each of
+#: MAX_POINTS / 2 buckets: a figure cannot show more, and its peaks stay exact.
+MAX_POINTS = 6000
+
+
+def decimate(t: np.ndarray, y: np.ndarray, n: int = MAX_POINTS) -> tuple[np.ndarray, ...]:
+    """``(t, y)`` reduced to about ``n`` points, keeping each bucket's extremes in time
+    order (so every peak and dip of the line survives)."""
+    if len(t) <= n:
+        return t, y
+    edges = np.linspace(0, len(t), n // 2 + 1).astype(int)
+    keep = [0, len(t) - 1]
+    for a, b in itertools.pairwise(edges):
+        if b > a:
+            keep += [a + int(np.argmin(y[a:b])), a + int(np.argmax(y[a:b]))]
+    idx = np.unique(keep)
+    return t[idx], y[idx]
+
+
 def _series(ax, runs: dict[str, Columns], name: str, scale: float = 1.0,
             offset: float = 0.0) -> None:
     for run, cols in runs.items():
-        ax.plot(cols["t"][1], (offset + cols[name][1]) * scale, label=run,
-                **STYLE.get(run, {}))
+        t, y = decimate(cols["t"][1], (offset + cols[name][1]) * scale)
+        ax.plot(t, y, label=run, **STYLE.get(run, {}))
 
 
 def _limit_lines(ax, values: Sequence[float], label: str, style: dict) -> None:

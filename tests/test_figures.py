@@ -79,3 +79,15 @@ def test_pareto_figures_label_axes_with_names_and_units():
                                {k: (15e3, 8e4) if k[0] == "K" else (500, 8e3)
                                 for k in ("Kf", "Kr", "Cf", "Cr")})
     assert any(t.startswith("bounds 15000") for t in _legend(des.axes[0]))
+
+
+def test_dense_lines_are_decimated_without_losing_a_peak():
+    rng = np.random.default_rng(3)
+    t = np.linspace(0.0, 10.0, 40_006)
+    y = np.sin(37 * t) * np.exp(-t) + 0.01 * rng.standard_normal(len(t))
+    td, yd = plots.decimate(t, y)
+    assert len(td) <= plots.MAX_POINTS + 2 and np.all(np.diff(td) > 0)
+    assert yd.max() == y.max() and yd.min() == y.min()  # the extremes are kept exactly
+    assert set(zip(td, yd, strict=True)) <= set(zip(t, y, strict=True))  # no new points
+    short = np.arange(10.0)
+    assert plots.decimate(short, short)[0] is short  # a short line is drawn as it is
