@@ -70,6 +70,11 @@ class Simulation:
     evaluation: Evaluation = field(repr=False, compare=False)
 
     @property
+    def columns(self) -> dict[str, tuple[str, np.ndarray]]:
+        """The series as ``{name: (unit, values)}``, the form of the figures and CSVs."""
+        return {k: (self.series_units[k], v) for k, v in self.series.items()}
+
+    @property
     def units(self) -> dict[str, str]:
         """Units of :attr:`design` and :attr:`metrics` entries."""
         return {**DESIGN_UNITS, **{k: METRICS[k].unit for k in self.metrics}}
@@ -279,6 +284,7 @@ def pareto(cfg: Config | str | Path, journal: str | Path | None = None, *, worke
     quiet : bool
         No progress line.
     """
+    import contextlib
     import tempfile
 
     from .sweep import SweepContext, run_sweep
@@ -292,7 +298,9 @@ def pareto(cfg: Config | str | Path, journal: str | Path | None = None, *, worke
     fixed = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, dt=study.dt))
     SweepContext.prime(study, base, fixed)
     t0 = time.perf_counter()
-    with tempfile.TemporaryDirectory() as tmp:
+    place = (contextlib.nullcontext(str(Path(journal).parent)) if journal is not None
+             else tempfile.TemporaryDirectory())  # a journal of the caller's, or a throwaway
+    with place as tmp:
         path = Path(journal) if journal is not None else Path(tmp) / "journal.jsonl"
         res = run_sweep(fixed, path, workers=workers, dask=dask, resume=resume, quiet=quiet)
     obj = tuple(cfg.pareto.objectives)

@@ -81,9 +81,8 @@ def write_evaluation(folder: Path, sim: api.Simulation, meta: dict, csv_every: i
     """One design's files: ``timeseries.csv``, ``metrics.json``; its figures join
     ``figures`` (drawn by the caller, all at once)."""
     study, ev = sim.study, sim.evaluation
-    cols = study.timeseries(ev)
-    write_timeseries(folder / "timeseries.csv",
-                     cols if csv_every == 1 else study.timeseries(ev, csv_every))
+    cols = sim.columns
+    write_timeseries(folder / "timeseries.csv", study.thin(cols, csv_every))
     write_json(folder / "metrics.json", {
         "design": ev.design, "metrics": ev.metrics, "static": ev.static, "modes": ev.modes,
         "units": {"design": DESIGN_UNITS, "metrics": {k: METRICS[k].unit for k in ev.metrics}},
@@ -203,8 +202,7 @@ def write_optimization(folder: Path, o: api.Optimization, meta: dict, csv_every:
     for name, sim, lab in (("baseline", o.baseline, "baseline"), ("optimum", o.optimum, label)):
         (folder / name).mkdir()
         write_evaluation(folder / name, sim, meta, csv_every, lab, figures)
-    runs = {"baseline": study.timeseries(o.baseline.evaluation),
-            "optimum": study.timeseries(o.optimum.evaluation)}
+    runs = {"baseline": o.baseline.columns, "optimum": o.optimum.columns}
     title = (f"{study.cfg.name}: baseline {plots.design_label(o.baseline.design)}\n"
              f"optimum {plots.design_label(o.optimum.design)}")
     d_lim, static = _d_limit(study), study.model.static_tyre_load

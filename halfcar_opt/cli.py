@@ -90,25 +90,24 @@ def main(argv: list[str] | None = None) -> int:
     args = vars(_parser().parse_args(argv))
     from . import interrupt
 
-    interrupt.install()  # SIGINT and SIGTERM: one KeyboardInterrupt, exit 130
     command, path = args.pop("command"), args.pop("config")
-    try:
-        cfg = load_config(path)
-        from . import app  # heavy imports (CasADi) only after the config is good
+    with interrupt.installed():  # SIGINT and SIGTERM: one KeyboardInterrupt, exit 130
+        try:
+            cfg = load_config(path)
+            from . import app  # heavy imports (CasADi) only after the config is good
 
-        commands = {"run": app.run, "simulate": app.simulate, "pareto": app.pareto}
-        return commands[command](cfg, args.pop("out"), **args)
-    except ConfigError as exc:  # the config, an option, the output folder
-        print(f"halfcar-opt: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("halfcar-opt: interrupted; finished bundles are intact (a sweep continues "
-              "with --resume)", file=sys.stderr)
-        return 130
-    except SweepError as exc:
-        print(f"halfcar-opt: error: {exc}", file=sys.stderr)
-        return 1
-
+            commands = {"run": app.run, "simulate": app.simulate, "pareto": app.pareto}
+            return commands[command](cfg, args.pop("out"), **args)
+        except ConfigError as exc:  # the config, an option, the output folder
+            print(f"halfcar-opt: error: {exc}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print("halfcar-opt: interrupted; finished bundles are intact (a sweep continues "
+                  "with --resume)", file=sys.stderr)
+            return 130
+        except SweepError as exc:
+            print(f"halfcar-opt: error: {exc}", file=sys.stderr)
+            return 1
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

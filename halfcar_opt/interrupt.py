@@ -31,11 +31,18 @@ def _handler(signum: int, _frame: object) -> None:
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
-def install() -> None:
-    """Route SIGINT and SIGTERM of this (main) process to one ``KeyboardInterrupt``."""
+@contextlib.contextmanager
+def installed() -> Iterator[None]:
+    """Within the block, SIGINT and SIGTERM of this (main) process raise one
+    ``KeyboardInterrupt``; the handlers before it are restored after it (the command line
+    may be called from a program that has its own)."""
     _requested.clear()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, _handler)
+    before = {sig: signal.signal(sig, _handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in before.items():
+            signal.signal(sig, handler)
 
 
 @contextlib.contextmanager

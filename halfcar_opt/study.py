@@ -216,8 +216,7 @@ class Study:
 
     def metrics(self, p: np.ndarray) -> dict[str, float]:
         """All metrics of design ``p`` by forward simulation (cheap: no modal analysis)."""
-        tr = self.simulator.run(p)
-        return metrics_from_samples(tr.q, tr.s_samples, tr.design_values, self.cfg.scenario.T)
+        return self.ladder.metrics(self.dt, p)
 
     def evaluate(self, design: dict[str, float]) -> Evaluation:
         """Simulate a design and collect metrics, static quantities and modes."""
@@ -235,7 +234,11 @@ class Study:
         outputs at a node are right-hand limits (the last node: left). ``every > 1`` keeps
         every n-th row, plus the kinks and the last row.
         """
-        cols = self._columns(ev)
+        return self.thin(self._columns(ev), every)
+
+    def thin(self, cols: dict[str, tuple[str, np.ndarray]], every: int
+             ) -> dict[str, tuple[str, np.ndarray]]:
+        """Every ``every``-th row of time-series columns, plus the kinks and the last row."""
         if every <= 1:
             return cols
         t = cols["t"][1]

@@ -246,3 +246,12 @@ def test_a_refused_run_leaves_no_folder_behind(tmp_path, monkeypatch, capsys):
     assert main([str(cfg)]) == 2
     assert "scenario.dt" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c.yaml"]
+
+
+def test_main_restores_the_callers_signal_handlers(tmp_path):
+    import signal
+
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    assert main(["simulate", str(CONFIGS / "sldemo.yaml"), "--out", str(tmp_path / "b"),
+                 "--quiet"]) == 0
+    assert {s: signal.getsignal(s) for s in before} == before
