@@ -13,7 +13,6 @@ import casadi as ca
 import numpy as np
 
 from .metrics import RUNNING, design_metrics, running_integrands, sample_signals
-from .names import N_DESIGN
 from .road import RoadInput
 from .vehicle import NU, HalfCarModel
 
@@ -104,7 +103,7 @@ def interior_states(model: HalfCarModel) -> ca.Function:
     """
     nx = model.nx
     x0, x1 = ca.SX.sym("x0", nx), ca.SX.sym("x1", nx)
-    p = ca.SX.sym("p", N_DESIGN)
+    p = ca.SX.sym("p", model.n_par)
     u0, u1 = ca.SX.sym("u0", NU), ca.SX.sym("u1", NU)
     h = ca.SX.sym("h")
     f0, f1 = model.ode(x0, p, u0), model.ode(x1, p, u1)
@@ -125,13 +124,14 @@ def interior_signals(model: HalfCarModel) -> ca.Function:
     """
     nx = model.nx
     x0, x1 = ca.SX.sym("x0", nx), ca.SX.sym("x1", nx)
-    p = ca.SX.sym("p", N_DESIGN)
+    p = ca.SX.sym("p", model.n_par)
     u0, u1 = ca.SX.sym("u0", NU), ca.SX.sym("u1", NU)
     v = ca.SX.sym("v", len(INTERIOR) * NU)
     h = ca.SX.sym("h")
     X = interior_states(model)(x0, x1, p, u0, u1, h)
     sig = sample_signals(model)
-    cols = [sig(model.outputs(X[:, j], p, v[j * NU:(j + 1) * NU]))
+    W = model.static_load(p)
+    cols = [sig(model.outputs(X[:, j], p, v[j * NU:(j + 1) * NU]), W)
             for j in range(len(INTERIOR))]
     return ca.Function("interior_signals", [x0, x1, p, u0, u1, v, h], [ca.horzcat(*cols)],
                        ["x0", "x1", "p", "u0", "u1", "v", "h"], ["s"])
@@ -143,18 +143,21 @@ def rk4_step(model: HalfCarModel) -> ca.Function:
     Returns
     -------
     casadi.Function
-        ``(x, p, u, h) -> (xf, dq)``: ``u`` stacks the inputs at the step's start,
+        ``(x, p, u, h) -> (xf, dq)``: ``p`` the model's parameters
+        (:meth:`HalfCarModel.params`), ``u`` stacks the inputs at the step's start,
         midpoint and end (``3*NU``), ``h`` is the step (s), ``dq`` the quadrature
         increments of :data:`halfcar_opt.metrics.RUNNING`.
     """
     x = ca.SX.sym("x", model.nx)
-    p = ca.SX.sym("p", N_DESIGN)
+    p = ca.SX.sym("p", model.n_par)
     u = ca.SX.sym("u", 3 * NU)
     h = ca.SX.sym("h")
     c = running_integrands(model)
 
+    W = model.static_load(p)
+
     def rhs(xx: ca.SX, uu: ca.SX) -> tuple[ca.SX, ca.SX]:
-        return model.ode(xx, p, uu), c(model.outputs(xx, p, uu))
+        return model.ode(xx, p, uu), c(model.outputs(xx, p, uu), W)
 
     u0, um, u1 = u[:NU], u[NU:2 * NU], u[2 * NU:]
     k1, c1 = rhs(x, u0)
@@ -210,7 +213,7 @@ class Simulator:
         nx, N = model.nx, grid.N
         step = rk4_step(model)
         xa = ca.SX.sym("xa", nx + NQ)
-        p = ca.SX.sym("p", N_DESIGN)
+        p = ca.SX.sym("p", model.n_par)
         u = ca.SX.sym("u", 3 * NU)
         h = ca.SX.sym("h")
         xf, dq = step(xa[:nx], p, u, h)
@@ -219,7 +222,8 @@ class Simulator:
         yu = ca.SX.sym("u", NU)
         xs = ca.SX.sym("x", nx)
         y = model.outputs(xs, p, yu)
-        self._signals = ca.Function("signals", [xs, p, yu], [sample_signals(model)(y)]).map(N)
+        self._signals = ca.Function("signals", [xs, p, yu], [sample_signals(model)(
+            y, model.static_load(p))]).map(N)
         self._inner = interior_signals(model).map(N)
         self._states_between = interior_states(model).map(N)
         self._design = design_metrics(model)
@@ -235,7 +239,7 @@ class Simulator:
         Trajectory
         """
         nx = self.model.nx
-        p = ca.DM(np.asarray(p, dtype=float))
+        p = ca.DM(self.model.params(p))
         x0 = np.zeros(nx) if x0 is None else np.asarray(x0, dtype=float)
         xa = np.array(self._roll(np.concatenate([x0, np.zeros(NQ)]), p, self._U, self._H))
         x = np.hstack([x0[:, None], xa[:nx]])
@@ -257,7 +261,7 @@ class Simulator:
         at the last node the left one).
         """
         g, m = self.grid, len(INTERIOR)
-        p = ca.DM(np.asarray(p, dtype=float))
+        p = ca.DM(self.model.params(p))
         Xi = np.array(self._states_between(tr.x[:, :-1], tr.x[:, 1:], p, g.u_start, g.u_end,
                                            self._H))  # (nx, m N), step-major
         N = g.N

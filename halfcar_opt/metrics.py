@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from .names import METRICS, N_DESIGN, of_kind
-from .vehicle import OUTPUT_NAMES, G, HalfCarModel
+from .vehicle import OUTPUT_NAMES, VEHICLE_PARAMS, G, HalfCarModel
 
 #: The metrics of each kind (registry order): running metrics in the order of the
 #: quadrature vector ``q``, peaks ``max |signal|``, floors ``min signal``, and the
@@ -39,24 +39,25 @@ def _named(y: ca.SX, model: HalfCarModel) -> dict[str, ca.SX]:
 
 
 def running_integrands(model: HalfCarModel) -> ca.Function:
-    """``c(y)``: integrands of the :data:`RUNNING` metrics (their units squared), from
+    """``c(y, W)``: integrands of the :data:`RUNNING` metrics (their units squared), from
     the registry (:data:`halfcar_opt.names.METRICS`).
 
     ``l_rms`` uses the dynamic tyre load relative to the static tyre load of each axle
-    (docs/model.md: in the tyre model that includes the axle's unsprung weight).
+    (docs/model.md: in the tyre model that includes the axle's unsprung weight), ``W``
+    (``model.static_load(p)``, a function of the vehicle's numbers).
     """
-    y = ca.SX.sym("y", len(model.output_names))
-    terms = [METRICS[k].terms(_named(y, model), model.static_tyre_load)[0] for k in RUNNING]
-    return ca.Function("running_integrands", [y], [ca.vertcat(*terms)], ["y"], ["c"])
+    y, W = ca.SX.sym("y", len(model.output_names)), ca.SX.sym("W", 2)
+    terms = [METRICS[k].terms(_named(y, model), (W[0], W[1]))[0] for k in RUNNING]
+    return ca.Function("running_integrands", [y, W], [ca.vertcat(*terms)], ["y", "W"], ["c"])
 
 
 def sample_signals(model: HalfCarModel) -> ca.Function:
-    """``s(y)``: the signals of every :data:`PEAK` and :data:`FLOOR` metric, stacked in
-    registry order (rows of each metric: :data:`SIGNAL_ROWS`)."""
-    y = ca.SX.sym("y", len(model.output_names))
-    rows = [t for k in PEAK + FLOOR for t in METRICS[k].terms(_named(y, model),
-                                                               model.static_tyre_load)]
-    return ca.Function("sample_signals", [y], [ca.vertcat(*rows)], ["y"], ["s"])
+    """``s(y, W)``: the signals of every :data:`PEAK` and :data:`FLOOR` metric, stacked in
+    registry order (rows of each metric: :data:`SIGNAL_ROWS`); ``W`` the static tyre
+    loads (``model.static_load(p)``)."""
+    y, W = ca.SX.sym("y", len(model.output_names)), ca.SX.sym("W", 2)
+    rows = [t for k in PEAK + FLOOR for t in METRICS[k].terms(_named(y, model), (W[0], W[1]))]
+    return ca.Function("sample_signals", [y, W], [ca.vertcat(*rows)], ["y", "W"], ["s"])
 
 
 def _signal_rows() -> dict[str, slice]:
@@ -72,10 +73,9 @@ def _signal_rows() -> dict[str, slice]:
 SIGNAL_ROWS: dict[str, slice] = _signal_rows()
 
 
-def _ride_rate(K: ca.SX, model: HalfCarModel) -> ca.SX:
+def _ride_rate(K: ca.SX, kt: ca.SX, model: HalfCarModel) -> ca.SX:
     """Per-corner ride rate: the spring in series with the tyre (tyre model)."""
     if model.kind == "tyre":
-        kt = model.vehicle.kt
         return K * kt / (K + kt)
     return K
 
@@ -88,16 +88,17 @@ def design_metrics(model: HalfCarModel) -> ca.Function:
     uncoupled bounce frequency ``sqrt(K11 / m)``: by interlacing, the lower root when
     ``K11/m < K22/Iyy``, else the upper.
     """
-    v = model.vehicle
-    p = ca.SX.sym("p", N_DESIGN)
-    Kf, Kr = _ride_rate(p[0], model), _ride_rate(p[1], model)
-    Wf, Wr = model.sprung_weight
+    p = ca.SX.sym("p", model.n_par)
+    v = dict(zip(VEHICLE_PARAMS, ca.vertsplit(p[N_DESIGN:]), strict=True))
+    mass, Iyy, Lf, Lr = v["mass"], v["Iyy"], v["Lf"], v["Lr"]
+    Kf, Kr = _ride_rate(p[0], v["kt"], model), _ride_rate(p[1], v["kt"], model)
+    Wf, Wr = mass * G * Lr / (Lf + Lr), mass * G * Lf / (Lf + Lr)
     k11 = 2 * Kf + 2 * Kr
-    k12 = -2 * Kf * v.Lf + 2 * Kr * v.Lr
-    k22 = 2 * Kf * v.Lf**2 + 2 * Kr * v.Lr**2
-    a, d = k11 / v.mass, k22 / v.Iyy
+    k12 = -2 * Kf * Lf + 2 * Kr * Lr
+    k22 = 2 * Kf * Lf**2 + 2 * Kr * Lr**2
+    a, d = k11 / mass, k22 / Iyy
     # eigenvalues of M^-1 K: trace/determinant form, written to avoid cancellation
-    disc = ca.sqrt((a - d) ** 2 + 4 * k12**2 / (v.mass * v.Iyy))
+    disc = ca.sqrt((a - d) ** 2 + 4 * k12**2 / (mass * Iyy))
     lo, hi = (a + d - disc) / 2, (a + d + disc) / 2
     w2_bounce = ca.if_else(a <= d, lo, hi)
     w2_pitch = ca.if_else(a <= d, hi, lo)

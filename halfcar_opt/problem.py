@@ -13,6 +13,14 @@ IPOPT's cost grows linearly with the number of intervals, where the textbook for
 shared design vector, the objective a function of a sum over all intervals) fills the
 Hessian and grows with its square.
 
+Several scenarios (load cases: payloads, speeds, roads) are one NLP: each scenario is
+its own block of nodes (:class:`ShootingBlock`), and the blocks' design copies are tied
+at their first nodes, so the KKT matrix stays banded block by block and the cost grows
+linearly with the number of scenarios. Their metrics are combined by an *aggregate*: the
+weighted sum over scenarios of each metric normalised by the vehicle's own value in that
+scenario, or the worst case over scenarios (an epigraph variable). One scenario with
+unit weight and unit normalisers is the single-event problem exactly.
+
 The problem is built once per model, grid and set of metrics in use. The objective
 weights, metric limits and design bounds are solve-time data, so a Pareto sweep reuses
 one build.
@@ -43,7 +51,7 @@ from .metrics import (
     sample_signals,
 )
 from .names import DESIGN_NAMES
-from .vehicle import NU, HalfCarModel
+from .vehicle import NU, NV, HalfCarModel
 
 #: Our IPOPT defaults. The variables are scaled to O(1) by construction, so IPOPT's own
 #: gradient scaling is off; bounds are not relaxed, so a returned design meets its
@@ -65,7 +73,7 @@ WARM_IPOPT: dict[str, Any] = {
 ACTIVE_RTOL = 1e-6  # a limit is active where the value is this close to it
 #: Peak and floor rows go on the intervals where a run comes within this fraction of its
 #: peak (or of its deepest dip below the static load); elsewhere a peak would have to
-#: double to matter, and :meth:`DesignProblem.missed` would catch it.
+#: double to matter, and :meth:`ShootingBlock.missed` would catch it.
 SCREEN = 0.5
 #: A run's sample beyond the NLP's bound by more than this (relative) is a missed peak.
 MISS_RTOL = 1e-7
@@ -92,7 +100,8 @@ class Solution:
     J : float
         Objective value.
     metrics : dict
-        The metrics in use, as the NLP computes them at the returned iterate.
+        The metrics in use, as the NLP computes them at the returned iterate: the
+        aggregate over the scenarios (one scenario: the metrics themselves).
     active : list of str
         Design bounds and metric limits that hold with equality.
     history : dict
@@ -121,6 +130,9 @@ class Solution:
     lam_x: np.ndarray = field(repr=False)
     rows_at: int = 0
     screen_rounds: int = 0
+    scenario_metrics: list[dict[str, float]] = field(default_factory=list, repr=False)
+    scenario_limits: list[dict[str, tuple[float | None, float | None]]] = field(
+        default_factory=list, repr=False)
 
     @property
     def stats(self) -> dict[str, Any]:
@@ -158,13 +170,14 @@ def _floor(a: np.ndarray, lo: float) -> np.ndarray:
     return np.maximum(np.abs(np.asarray(a, dtype=float)), lo)
 
 
-class DesignProblem:
-    """The multiple-shooting NLP of one model on one grid.
+class ShootingBlock:
+    """The multiple-shooting block of one scenario: its nodes, gap and path rows, metric
+    values and bounds. :class:`DesignProblem` assembles one or more blocks into the NLP.
 
     Parameters
     ----------
     model : HalfCarModel
-        The dynamics.
+        The dynamics, with the scenario's vehicle numbers (payload included).
     grid : Grid
         Kink-aligned grid with the stage inputs.
     T : float
@@ -175,11 +188,6 @@ class DesignProblem:
         A simulation (of the vehicle's design) that sets the variable scaling.
     p_ref : ndarray
         Design that scales the design variables (the vehicle's own).
-    ipopt : dict, optional
-        IPOPT options over :data:`DEFAULT_IPOPT`.
-    threads : int
-        Threads that evaluate the intervals (default: up to 2 cores); 1 in worker
-        processes that already run in parallel.
     steps : int
         RK4 steps of the grid per shooting interval. The steps are the simulator's own
         (same ``h``, same one-sided inputs), unrolled inside the interval, so the NLP
@@ -189,15 +197,14 @@ class DesignProblem:
         the reference run comes near its peak, :meth:`screen`). The other intervals carry
         only their gap constraints; :meth:`missed` finds a peak the screen left out, for a
         rebuild with more rows.
+    name : str
+        The scenario's name (for messages).
     """
 
     def __init__(self, model: HalfCarModel, grid: Grid, T: float, metrics: tuple[str, ...],
-                 reference: Trajectory, p_ref: np.ndarray,
-                 ipopt: dict[str, Any] | None = None, steps: int = 1,
-                 threads: int | None = None, rows_at: np.ndarray | None = None) -> None:
-        t0 = time.perf_counter()
-        self.threads = min(2, os.cpu_count() or 1) if threads is None else int(threads)
-        self.model, self.grid, self.T, self.steps = model, grid, T, int(steps)
+                 reference: Trajectory, p_ref: np.ndarray, steps: int = 1,
+                 rows_at: np.ndarray | None = None, name: str = "") -> None:
+        self.model, self.grid, self.T, self.steps, self.name = model, grid, T, int(steps), name
         self.metrics = tuple(dict.fromkeys(metrics))
         unknown = [m for m in self.metrics if m not in RUNNING + PEAK + FLOOR + DESIGN]
         if unknown:
@@ -218,11 +225,20 @@ class DesignProblem:
                                for m in self.peaks])
         self.f_ref = {m: _floor(np.max(np.abs(sig[SIGNAL_ROWS[m]])), 1e-9) for m in self.floors}
         self.w_scale = np.concatenate([self.x_ref, self.q_ref, self.p_ref, self.s_ref])
-        self.reference, self.ipopt_options = reference, dict(ipopt or {})
+        self.reference = reference
         self.rows_at = self.screen(reference) if rows_at is None else np.asarray(rows_at, bool)
+        self.full, self.bare = np.flatnonzero(self.rows_at), np.flatnonzero(~self.rows_at)
         self._build_interval()
-        self._build_nlp(self.ipopt_options)
-        self.build_s = time.perf_counter() - t0
+        #: Metrics with a value (all but the floors, which are pointwise rows only).
+        self.valued = [m for m in self.metrics if m not in FLOOR]
+        self.ng_int = self.nw + self._interval.size1_out(1)  # rows of an interval with rows
+        self.n_int = self.ng_int * len(self.full) + self.nw * len(self.bare)
+        self.n_var = self.nw * (self.K + 1)
+
+    def rebuilt(self, rows_at: np.ndarray) -> ShootingBlock:
+        """The same block with rows on the intervals ``rows_at``."""
+        return ShootingBlock(self.model, self.grid, self.T, self.metrics, self.reference,
+                             self.p_ref, self.steps, rows_at, self.name)
 
     # ------------------------------------------------------------------ screening
     def interval_values(self, traj: Trajectory, name: str) -> np.ndarray:
@@ -254,13 +270,14 @@ class DesignProblem:
             keep |= depth >= SCREEN * depth.max()
         return keep
 
-    def missed(self, traj: Trajectory, sol: Solution,
+    def missed(self, traj: Trajectory, values: dict[str, float],
                limits: dict[str, tuple[float | None, float | None]]) -> np.ndarray:
         """Intervals without rows where the run of a solution breaks what the NLP assumed:
-        a peak above the NLP's epigraph bound, or a floor below its limit."""
+        a peak above the NLP's epigraph bound (``values``: this block's metrics at the
+        solution), or a floor below its limit."""
         out = np.zeros(self.K, dtype=bool)
         for name in self.peaks:
-            out |= self.interval_values(traj, name) > sol.metrics[name] * (1 + MISS_RTOL)
+            out |= self.interval_values(traj, name) > values[name] * (1 + MISS_RTOL)
         for name in self.floors:
             lo = limits.get(name, (None, None))[0]
             if lo is not None:
@@ -296,21 +313,24 @@ class DesignProblem:
         return tuple(w[b] * sc[b] for b in (L.x, L.q, L.p, L.s))
 
     def _build_interval(self) -> None:
-        """``(w_k, w_k+1, U, H) -> (gaps, path)`` for one shooting interval, in SX."""
+        """``(w_k, w_k+1, U, H, v) -> (gaps, path)`` for one shooting interval, in SX;
+        ``v`` the vehicle's numbers."""
         m, M, nu3 = self.model, self.steps, 3 * NU
         nuv = nu3 + len(INTERIOR) * NU
         wk, wn = ca.SX.sym("wk", self.nw), ca.SX.sym("wn", self.nw)
-        U, H = ca.SX.sym("U", nuv * M), ca.SX.sym("H", M)
+        U, H, vp = ca.SX.sym("U", nuv * M), ca.SX.sym("H", M), ca.SX.sym("v", NV)
         x, q, p, s = self._split(wk)
         xn, qn, pn, sn = self._split(wn)
+        pf = ca.vertcat(p, vp)  # the model's parameters: the design and the vehicle
+        W = m.static_load(pf)
         step, sig, inner = rk4_step(m), sample_signals(m), interior_signals(m)
         starts, ends, mids = [], [], []
         for j in range(M):
             u, v = U[j * nuv:j * nuv + nu3], U[j * nuv + nu3:(j + 1) * nuv]
-            xf, dq = step(x, p, u, H[j])
-            starts.append(sig(m.outputs(x, p, u[:NU])))   # right limits at the step's start
-            ends.append(sig(m.outputs(xf, p, u[2 * NU:])))  # left limits at its end
-            between = inner(x, xf, p, u[:NU], u[2 * NU:], v, H[j])  # on the Hermite cubic
+            xf, dq = step(x, pf, u, H[j])
+            starts.append(sig(m.outputs(x, pf, u[:NU]), W))   # right limits at the step's start
+            ends.append(sig(m.outputs(xf, pf, u[2 * NU:]), W))  # left limits at its end
+            between = inner(x, xf, pf, u[:NU], u[2 * NU:], v, H[j])  # on the Hermite cubic
             mids += [between[:, c] for c in range(len(INTERIOR))]
             x, q = xf, q + dq[self.q_idx]
         gaps = (ca.vertcat(x, q, p, s) - ca.vertcat(xn, qn, pn, sn)) / self.w_scale  # close gaps
@@ -332,17 +352,44 @@ class DesignProblem:
             last = self.nw + sum(int(r.numel()) for r in path)
             self._floor_rows[name] = np.arange(first, last)
         path_v = ca.vertcat(*path) if path else ca.SX(0, 1)
-        self._interval = ca.Function("interval", [wk, wn, U, H], [gaps, path_v])
-        self._gaps_only = ca.Function("interval_gaps", [wk, wn, U, H], [gaps])
+        self._interval = ca.Function("interval", [wk, wn, U, H, vp], [gaps, path_v])
+        self._gaps_only = ca.Function("interval_gaps", [wk, wn, U, H, vp], [gaps])
 
-    def _metric_exprs(self, w0: ca.MX, wN: ca.MX) -> dict[str, ca.MX]:
-        """Each metric in use with a value (not the floors, which are pointwise rows only),
-        as a function of the first and last node."""
+    def data(self) -> tuple[ca.DM, ca.DM, ca.DM]:
+        """The block's fixed data: stage inputs ``U``, steps ``H``, vehicle numbers ``v``."""
+        return ca.DM(self.U_chunks), ca.DM(self.H_chunks), ca.DM(self.model.numbers)
+
+    def rows(self, W: ca.MX, threads: int, data: tuple | None = None
+             ) -> tuple[ca.MX, dict[str, ca.MX]]:
+        """The block's constraint rows (gaps and path rows, interval by interval) and its
+        metric values, of the node matrix ``W`` (nw, K+1).
+
+        ``data`` = ``(U, H, v)`` replaces the fixed data (symbols, for sensitivities).
+        """
+        U, H, vp = self.data() if data is None else data
+
+        def mapped(fun: ca.Function, idx: np.ndarray) -> list[ca.MX]:
+            # the intervals are independent: evaluate them (and derivatives) on threads
+            n, i = len(idx), idx.tolist()
+            fm = fun.map(n, "thread", threads) if threads > 1 else fun.map(n)
+            return fm.call([W[:, i], W[:, [k + 1 for k in i]], U[:, i], H[:, i],
+                            ca.repmat(vp, 1, n)])
+
+        out = []
+        if len(self.full):  # gaps and path rows of an interval together (close in the KKT)
+            out.append(ca.vec(ca.vertcat(*mapped(self._interval, self.full))))
+        if len(self.bare):
+            out.append(ca.vec(mapped(self._gaps_only, self.bare)[0]))
+        return ca.vertcat(*out), self._metric_exprs(W[:, 0], W[:, self.K], vp)
+
+    def _metric_exprs(self, w0: ca.MX, wN: ca.MX, vp: ca.MX) -> dict[str, ca.MX]:
+        """Each metric with a value (:attr:`valued`) as a function of the first and last
+        node."""
         _, q, _, s = self._split(wN)
         _, _, p, _ = self._split(w0)
-        dm = design_metrics(self.model)(p)
+        dm = design_metrics(self.model)(ca.vertcat(p, vp))
         out = {}
-        for name in self.metrics:
+        for name in self.valued:
             if name in RUNNING:
                 out[name] = ca.sqrt(q[self.q_idx.index(RUNNING.index(name))] / self.T)
             elif name in PEAK:
@@ -351,51 +398,14 @@ class DesignProblem:
                 out[name] = dm[DESIGN.index(name)]
         return out
 
-    def _build_nlp(self, ipopt: dict[str, Any]) -> None:
-        K = self.K
-        W = ca.MX.sym("W", self.nw, K + 1)
-        c = ca.MX.sym("c", len(self.metrics))  # objective coefficient of each metric
-        U, H = ca.DM(self.U_chunks), ca.DM(self.H_chunks)
-        self.full, self.bare = np.flatnonzero(self.rows_at), np.flatnonzero(~self.rows_at)
-
-        def mapped(fun: ca.Function, idx: np.ndarray) -> list[ca.MX]:
-            # the intervals are independent: evaluate them (and derivatives) on threads
-            n, i = len(idx), idx.tolist()
-            fm = fun.map(n, "thread", self.threads) if self.threads > 1 else fun.map(n)
-            return fm.call([W[:, i], W[:, [k + 1 for k in i]], U[:, i], H[:, i]])
-
-        rows = []
-        if len(self.full):  # gaps and path rows of an interval together (close in the KKT)
-            rows.append(ca.vec(ca.vertcat(*mapped(self._interval, self.full))))
-        if len(self.bare):
-            rows.append(ca.vec(mapped(self._gaps_only, self.bare)[0]))
-        vals = self._metric_exprs(W[:, 0], W[:, K])
-        self._val_idx = [i for i, n in enumerate(self.metrics) if n in vals]
-        vals_used = ca.vertcat(*vals.values())
-        f = sum(c[i] * vals[self.metrics[i]] for i in self._val_idx)
-        g = ca.vertcat(*rows, vals_used)
-        self.ng_int = self.nw + self._interval.size1_out(1)  # rows of an interval with rows
-        self.n_int = self.ng_int * len(self.full) + self.nw * len(self.bare)
-        self._metric_fun = ca.Function("metric_values", [ca.vec(W)], [vals_used])
-        self._nlp = {"x": ca.vec(W), "p": c, "f": f, "g": g}
-        self._ipopt = {**DEFAULT_IPOPT, **ipopt}
-        self.solver = self._make_solver(self._ipopt)
-        self._warm_solver: ca.Function | None = None
-        self.n_var, self.n_con = W.numel(), g.numel()
-
-    def _make_solver(self, ipopt: dict[str, Any]) -> ca.Function:
-        return ca.nlpsol("halfcar", "ipopt", self._nlp,
-                         {"ipopt": ipopt, "print_time": False, "error_on_fail": False})
-
-    # ------------------------------------------------------------------ solving
     def initial_guess(self, traj: Trajectory, p: np.ndarray) -> np.ndarray:
         """Lifted variables from a forward simulation of design ``p``: zero gaps."""
         L = self.layout
         Wp = np.zeros((self.nw, self.K + 1))
         Wp[L.x] = traj.x[:, self.nodes]
         # the quadratures along the nodes, from the same RK4 step as the NLP's
-        _, dq = rk4_step(self.model).map(self.grid.N)(traj.x[:, :-1], p, self.grid.U,
-                                                       self.grid.h[None, :])
+        _, dq = rk4_step(self.model).map(self.grid.N)(traj.x[:, :-1], self.model.params(p),
+                                                       self.grid.U, self.grid.h[None, :])
         dq = np.array(dq)[self.q_idx]
         dq[:, :self.k0] = 0.0
         q = np.hstack([np.zeros((self.nq, 1)), np.cumsum(dq, axis=1)])
@@ -405,39 +415,23 @@ class DesignProblem:
                             for name in self.peaks])[:, None]
         return (Wp / self.w_scale[:, None]).ravel(order="F")
 
-    def solve(self, *, weights: dict[str, float], f_norm: dict[str, float],
-              limits: dict[str, tuple[float | None, float | None]],
-              bounds: dict[str, tuple[float, float]], w0: np.ndarray,
-              lam_g0: np.ndarray | None = None,
-              lam_x0: np.ndarray | None = None) -> Solution:
-        """Solve for the weighted objective ``sum w_i f_i / f_norm_i`` under the limits.
+    def bounds(self, design: dict[str, tuple[float, float]] | None,
+               limits: dict[str, tuple[float | None, float | None]]) -> dict[str, np.ndarray]:
+        """Variable and row bounds of the block: ``lbx, ubx`` (its nodes), ``lbg, ubg``
+        (its interval rows), ``lbv, ubv`` (its metric values, :attr:`valued`).
 
-        Parameters
-        ----------
-        weights : dict
-            Objective weight per metric in use (absent: 0).
-        f_norm : dict
-            Normalising value of each weighted metric (its baseline value).
-        limits : dict
-            ``{metric: (min, max)}``, ``None`` for no limit.
-        bounds : dict
-            ``{Kf: (lo, hi), ...}`` design box, per corner (SI).
-        w0 : ndarray
-            Initial lifted variables (:meth:`initial_guess` or a previous ``Solution.w``).
-        lam_g0, lam_x0 : ndarray, optional
-            Initial multipliers for a warm start.
+        ``design`` is the design box (``None``: the design is free here, as in every block
+        but the first, whose copy the others are tied to).
         """
         K, nw, L = self.K, self.nw, self.layout
-        for name in list(weights) + list(limits):
-            if name not in self.metrics:
-                raise ValueError(f"metric {name!r} was not built into this problem")
         lbx = np.full((nw, K + 1), -np.inf)
         ubx = np.full((nw, K + 1), np.inf)
         for b in (L.x, L.q):  # start at rest, quadratures from zero
             lbx[b, 0] = ubx[b, 0] = 0.0
         lbx[L.q, K] = 0.0  # integrals of squares: keeps sqrt(q/T) real on every iterate
-        lbx[L.p, 0] = [bounds[k][0] for k in DESIGN_NAMES] / self.p_ref
-        ubx[L.p, 0] = [bounds[k][1] for k in DESIGN_NAMES] / self.p_ref
+        if design is not None:
+            lbx[L.p, 0] = [design[k][0] for k in DESIGN_NAMES] / self.p_ref
+            ubx[L.p, 0] = [design[k][1] for k in DESIGN_NAMES] / self.p_ref
         lbx[L.s] = 0.0  # epigraph bounds are non-negative
         lbg = np.zeros((self.ng_int, len(self.full)))
         ubg = np.zeros((self.ng_int, len(self.full)))
@@ -447,15 +441,238 @@ class DesignProblem:
             lbg[rows] = -np.inf if lo is None else lo / self.f_ref[name]
         gap0 = np.zeros(nw * len(self.bare))  # the intervals without rows: gaps closed
         lbv, ubv = [], []
-        for i in self._val_idx:
-            lo, hi = limits.get(self.metrics[i], (None, None))
+        for name in self.valued:
+            lo, hi = limits.get(name, (None, None))
             lbv.append(-np.inf if lo is None else lo)
             ubv.append(np.inf if hi is None else hi)
+        return {"lbx": lbx.ravel(order="F"), "ubx": ubx.ravel(order="F"),
+                "lbg": np.concatenate([lbg.ravel(order="F"), gap0]),
+                "ubg": np.concatenate([ubg.ravel(order="F"), gap0]),
+                "lbv": np.array(lbv), "ubv": np.array(ubv)}
+
+
+def _intersect(a: tuple[float | None, float | None], b: tuple[float | None, float | None]
+               ) -> tuple[float | None, float | None]:
+    """The tighter of two ``(min, max)`` limits."""
+    lo = [x for x in (a[0], b[0]) if x is not None]
+    hi = [x for x in (a[1], b[1]) if x is not None]
+    return (max(lo) if lo else None, min(hi) if hi else None)
+
+
+AGGREGATES = ("weighted_sum", "worst_case")
+
+
+class DesignProblem:
+    """The design NLP over one or more scenarios that share one design.
+
+    Parameters
+    ----------
+    blocks : list of ShootingBlock
+        One per scenario; the first carries the design bounds, the others' design copies
+        are tied to it.
+    ipopt : dict, optional
+        IPOPT options over :data:`DEFAULT_IPOPT`.
+    threads : int
+        Threads that evaluate the intervals (default: up to 2 cores); 1 in worker
+        processes that already run in parallel.
+    weights : sequence of float, optional
+        Scenario weights ``omega_s`` (default equal), scaled to sum to 1.
+    norms : list of dict, optional
+        Per scenario, the value that normalises each metric (default 1: metrics in their
+        units, as a single-scenario study has them).
+    aggregate : {"weighted_sum", "worst_case"}
+        How a metric is combined over the scenarios: ``A_i = sum_s omega_s f_i^s / n_i^s``
+        or ``A_i = max_s f_i^s / n_i^s``. The objective ``J = sum_i c_i A_i`` (weighted
+        sum) or ``J = max_s sum_i c_i f_i^s / n_i^s`` (worst case, by an epigraph
+        variable ``tau``); a limit on ``A_i`` is one row (weighted sum) or a limit on
+        every scenario's ``f_i^s / n_i^s`` (worst case).
+    """
+
+    def __init__(self, blocks: list[ShootingBlock], ipopt: dict[str, Any] | None = None,
+                 threads: int | None = None, weights: list[float] | None = None,
+                 norms: list[dict[str, float]] | None = None,
+                 aggregate: str = "weighted_sum") -> None:
+        t0 = time.perf_counter()
+        if aggregate not in AGGREGATES:
+            raise ValueError(f"aggregate {aggregate!r}, expected one of {AGGREGATES}")
+        self.blocks, self.aggregate = list(blocks), aggregate
+        S = len(self.blocks)
+        self.threads = min(2, os.cpu_count() or 1) if threads is None else int(threads)
+        om = np.ones(S) if weights is None else np.asarray(weights, dtype=float)
+        self.omega = om / om.sum()
+        self.norms = [dict.fromkeys(b.valued, 1.0) | (norms[i] if norms else {})
+                      for i, b in enumerate(self.blocks)]
+        self.ipopt_options = dict(ipopt or {})
+        b0 = self.blocks[0]
+        self.metrics, self.valued = b0.metrics, b0.valued
+        #: Rows of the aggregate of each valued metric (weighted sum of several scenarios).
+        self._agg_rows = aggregate == "weighted_sum" and S > 1
+        self._build_nlp()
+        self.build_s = time.perf_counter() - t0
+
+    @classmethod
+    def single(cls, model: HalfCarModel, grid: Grid, T: float, metrics: tuple[str, ...],
+               reference: Trajectory, p_ref: np.ndarray, ipopt: dict[str, Any] | None = None,
+               steps: int = 1, threads: int | None = None,
+               rows_at: np.ndarray | None = None) -> DesignProblem:
+        """The problem of one scenario, its metrics in their own units."""
+        return cls([ShootingBlock(model, grid, T, metrics, reference, p_ref, steps, rows_at)],
+                   ipopt, threads)
+
+    def rebuilt(self, rows_at: list[np.ndarray]) -> DesignProblem:
+        """The same problem with rows on the intervals ``rows_at`` of each block."""
+        return DesignProblem([b.rebuilt(r) for b, r in zip(self.blocks, rows_at, strict=True)],
+                             self.ipopt_options, self.threads, list(self.omega),
+                             self.norms, self.aggregate)
+
+    # a single scenario's block, under the names the one-scenario code uses
+    def __getattr__(self, name: str) -> Any:
+        if name in ("model", "grid", "T", "reference", "p_ref", "steps", "K", "nx", "nq",
+                    "layout", "rows_at", "nw", "full", "bare", "k0", "nodes"):
+            return getattr(self.__dict__["blocks"][0], name)
+        raise AttributeError(name)
+
+    # ------------------------------------------------------------------ building
+    def expressions(self, data: list[tuple] | None = None) -> dict[str, ca.MX]:
+        """The NLP as expressions: ``x, p, f, g`` and the metric values ``vals``
+        (per block, stacked), with ``data`` (per block ``(U, H, v)``) in place of the
+        fixed data when given (symbols, for sensitivities)."""
+        S, nm = len(self.blocks), len(self.valued)
+        Ws = [ca.MX.sym(f"W{i}", b.nw, b.K + 1) for i, b in enumerate(self.blocks)]
+        tau = ca.MX.sym("tau", 1 if self.aggregate == "worst_case" else 0)
+        c = ca.MX.sym("c", nm, S)  # objective coefficient of each metric in each block
+        rows, vals = [], []
+        for i, (b, W) in enumerate(zip(self.blocks, Ws, strict=True)):
+            r, v = b.rows(W, self.threads, None if data is None else data[i])
+            rows += [r, ca.vertcat(*v.values())]
+            vals.append([v[n] for n in self.valued])
+        P = self.blocks[0].layout.p
+        for b, W in zip(self.blocks[1:], Ws[1:], strict=True):  # one design: tie the copies
+            rows.append(W[b.layout.p, 0] - Ws[0][P, 0])
+        if self._agg_rows:
+            rows.append(ca.vertcat(*(sum(self.omega[s] / self.norms[s][n] * vals[s][j]
+                                         for s in range(S))
+                                     for j, n in enumerate(self.valued))))
+        per_block = [sum(c[j, s] * vals[s][j] for j in range(nm)) if nm else 0
+                     for s in range(S)]
+        if self.aggregate == "worst_case":
+            rows.append(ca.vertcat(*(tau - J for J in per_block)))  # tau >= J_s
+            f = tau
+        else:
+            f = sum(per_block)
+        x = ca.vertcat(*(ca.vec(W) for W in Ws), tau)
+        return {"x": x, "p": ca.vec(c), "f": f, "g": ca.vertcat(*rows),
+                "vals": ca.vertcat(*(ca.vertcat(*v) for v in vals))}
+
+    def _build_nlp(self) -> None:
+        ex = self.expressions()
+        self._metric_fun = ca.Function("metric_values", [ex["x"]], [ex["vals"]])
+        self._nlp = {k: ex[k] for k in ("x", "p", "f", "g")}
+        self._ipopt = {**DEFAULT_IPOPT, **self.ipopt_options}
+        self.solver = self._make_solver(self._ipopt)
+        self._warm_solver: ca.Function | None = None
+        self.n_var, self.n_con = ex["x"].numel(), ex["g"].numel()
+        self.n_blocks_var = sum(b.n_var for b in self.blocks)
+
+    def _make_solver(self, ipopt: dict[str, Any]) -> ca.Function:
+        return ca.nlpsol("halfcar", "ipopt", self._nlp,
+                         {"ipopt": ipopt, "print_time": False, "error_on_fail": False})
+
+    # ------------------------------------------------------------------ solving
+    def initial_guess(self, trajs: Trajectory | list[Trajectory], p: np.ndarray) -> np.ndarray:
+        """Lifted variables from forward simulations (one per block) of design ``p``."""
+        trajs = trajs if isinstance(trajs, list) else [trajs]
+        return np.concatenate([b.initial_guess(t, p)
+                               for b, t in zip(self.blocks, trajs, strict=True)])
+
+    def coefficients(self, weights: dict[str, float], f_norm: dict[str, float]) -> np.ndarray:
+        """``c[j, s]``: the objective coefficient of valued metric ``j`` in block ``s``."""
         coef = objective_coefficients(weights, f_norm)
-        c = [coef.get(n, 0.0) for n in self.metrics]
-        args = {"x0": w0, "p": c, "lbx": lbx.ravel(order="F"), "ubx": ubx.ravel(order="F"),
-                "lbg": np.concatenate([lbg.ravel(order="F"), gap0, lbv]),
-                "ubg": np.concatenate([ubg.ravel(order="F"), gap0, ubv])}
+        S = len(self.blocks)
+        c = np.zeros((len(self.valued), S))
+        for j, n in enumerate(self.valued):
+            for s in range(S):
+                scale = 1.0 if self.aggregate == "worst_case" else self.omega[s]
+                c[j, s] = coef.get(n, 0.0) * scale / self.norms[s][n]
+        return c
+
+    def block_limits(self, limits: dict[str, tuple[float | None, float | None]],
+                     scenario_limits: list[dict] | None = None) -> list[dict]:
+        """Per block, its limits in the metrics' units: its own (``scenario_limits``) and
+        those aggregate limits that act on every block (all of them for the worst case or
+        a single scenario; floors always)."""
+        S = len(self.blocks)
+        out = [dict(scenario_limits[s]) if scenario_limits else {} for s in range(S)]
+        for name, (lo, hi) in limits.items():
+            per_block = (not self._agg_rows) or name not in self.valued
+            if not per_block:
+                continue
+            if self.aggregate == "worst_case" and S > 1 and lo is not None and name in self.valued:
+                raise ValueError(f"a lower limit on the worst case of {name} is not a "
+                                 "constraint on each scenario")
+            for s in range(S):
+                n = self.norms[s].get(name, 1.0)
+                lim = (None if lo is None else lo * n, None if hi is None else hi * n)
+                out[s][name] = _intersect(out[s].get(name, (None, None)), lim)
+        return out
+
+    def solve(self, *, weights: dict[str, float], f_norm: dict[str, float],
+              limits: dict[str, tuple[float | None, float | None]],
+              bounds: dict[str, tuple[float, float]], w0: np.ndarray,
+              lam_g0: np.ndarray | None = None, lam_x0: np.ndarray | None = None,
+              scenario_limits: list[dict] | None = None) -> Solution:
+        """Solve for ``J = sum_i w_i A_i / f_norm_i`` under the limits.
+
+        Parameters
+        ----------
+        weights : dict
+            Objective weight per metric in use (absent: 0).
+        f_norm : dict
+            Normalising value of each weighted metric (its baseline value).
+        limits : dict
+            ``{metric: (min, max)}`` on the aggregates ``A_i`` (one scenario: on the
+            metrics), ``None`` for no limit.
+        bounds : dict
+            ``{Kf: (lo, hi), ...}`` design box, per corner (SI).
+        w0 : ndarray
+            Initial lifted variables (:meth:`initial_guess` or a previous ``Solution.w``).
+        lam_g0, lam_x0 : ndarray, optional
+            Initial multipliers for a warm start.
+        scenario_limits : list of dict, optional
+            Per block, limits in the metrics' units on that scenario alone.
+        """
+        for name in list(weights) + list(limits):
+            if name not in self.metrics:
+                raise ValueError(f"metric {name!r} was not built into this problem")
+        blim = self.block_limits(limits, scenario_limits)
+        lbx, ubx, lbg, ubg = [], [], [], []
+        for s, b in enumerate(self.blocks):
+            bb = b.bounds(bounds if s == 0 else None, blim[s])
+            lbx.append(bb["lbx"])
+            ubx.append(bb["ubx"])
+            lbg += [bb["lbg"], bb["lbv"]]
+            ubg += [bb["ubg"], bb["ubv"]]
+        nties = len(DESIGN_NAMES) * (len(self.blocks) - 1)
+        lbg.append(np.zeros(nties))
+        ubg.append(np.zeros(nties))
+        if self._agg_rows:
+            for n in self.valued:
+                lo, hi = limits.get(n, (None, None))
+                lbg.append([-np.inf if lo is None else lo])
+                ubg.append([np.inf if hi is None else hi])
+        c = self.coefficients(weights, f_norm)
+        if self.aggregate == "worst_case":
+            lbg.append(np.zeros(len(self.blocks)))
+            ubg.append(np.full(len(self.blocks), np.inf))
+            lbx.append([-np.inf])
+            ubx.append([np.inf])
+            if len(w0) == self.n_blocks_var:  # start tau at the worst scenario's J
+                vals = np.array(self._metric_fun(np.concatenate([w0, [0.0]]))).ravel()
+                J = (vals.reshape(len(self.blocks), -1).T * c).sum(0)
+                w0 = np.concatenate([w0, [J.max()]])
+        args = {"x0": w0, "p": c.ravel(order="F"), "lbx": np.concatenate(lbx),
+                "ubx": np.concatenate(ubx), "lbg": np.concatenate(lbg),
+                "ubg": np.concatenate(ubg)}
         solver = self.solver
         if lam_g0 is not None and len(lam_g0) != self.n_con:
             lam_g0 = lam_x0 = None  # multipliers of another row set (a rebuild): primal only
@@ -468,30 +685,48 @@ class DesignProblem:
         with solver_output():  # an interrupt inside IPOPT is raised, not a failed solve
             res = solver(**args)
         solve_s = time.perf_counter() - t0
-        return self._solution(solver, res, args, solve_s)
+        return self._solution(solver, res, args, solve_s, blim)
 
-    def _solution(self, solver: ca.Function, res: dict, args: dict, solve_s: float) -> Solution:
+    def values(self, w: np.ndarray) -> list[dict[str, float]]:
+        """Per block, the valued metrics at the lifted point ``w``."""
+        vals = np.array(self._metric_fun(w)).ravel().reshape(len(self.blocks), -1)
+        return [dict(zip(self.valued, map(float, v), strict=True)) for v in vals]
+
+    def aggregate_of(self, per_block: list[dict[str, float]]) -> dict[str, float]:
+        """The aggregate ``A_i`` of each metric over the blocks (:class:`DesignProblem`)."""
+        out = {}
+        for n in per_block[0]:
+            v = [per_block[s][n] / self.norms[s].get(n, 1.0) for s in range(len(per_block))]
+            out[n] = (float(max(v)) if self.aggregate == "worst_case" and len(v) > 1
+                      else float(np.dot(self.omega, v)))
+        return out
+
+    def _solution(self, solver: ca.Function, res: dict, args: dict, solve_s: float,
+                  blim: list[dict]) -> Solution:
         st = solver.stats()
         w = np.array(res["x"]).ravel()
-        P = self.layout.p  # the design block of the first node (its copies equal it)
-        p = w[P] * self.p_ref
-        vals = np.array(self._metric_fun(w)).ravel()
-        metrics = {self.metrics[i]: float(v) for i, v in zip(self._val_idx, vals, strict=True)}
+        b0 = self.blocks[0]
+        P = b0.layout.p  # the design block of the first node (its copies equal it)
+        p = w[P] * b0.p_ref
+        per_block = self.values(w)
+        metrics = self.aggregate_of(per_block)
         active = []
         for j, k in enumerate(DESIGN_NAMES):
             lo, hi = args["lbx"][P][j], args["ubx"][P][j]
             ps = w[P][j]
             if abs(ps - lo) <= ACTIVE_RTOL * max(abs(lo), 1.0):
-                active.append(f"{k} >= {lo * self.p_ref[j]:.6g}")
+                active.append(f"{k} >= {lo * b0.p_ref[j]:.6g}")
             if abs(ps - hi) <= ACTIVE_RTOL * max(abs(hi), 1.0):
-                active.append(f"{k} <= {hi * self.p_ref[j]:.6g}")
-        n_int = self.n_int
-        for i, (lo, hi) in zip(self._val_idx, zip(args["lbg"][n_int:], args["ubg"][n_int:],
-                                                   strict=True), strict=True):
-            v = metrics[self.metrics[i]]
-            for bound, sym in ((lo, ">="), (hi, "<=")):
-                if np.isfinite(bound) and abs(v - bound) <= ACTIVE_RTOL * max(abs(bound), 1e-12):
-                    active.append(f"{self.metrics[i]} {sym} {bound:.6g}")
+                active.append(f"{k} <= {hi * b0.p_ref[j]:.6g}")
+        multi = len(self.blocks) > 1
+        for s, b in enumerate(self.blocks):
+            for n in self.valued:
+                v = per_block[s][n]
+                lo, hi = blim[s].get(n, (None, None))
+                for bound, sym in ((lo, ">="), (hi, "<=")):
+                    if bound is not None and abs(v - bound) <= ACTIVE_RTOL * max(abs(bound),
+                                                                                 1e-12):
+                        active.append(f"{b.name + ': ' if multi else ''}{n} {sym} {bound:.6g}")
         it = st.get("iterations", {})
         status = st["return_status"]
         success = bool(st["success"])
@@ -504,4 +739,5 @@ class DesignProblem:
             J=float(res["f"]), metrics=metrics, active=active,
             history={k: list(map(float, it.get(k, []))) for k in ("obj", "inf_pr", "inf_du")},
             w=w, lam_g=np.array(res["lam_g"]).ravel(), lam_x=np.array(res["lam_x"]).ravel(),
-            rows_at=len(self.full))
+            rows_at=sum(len(b.full) for b in self.blocks), scenario_metrics=per_block,
+            scenario_limits=blim)

@@ -66,6 +66,30 @@ class Evaluation:
     trajectory: Trajectory
 
 
+def screened_solve(prob: DesignProblem, simulators: list, kw: dict
+                   ) -> tuple[DesignProblem, Solution]:
+    """``prob.solve(**kw)``, then the forward simulation of the result in every block
+    (``simulators``, one per block) checked against what the NLP assumed: where a peak or
+    floor lies outside the intervals that carry its rows, those intervals get rows and the
+    solve is repeated from the result (at most :data:`MAX_SCREEN_ROUNDS` times).
+
+    Returns the problem (rebuilt, if it was) and the solution.
+    """
+    sol = prob.solve(**kw)
+    for rounds in range(1, MAX_SCREEN_ROUNDS + 1):
+        p = design_vector(sol.design)
+        trs = [sim.run(p) for sim in simulators]
+        missed = [b.missed(tr, sol.scenario_metrics[s], sol.scenario_limits[s])
+                  for s, (b, tr) in enumerate(zip(prob.blocks, trs, strict=True))]
+        if not sol.success or not any(m.any() for m in missed):
+            break
+        prob = prob.rebuilt([b.rows_at | m | b.screen(tr)
+                             for b, m, tr in zip(prob.blocks, missed, trs, strict=True)])
+        sol = dataclasses.replace(prob.solve(**{**kw, "w0": sol.w, "lam_g0": None,
+                                                "lam_x0": None}), screen_rounds=rounds)
+    return prob, sol
+
+
 class Study:
     """The model, inputs, grid and simulator of one config, built once.
 
@@ -152,9 +176,9 @@ class Study:
             self._box_checked = True
         if self._problem is None or not set(names) <= set(self._problem.metrics):
             p0 = design_vector(self.cfg.vehicle.design)
-            self._problem = DesignProblem(self.model, self.grid, self.cfg.scenario.T, names,
-                                          self.simulator.run(p0), p0, self.cfg.optimize.ipopt,
-                                          self.cfg.optimize.shooting_steps, self.threads)
+            self._problem = DesignProblem.single(
+                self.model, self.grid, self.cfg.scenario.T, names, self.simulator.run(p0), p0,
+                self.cfg.optimize.ipopt, self.cfg.optimize.shooting_steps, self.threads)
         return self._problem
 
     @property
@@ -194,18 +218,8 @@ class Study:
         The returned solution meets every limit on every sample of the simulator, as the
         full NLP's would; ``Solution.screen_rounds`` counts the rebuilds.
         """
-        sol = prob.solve(**kw)
-        for rounds in range(1, MAX_SCREEN_ROUNDS + 1):
-            tr = self.simulator.run(design_vector(sol.design))
-            missed = prob.missed(tr, sol, kw["limits"])
-            if not sol.success or not missed.any():
-                break
-            prob = self._problem = DesignProblem(
-                prob.model, prob.grid, prob.T, prob.metrics, prob.reference, prob.p_ref,
-                prob.ipopt_options, prob.steps, prob.threads,
-                rows_at=prob.rows_at | missed | prob.screen(tr))
-            sol = dataclasses.replace(prob.solve(**{**kw, "w0": sol.w, "lam_g0": None,
-                                                    "lam_x0": None}), screen_rounds=rounds)
+        prob, sol = screened_solve(prob, [self.simulator], kw)
+        self._problem = prob
         return sol
 
     def objective(self, metrics: dict[str, float], baseline: dict[str, float],

@@ -9,14 +9,18 @@ Both models take the same three inputs:
 ``x``
     state (:data:`RIGID_STATES` or :data:`TYRE_STATES`),
 ``p``
-    per-corner design ``[Kf, Kr, Cf, Cr]`` (N/m, N s/m), symbolic so that the
-    optimiser can differentiate through it,
+    the parameters: the per-corner design ``[Kf, Kr, Cf, Cr]`` (N/m, N s/m) followed by
+    the vehicle's numbers :data:`VEHICLE_PARAMS` (mass, pitch inertia, CG position,
+    unsprung masses, tyre), all symbolic: the optimiser differentiates through the design,
+    a payload changes only the numbers (no rebuild), and the sensitivities of an optimum
+    differentiate through the numbers,
 ``u``
     exogenous input ``[h_f, hd_f, h_r, hd_r, M]`` (:data:`INPUT_NAMES`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import casadi as ca
@@ -38,6 +42,10 @@ INPUT_NAMES: tuple[tuple[str, str], ...] = (
 OUTPUT_NAMES: tuple[tuple[str, str], ...] = (
     ("zdd", "m/s^2"), ("thetadd", "rad/s^2"), ("F_f", "N"), ("F_r", "N"),
     ("T_f", "N"), ("T_r", "N"), ("d_f", "m"), ("d_r", "m"))
+#: The vehicle's numbers in the parameter vector, after the design (SI; a rigid model
+#: ignores the wheel and tyre entries).
+VEHICLE_PARAMS: tuple[str, ...] = ("mass", "Iyy", "Lf", "Lr", "muf", "mur", "kt", "ct")
+NV = len(VEHICLE_PARAMS)
 NU = len(INPUT_NAMES)
 NY = len(OUTPUT_NAMES)
 
@@ -59,9 +67,13 @@ class HalfCarModel:
     output_names, output_units : tuple of str
         Labels of ``y``.
     ode : casadi.Function
-        ``(x, p, u) -> xdot``.
+        ``(x, p, u) -> xdot``; ``p`` is the design and the vehicle's numbers
+        (:meth:`params`).
     outputs : casadi.Function
         ``(x, p, u) -> y`` with ``y`` as :data:`OUTPUT_NAMES`.
+    static_load : casadi.Function
+        ``(p) -> [T0_f, T0_r]``: static tyre load of each axle (N), as
+        :attr:`static_tyre_load` but of the numbers in ``p``.
     static_tyre_load : tuple of float
         Static load of the front and rear axle on the road (N): the sprung weight, plus
         the unsprung weight in the tyre model. Handling metrics are relative to it.
@@ -79,6 +91,7 @@ class HalfCarModel:
     output_units: tuple[str, ...]
     ode: ca.Function
     outputs: ca.Function
+    static_load: ca.Function
     static_tyre_load: tuple[float, float]
     sprung_weight: tuple[float, float]
 
@@ -87,12 +100,45 @@ class HalfCarModel:
         """Number of states."""
         return len(self.state_names)
 
+    @property
+    def n_par(self) -> int:
+        """Length of the parameter vector ``p``: the design, then the vehicle's numbers."""
+        return N_DESIGN + NV
+
+    @property
+    def numbers(self) -> np.ndarray:
+        """The vehicle's numbers :data:`VEHICLE_PARAMS` (SI; absent wheel data as 0)."""
+        return vehicle_numbers(self.vehicle)
+
+    def params(self, design: np.ndarray) -> np.ndarray:
+        """The parameter vector of a design ``[Kf, Kr, Cf, Cr]`` on this vehicle."""
+        return np.concatenate([np.asarray(design, dtype=float).ravel(), self.numbers])
+
+    def with_vehicle(self, v: VehicleConfig) -> HalfCarModel:
+        """The same model (the same CasADi functions, no rebuild) for other vehicle
+        numbers, say the vehicle with a payload."""
+        return dataclasses.replace(self, vehicle=v, static_tyre_load=static_tyre_load(v,
+                                   self.kind), sprung_weight=sprung_axle_weights(v))
+
     def state_matrix(self, p: np.ndarray) -> np.ndarray:
         """``A = d xdot / d x`` of design ``p`` (the model is linear, so this is exact)."""
         x = ca.SX.sym("x", self.nx)
-        A = ca.Function("A", [x], [ca.jacobian(self.ode(x, np.asarray(p, dtype=float),
-                                                        np.zeros(NU)), x)])
+        A = ca.Function("A", [x], [ca.jacobian(self.ode(x, self.params(p), np.zeros(NU)), x)])
         return np.array(A(np.zeros(self.nx)))
+
+
+def vehicle_numbers(v: VehicleConfig) -> np.ndarray:
+    """:data:`VEHICLE_PARAMS` of a vehicle as a vector (SI; absent wheel data as 0)."""
+    return np.array([float(getattr(v, k) or 0.0) for k in VEHICLE_PARAMS])
+
+
+def static_tyre_load(v: VehicleConfig, kind: str) -> tuple[float, float]:
+    """Static tyre load of each axle (N): the sprung weight, plus the unsprung weight in
+    the tyre model."""
+    W_f, W_r = sprung_axle_weights(v)
+    if kind == "tyre":
+        return W_f + 2 * v.muf * G, W_r + 2 * v.mur * G
+    return W_f, W_r
 
 
 def sprung_axle_weights(v: VehicleConfig) -> tuple[float, float]:
@@ -118,14 +164,15 @@ def build_model(v: VehicleConfig, kind: str) -> HalfCarModel:
     """
     states = {"rigid": RIGID_STATES, "tyre": TYRE_STATES}[kind]
     x = ca.SX.sym("x", len(states))
-    p = ca.SX.sym("p", N_DESIGN)
+    p = ca.SX.sym("p", N_DESIGN + NV)
     u = ca.SX.sym("u", NU)
-    Kf, Kr, Cf, Cr = ca.vertsplit(p)
+    Kf, Kr, Cf, Cr = ca.vertsplit(p[:N_DESIGN])
+    mass, Iyy, Lf, Lr, muf, mur, kt, ct = ca.vertsplit(p[N_DESIGN:])
     h_f, hd_f, h_r, hd_r, M = ca.vertsplit(u)
     z, zd, th, thd = x[0], x[1], x[2], x[3]
-    z_bf, z_br = z - v.Lf * th, z + v.Lr * th
-    zd_bf, zd_br = zd - v.Lf * thd, zd + v.Lr * thd
-    W_f, W_r = sprung_axle_weights(v)
+    z_bf, z_br = z - Lf * th, z + Lr * th
+    zd_bf, zd_br = zd - Lf * thd, zd + Lr * thd
+    W_f, W_r = mass * G * Lr / (Lf + Lr), mass * G * Lf / (Lf + Lr)
 
     if kind == "rigid":
         # massless wheel on the road: the spring base moves with the road
@@ -134,27 +181,28 @@ def build_model(v: VehicleConfig, kind: str) -> HalfCarModel:
         w_f, wd_f, w_r, wd_r = x[4], x[5], x[6], x[7]
     F_f = 2 * Kf * (w_f - z_bf) + 2 * Cf * (wd_f - zd_bf)
     F_r = 2 * Kr * (w_r - z_br) + 2 * Cr * (wd_r - zd_br)
-    zdd = (F_f + F_r) / v.mass
-    thdd = (-v.Lf * F_f + v.Lr * F_r + M) / v.Iyy
+    zdd = (F_f + F_r) / mass
+    thdd = (-Lf * F_f + Lr * F_r + M) / Iyy
     xdot = [zd, zdd, thd, thdd]
 
     if kind == "rigid":
         T_f, T_r = F_f, F_r  # a massless wheel passes the suspension force to the road
         static = (W_f, W_r)
     else:
-        T_f = 2 * v.kt * (h_f - w_f) + 2 * v.ct * (hd_f - wd_f)
-        T_r = 2 * v.kt * (h_r - w_r) + 2 * v.ct * (hd_r - wd_r)
-        xdot += [wd_f, (T_f - F_f) / (2 * v.muf), wd_r, (T_r - F_r) / (2 * v.mur)]
-        static = (W_f + 2 * v.muf * G, W_r + 2 * v.mur * G)
+        T_f = 2 * kt * (h_f - w_f) + 2 * ct * (hd_f - wd_f)
+        T_r = 2 * kt * (h_r - w_r) + 2 * ct * (hd_r - wd_r)
+        xdot += [wd_f, (T_f - F_f) / (2 * muf), wd_r, (T_r - F_r) / (2 * mur)]
+        static = (W_f + 2 * muf * G, W_r + 2 * mur * G)
 
     y = ca.vertcat(zdd, thdd, F_f, F_r, T_f, T_r, w_f - z_bf, w_r - z_br)
     ode = ca.Function("halfcar_ode", [x, p, u], [ca.vertcat(*xdot)], ["x", "p", "u"], ["xdot"])
     outputs = ca.Function("halfcar_outputs", [x, p, u], [y], ["x", "p", "u"], ["y"])
+    loads = ca.Function("static_load", [p], [ca.vertcat(*static)], ["p"], ["W"])
     return HalfCarModel(
         kind=kind, vehicle=v,
         state_names=tuple(n for n, _ in states), state_units=tuple(s for _, s in states),
         input_names=tuple(n for n, _ in INPUT_NAMES), input_units=tuple(u for _, u in INPUT_NAMES),
         output_names=tuple(n for n, _ in OUTPUT_NAMES),
         output_units=tuple(u for _, u in OUTPUT_NAMES),
-        ode=ode, outputs=outputs, static_tyre_load=(float(static[0]), float(static[1])),
-        sprung_weight=(W_f, W_r))
+        ode=ode, outputs=outputs, static_load=loads,
+        static_tyre_load=static_tyre_load(v, kind), sprung_weight=sprung_axle_weights(v))

@@ -83,9 +83,9 @@ def tyre_study():
 
 def _solve_with_rows(st, base, rows_at):
     prob = st.problem()
-    full = DesignProblem(prob.model, prob.grid, prob.T, prob.metrics, prob.reference,
-                         prob.p_ref, prob.ipopt_options, prob.steps, prob.threads,
-                         rows_at=rows_at)
+    full = DesignProblem.single(prob.model, prob.grid, prob.T, prob.metrics,
+                                prob.reference, prob.p_ref, prob.ipopt_options, prob.steps,
+                                prob.threads, rows_at=rows_at)
     st._problem = full
     p = design_vector(st.cfg.vehicle.design)
     return st.solve(full, weights=st.cfg.optimize.weights, f_norm=base.metrics,

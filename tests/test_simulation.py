@@ -51,7 +51,7 @@ def test_rk4_global_error_falls_16x_when_dt_halves(name, dts):
         x0[0], x0[2] = 0.02, 0.01
         tr = sim.run(p, x0)
         x = ca.SX.sym("x", model.nx)
-        A = np.array(ca.Function("A", [x], [ca.jacobian(model.ode(x, p, np.zeros(5)), x)])(
+        A = np.array(ca.Function("A", [x], [ca.jacobian(model.ode(x, model.params(p), np.zeros(5)), x)])(
             np.zeros(model.nx)))
         exact = np.column_stack([expm(A * t) @ x0 for t in tr.t])
         errors.append(np.max(np.abs(tr.x - exact)))
