@@ -51,7 +51,8 @@ def test_rk4_global_error_falls_16x_when_dt_halves(name, dts):
         x0[0], x0[2] = 0.02, 0.01
         tr = sim.run(p, x0)
         x = ca.SX.sym("x", model.nx)
-        A = np.array(ca.Function("A", [x], [ca.jacobian(model.ode(x, model.params(p), np.zeros(5)), x)])(
+        ode = model.ode(x, model.params(p), np.zeros(5))
+        A = np.array(ca.Function("A", [x], [ca.jacobian(ode, x)])(
             np.zeros(model.nx)))
         exact = np.column_stack([expm(A * t) @ x0 for t in tr.t])
         errors.append(np.max(np.abs(tr.x - exact)))
@@ -127,7 +128,7 @@ def test_natural_frequencies_of_a_decoupled_vehicle_match_closed_forms():
     cb = 2 * (v["Cf"] + v["Cr"])
     cp = 2 * (v["Cf"] * v["Lf"] ** 2 + v["Cr"] * v["Lr"] ** 2)
     fb, fp = np.sqrt(kb / v["mass"]) / (2 * np.pi), np.sqrt(kp / v["Iyy"]) / (2 * np.pi)
-    dm = np.array(design_metrics(model)(p)).ravel()
+    dm = np.array(design_metrics(model)(model.params(p))).ravel()
     assert dm[2] == pytest.approx(fb, rel=1e-12)
     assert dm[3] == pytest.approx(fp, rel=1e-12)
     modes = modal_analysis(model, p)
