@@ -27,6 +27,7 @@ from .schema import ConfigError, as_number, build, meta_field
 MODEL_KINDS = ("rigid", "tyre")
 ROAD_KINDS = ("circular_hump", "cosine_hump", "step", "table")
 PARETO_METHODS = ("epsilon", "weighted_sum")
+AGGREGATES = ("weighted_sum", "worst_case")
 _f = meta_field
 
 
@@ -91,6 +92,16 @@ class ScenarioConfig:
 
 
 @dataclass(frozen=True)
+class PayloadItem:
+    """A point mass carried by the body: an occupant, luggage, a tank of fuel."""
+
+    mass: float = _f(unit="kg", doc="mass", check=">0")
+    x: float = _f(unit="m", doc="position ahead of the unladen CG (behind: negative; the "
+                  "rear axle is at -Lr)")
+    name: str = _f("", doc="what it is (for tables)")
+
+
+@dataclass(frozen=True)
 class Limit:
     """Lower and/or upper limit on a metric, in the metric's unit."""
 
@@ -122,6 +133,9 @@ class OptimizeConfig:
                                        "null removes one")
     start: dict[str, float] | None = _f(None, doc="initial design (default: the vehicle's)")
     ipopt: dict[str, Any] = _f(factory=dict, doc="IPOPT options, merged onto ours")
+    aggregate: str = _f("weighted_sum", doc="with scenarios: weighted_sum (each metric "
+                        "normalised by the vehicle's own value in each scenario, weighted "
+                        "by the scenarios' weights) or worst_case (the worst scenario's J)")
     shooting_steps: int = _f(10, doc="RK4 steps of the simulation grid per shooting "
                              "interval (the discretisation is the same for any value; "
                              "more steps, fewer NLP variables)", check=">0")
@@ -140,6 +154,29 @@ class ParetoConfig:
 
 
 @dataclass(frozen=True)
+class ScenarioSpec:
+    """One load case: a payload on a road at a speed, with a pitch moment, for a horizon.
+
+    In a file, ``road`` and ``moment`` are merged onto the top-level ones (a ``road``
+    that names its ``kind`` replaces the top-level road instead), and ``T`` defaults to
+    ``scenario.T``; the resolved config holds them whole.
+    """
+
+    name: str = _f(doc="scenario name (letters, digits, '_', '-', '.')")
+    road: RoadConfig = _f(doc="road profile and speed (merged onto the top-level road)")
+    T: float = _f(unit="s", doc="horizon (default scenario.T)", check=">0")
+    moment: MomentConfig = _f(factory=MomentConfig, doc="pitch-moment input (merged onto "
+                              "the top-level moment)")
+    payload: str | None = _f(None, doc="a name in payloads (default: none, the vehicle as "
+                             "configured)")
+    weight: float = _f(1.0, doc="weight in the weighted-sum aggregate (scaled to sum 1 "
+                       "over the scenarios)", check=">=0")
+    constraints: dict[str, Limit | None] = _f(factory=dict, doc="limits on this scenario "
+                                              "alone, merged onto optimize.constraints; null "
+                                              "removes one here")
+
+
+@dataclass(frozen=True)
 class Config:
     """A whole study: vehicle, model, scenario inputs, design problem, sweep."""
 
@@ -152,6 +189,10 @@ class Config:
     output: str = _f("results", doc="results root, relative to the working directory")
     optimize: OptimizeConfig = _f(factory=OptimizeConfig, doc="design problem")
     pareto: ParetoConfig | None = _f(None, doc="Pareto sweep (optional)")
+    payloads: dict[str, tuple[PayloadItem, ...]] = _f(factory=dict, doc="named payloads, "
+                                                      "each a list of point masses")
+    scenarios: tuple[ScenarioSpec, ...] | None = _f(None, doc="load cases (optional): one "
+                                                    "design for all of them")
 
     @property
     def wheelbase(self) -> float:
@@ -167,8 +208,8 @@ def _choice(value: str, legal: tuple[str, ...], path: str) -> None:
         raise ConfigError(path, f"unknown {value!r}, expected one of {', '.join(legal)}")
 
 
-def _validate_road(r: RoadConfig, base: Path | None) -> RoadConfig:
-    _choice(r.kind, ROAD_KINDS, "road.kind")
+def _validate_road(r: RoadConfig, base: Path | None, at: str = "road") -> RoadConfig:
+    _choice(r.kind, ROAD_KINDS, f"{at}.kind")
     needs = {"circular_hump": ("length", "height"), "cosine_hump": ("length", "height"),
              "step": ("height",), "table": ("file",)}[r.kind]
     allowed = {"circular_hump": needs, "cosine_hump": needs, "step": ("height", "ramp"),
@@ -176,19 +217,19 @@ def _validate_road(r: RoadConfig, base: Path | None) -> RoadConfig:
     for key in ("length", "height", "ramp", "file"):
         val = getattr(r, key)
         if key in needs and val is None:
-            raise ConfigError(f"road.{key}", f"missing required key for kind {r.kind}")
+            raise ConfigError(f"{at}.{key}", f"missing required key for kind {r.kind}")
         if key not in allowed and val is not None:
-            raise ConfigError(f"road.{key}", f"not used by kind {r.kind} "
+            raise ConfigError(f"{at}.{key}", f"not used by kind {r.kind} "
                               f"(it takes {', '.join(allowed)})")
     if r.kind.endswith("hump"):
         if not r.height > 0:
-            raise ConfigError("road.height", f"must be > 0 for a hump, got {r.height:g}")
+            raise ConfigError(f"{at}.height", f"must be > 0 for a hump, got {r.height:g}")
         if r.kind == "circular_hump" and r.height > r.length / 2:
-            raise ConfigError("road.height", f"a circular hump is at most a half circle: "
+            raise ConfigError(f"{at}.height", f"a circular hump is at most a half circle: "
                               f"height <= length/2 = {r.length / 2:g}, got {r.height:g}")
     if r.kind == "step":
         if r.height == 0:
-            raise ConfigError("road.height", "must be non-zero for a step")
+            raise ConfigError(f"{at}.height", "must be non-zero for a step")
         if r.ramp is None:
             r = replace(r, ramp=0.05)
     if r.kind == "table":
@@ -196,7 +237,7 @@ def _validate_road(r: RoadConfig, base: Path | None) -> RoadConfig:
         if not p.is_absolute() and base is not None:
             p = base / p
         if not p.is_file():
-            raise ConfigError("road.file", f"no such file {str(p)!r}")
+            raise ConfigError(f"{at}.file", f"no such file {str(p)!r}")
         r = replace(r, file=str(p.resolve()))
     return r
 
@@ -206,6 +247,126 @@ def _validate_vehicle(v: VehicleConfig, model: str) -> None:
         for key in ("muf", "mur", "kt"):
             if getattr(v, key) is None:
                 raise ConfigError(f"vehicle.{key}", "missing required key for model tyre")
+
+
+def _merge_limits(base: dict[str, Limit], given: dict[str, Limit | None], at: str
+                  ) -> dict[str, Limit]:
+    """``given`` merged onto ``base`` (``None`` removes a limit), each one checked."""
+    cons = dict(base)
+    for k, lim in given.items():
+        _choice(k, tuple(METRICS), at)
+        if lim is None:
+            cons.pop(k, None)
+            continue
+        if lim.min is None and lim.max is None:
+            raise ConfigError(f"{at}.{k}", "give min, max or both")
+        if lim.min is not None and lim.max is not None and lim.min > lim.max:
+            raise ConfigError(f"{at}.{k}", f"min {lim.min:g} > max {lim.max:g}")
+        if k in PEAK_METRICS and lim.min is not None:
+            raise ConfigError(f"{at}.{k}.min", "a peak can only be limited from above (max)")
+        if k in FLOOR_METRICS and lim.max is not None:
+            raise ConfigError(f"{at}.{k}.max", "the smallest tyre load can only be limited "
+                              "from below (min)")
+        cons[k] = lim
+    return cons
+
+
+def laden(v: VehicleConfig, items: tuple[PayloadItem, ...]) -> VehicleConfig:
+    """The vehicle with point masses aboard: body mass, CG and pitch inertia.
+
+    The CG moves to ``x_c = sum m_i x_i / (m + sum m_i)`` ahead of the unladen one, so
+    ``Lf' = Lf - x_c`` and ``Lr' = Lr + x_c``; the pitch inertia about the new CG is the
+    body's own moved by the parallel-axis theorem plus each point mass's ``m_i (x_i -
+    x_c)^2``. The design, the wheels and the tyres are unchanged.
+    """
+    if not items:
+        return v
+    m_add = sum(it.mass for it in items)
+    M = v.mass + m_add
+    xc = sum(it.mass * it.x for it in items) / M
+    Iyy = v.Iyy + v.mass * xc**2 + sum(it.mass * (it.x - xc) ** 2 for it in items)
+    return replace(v, mass=M, Iyy=Iyy, Lf=v.Lf - xc, Lr=v.Lr + xc)
+
+
+def _resolve_scenarios(data: dict) -> dict:
+    """Merge each scenario's road and moment onto the top-level ones and default its
+    horizon, on the raw document (so the typed loader sees whole sections)."""
+    scs = data.get("scenarios")
+    if not isinstance(scs, list):
+        return data
+    top_road = data.get("road") if isinstance(data.get("road"), dict) else {}
+    top_moment = data.get("moment") if isinstance(data.get("moment"), dict) else {}
+    top_T = (data.get("scenario") or {}).get("T") if isinstance(data.get("scenario"),
+                                                                dict) else None
+    out = []
+    for sc in scs:
+        if isinstance(sc, dict):
+            sc = dict(sc)
+            road = sc.get("road", {})
+            if isinstance(road, dict) and "kind" not in road:
+                road = {**top_road, **road}
+            sc["road"] = road
+            moment = sc.get("moment", {})
+            sc["moment"] = {**top_moment, **moment} if isinstance(moment, dict) else moment
+            if "T" not in sc and top_T is not None:
+                sc["T"] = top_T
+        out.append(sc)
+    return {**data, "scenarios": out}
+
+
+def _validate_scenarios(cfg: Config, base: Path | None, cons: dict[str, Limit],
+                        merge: bool = True) -> tuple[ScenarioSpec, ...] | None:
+    for name, items in cfg.payloads.items():
+        if not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
+            raise ConfigError(f"payloads.{name}", "use letters, digits, '_', '-', '.' only")
+        if not items:
+            raise ConfigError(f"payloads.{name}", "an empty payload; give at least one mass")
+        lv = laden(cfg.vehicle, items)
+        if not (lv.Lf > 0 and lv.Lr > 0):
+            raise ConfigError(f"payloads.{name}", f"moves the CG outside the wheelbase "
+                              f"(Lf = {lv.Lf:g} m, Lr = {lv.Lr:g} m)")
+    if cfg.scenarios is None:
+        return None
+    if not cfg.scenarios:
+        raise ConfigError("scenarios", "an empty list; give at least one scenario or "
+                          "leave the key out")
+    seen: set[str] = set()
+    out = []
+    for i, sc in enumerate(cfg.scenarios):
+        at = f"scenarios[{i}]"
+        if not re.fullmatch(r"[A-Za-z0-9_.-]+", sc.name):
+            raise ConfigError(f"{at}.name", f"use letters, digits, '_', '-', '.' only, got "
+                              f"{sc.name!r}")
+        if sc.name in seen:
+            raise ConfigError(f"{at}.name", f"{sc.name!r} is used twice")
+        seen.add(sc.name)
+        if sc.payload is not None and sc.payload not in cfg.payloads:
+            raise ConfigError(f"{at}.payload", f"unknown {sc.payload!r}, expected one of "
+                              f"{', '.join(cfg.payloads) or '(no payloads defined)'}")
+        road = _validate_road(sc.road, base, f"{at}.road")
+        if cfg.scenario.dt != "auto" and cfg.scenario.dt > sc.T:
+            raise ConfigError(f"{at}.T", f"horizon {sc.T:g} s is shorter than the step "
+                              f"scenario.dt = {cfg.scenario.dt:g} s")
+        # a resolved config holds each scenario's whole set (a removal stays removed)
+        own = _merge_limits(cons if merge else {}, sc.constraints, f"{at}.constraints")
+        out.append(replace(sc, road=road, constraints=own))
+    if not sum(sc.weight for sc in out) > 0:
+        raise ConfigError("scenarios", "at least one scenario weight must be > 0")
+    return tuple(out)
+
+
+def scenario_configs(cfg: Config) -> list[tuple[ScenarioSpec, Config]]:
+    """Each load case as a single-scenario config: the laden vehicle, the scenario's road,
+    moment and horizon, and its own constraints (no sweep, no scenario list)."""
+    out = []
+    for sc in cfg.scenarios or ():
+        v = laden(cfg.vehicle, cfg.payloads[sc.payload] if sc.payload else ())
+        opt = replace(cfg.optimize, constraints=dict(sc.constraints), start=cfg.optimize.start
+                      or cfg.vehicle.design)
+        out.append((sc, replace(cfg, name=f"{cfg.name}-{sc.name}", vehicle=v, road=sc.road,
+                                moment=sc.moment, scenario=replace(cfg.scenario, T=sc.T),
+                                optimize=opt, pareto=None, scenarios=None, payloads={})))
+    return out
 
 
 def _validate_optimize(o: OptimizeConfig, v: VehicleConfig, merge: bool) -> OptimizeConfig:
@@ -222,17 +383,8 @@ def _validate_optimize(o: OptimizeConfig, v: VehicleConfig, merge: bool) -> Opti
             raise ConfigError(f"optimize.bounds.{k}", f"need 0 < lower < upper, got [{lo:g}, "
                               f"{hi:g}]")
         bounds[k] = (lo, hi)
-    cons = _default_constraints() if merge else {}
-    for k, lim in o.constraints.items():
-        _choice(k, tuple(METRICS), "optimize.constraints")
-        if lim is None:
-            cons.pop(k, None)
-            continue
-        if lim.min is None and lim.max is None:
-            raise ConfigError(f"optimize.constraints.{k}", "give min, max or both")
-        if lim.min is not None and lim.max is not None and lim.min > lim.max:
-            raise ConfigError(f"optimize.constraints.{k}", f"min {lim.min:g} > max {lim.max:g}")
-        cons[k] = lim
+    cons = _merge_limits(_default_constraints() if merge else {}, o.constraints,
+                         "optimize.constraints")
     start = o.start
     if start is not None:
         for k, val in start.items():
@@ -284,6 +436,8 @@ def config_from_dict(data: Any, base: Path | None = None, name: str = "study",
                           "and scenario")
     if isinstance(data, dict) and "name" not in data:
         data = {**data, "name": name}
+    if isinstance(data, dict):
+        data = _resolve_scenarios(data)
     cfg: Config = build(Config, data, "")
     _choice(cfg.model, MODEL_KINDS, "model")
     if not re.fullmatch(r"[A-Za-z0-9_.-]+", cfg.name):
@@ -319,14 +473,9 @@ def config_from_dict(data: Any, base: Path | None = None, name: str = "study",
                               f"[{lo:g}, {hi:g}]; widen the bounds or give optimize.start")
     if cfg.pareto is not None:
         _validate_pareto(cfg.pareto)
-    for name, lim in opt.constraints.items():
-        if name in PEAK_METRICS and lim.min is not None:
-            raise ConfigError(f"optimize.constraints.{name}.min", "a peak can only be "
-                              "limited from above (max)")
-        if name in FLOOR_METRICS and lim.max is not None:
-            raise ConfigError(f"optimize.constraints.{name}.max", "the smallest tyre load can "
-                              "only be limited from below (min)")
-    return replace(cfg, road=road, optimize=opt)
+    _choice(opt.aggregate, AGGREGATES, "optimize.aggregate")
+    scenarios = _validate_scenarios(cfg, base, opt.constraints, merge=not resolved)
+    return replace(cfg, road=road, optimize=opt, scenarios=scenarios)
 
 
 def load_config(path: str | Path) -> Config:

@@ -81,7 +81,8 @@ def _ride_rate(K: ca.SX, kt: ca.SX, model: HalfCarModel) -> ca.SX:
 
 
 def design_metrics(model: HalfCarModel) -> ca.Function:
-    """``(p) -> [static_defl_f, static_defl_r, f_bounce, f_pitch]`` (m, m, Hz, Hz).
+    """``(p) -> [static_defl_f, static_defl_r, sag_f, sag_r, sag_pitch, f_bounce, f_pitch]``
+    (m, m, m, m, rad, Hz, Hz), in the registry's order.
 
     The frequencies are the undamped body modes on the ride rates, from the 2x2
     eigenproblem ``K v = w^2 M v``. The bounce mode is the one that tends to the
@@ -102,7 +103,11 @@ def design_metrics(model: HalfCarModel) -> ca.Function:
     lo, hi = (a + d - disc) / 2, (a + d + disc) / 2
     w2_bounce = ca.if_else(a <= d, lo, hi)
     w2_pitch = ca.if_else(a <= d, hi, lo)
+    # a payload's extra axle load sinks the body by the spring and tyre in series
+    sag_f = (Wf - model.unladen_weight[0]) / (2 * Kf)
+    sag_r = (Wr - model.unladen_weight[1]) / (2 * Kr)
     values = {"static_defl_f": Wf / (2 * p[0]), "static_defl_r": Wr / (2 * p[1]),
+              "sag_f": sag_f, "sag_r": sag_r, "sag_pitch": (sag_f - sag_r) / (Lf + Lr),
               "f_bounce": ca.sqrt(w2_bounce) / (2 * np.pi),
               "f_pitch": ca.sqrt(w2_pitch) / (2 * np.pi)}
     out = ca.vertcat(*(values[k] for k in DESIGN))  # the registry's order

@@ -95,6 +95,15 @@ METRICS: dict[str, MetricInfo] = {
                                 label="static deflection front"),
     "static_defl_r": MetricInfo("m", "static rear spring deflection W_r / (2 Kr)", "design",
                                 label="static deflection rear"),
+    "sag_f": MetricInfo("m", "static drop of the body at the front axle under the payload "
+                        "(against the vehicle without it)", "design", objective=False,
+                        label="static sag front"),
+    "sag_r": MetricInfo("m", "static drop of the body at the rear axle under the payload "
+                        "(against the vehicle without it)", "design", objective=False,
+                        label="static sag rear"),
+    "sag_pitch": MetricInfo("rad", "static pitch change under the payload, nose down "
+                            "(sag_f - sag_r) / L", "design", objective=False,
+                            label="static pitch change"),
     "f_bounce": MetricInfo("Hz", "body bounce natural frequency (undamped, ride rates)",
                            "design", objective=False, label="bounce frequency"),
     "f_pitch": MetricInfo("Hz", "body pitch natural frequency (undamped, ride rates)",

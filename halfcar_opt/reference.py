@@ -51,9 +51,12 @@ class Reference:
     ----------
     config : Config
         A validated config (circular-hump or step road).
+    unladen : dict, optional
+        ``mass, Lf, Lr`` of the vehicle without its payload, for the static sag
+        (default: the config's vehicle, no sag).
     """
 
-    def __init__(self, config: Config):
+    def __init__(self, config: Config, unladen: dict | None = None):
         cfg = config_to_dict(config)
         v, r, m = cfg["vehicle"], cfg["road"], cfg["moment"]
         self.v, self.kind = v, cfg["model"]
@@ -75,6 +78,9 @@ class Reference:
         self.M0, self.tM = m["M0"], m["t_on"]
         W = v["mass"] * G
         self.Wf, self.Wr = W * v["Lr"] / self.L, W * v["Lf"] / self.L
+        u = unladen or v
+        L0 = u["Lf"] + u["Lr"]
+        self.Wf0, self.Wr0 = u["mass"] * G * u["Lr"] / L0, u["mass"] * G * u["Lf"] / L0
         if self.kind == "tyre":
             self.Tsf = self.Wf + 2 * v["muf"] * G
             self.Tsr = self.Wr + 2 * v["mur"] * G
@@ -148,7 +154,9 @@ class Reference:
         energy = np.diag(M)[:, None] * np.abs(vec) ** 2
         bounce = int(np.argmax(energy[0] / energy.sum(axis=0)))
         f = np.sqrt(w2.real) / (2 * np.pi)
+        sag_f, sag_r = (self.Wf - self.Wf0) / (2 * Kf), (self.Wr - self.Wr0) / (2 * Kr)
         return {"static_defl_f": self.Wf / (2 * p[0]), "static_defl_r": self.Wr / (2 * p[1]),
+                "sag_f": sag_f, "sag_r": sag_r, "sag_pitch": (sag_f - sag_r) / self.L,
                 "f_bounce": float(f[bounce]), "f_pitch": float(f[1 - bounce])}
 
     def metrics(self, p, samples_per_s: int = 20000) -> dict[str, float]:

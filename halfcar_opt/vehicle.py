@@ -79,6 +79,9 @@ class HalfCarModel:
         the unsprung weight in the tyre model. Handling metrics are relative to it.
     sprung_weight : tuple of float
         ``W_f = m g Lr / L``, ``W_r = m g Lf / L`` (N).
+    unladen_weight : tuple of float
+        The sprung axle weights of the vehicle the model was built for (without payload):
+        the static sag under a payload is measured from them.
     """
 
     kind: str
@@ -94,6 +97,7 @@ class HalfCarModel:
     static_load: ca.Function
     static_tyre_load: tuple[float, float]
     sprung_weight: tuple[float, float]
+    unladen_weight: tuple[float, float]
 
     @property
     def nx(self) -> int:
@@ -205,4 +209,5 @@ def build_model(v: VehicleConfig, kind: str) -> HalfCarModel:
         output_names=tuple(n for n, _ in OUTPUT_NAMES),
         output_units=tuple(u for _, u in OUTPUT_NAMES),
         ode=ode, outputs=outputs, static_load=loads,
-        static_tyre_load=static_tyre_load(v, kind), sprung_weight=sprung_axle_weights(v))
+        static_tyre_load=static_tyre_load(v, kind), sprung_weight=sprung_axle_weights(v),
+        unladen_weight=sprung_axle_weights(v))

@@ -10,7 +10,7 @@ from scipy.linalg import expm
 
 from halfcar_opt.config import config_from_dict, load_config
 from halfcar_opt.integrate import Simulator, grid_times, make_grid
-from halfcar_opt.metrics import design_metrics, modal_analysis
+from halfcar_opt.metrics import DESIGN, design_metrics, modal_analysis
 from halfcar_opt.names import METRICS
 from halfcar_opt.reference import Reference
 from halfcar_opt.road import CircularHump, road_input
@@ -128,9 +128,10 @@ def test_natural_frequencies_of_a_decoupled_vehicle_match_closed_forms():
     cb = 2 * (v["Cf"] + v["Cr"])
     cp = 2 * (v["Cf"] * v["Lf"] ** 2 + v["Cr"] * v["Lr"] ** 2)
     fb, fp = np.sqrt(kb / v["mass"]) / (2 * np.pi), np.sqrt(kp / v["Iyy"]) / (2 * np.pi)
-    dm = np.array(design_metrics(model)(model.params(p))).ravel()
-    assert dm[2] == pytest.approx(fb, rel=1e-12)
-    assert dm[3] == pytest.approx(fp, rel=1e-12)
+    dm = dict(zip(DESIGN, np.array(design_metrics(model)(model.params(p))).ravel(),
+                  strict=True))
+    assert dm["f_bounce"] == pytest.approx(fb, rel=1e-12)
+    assert dm["f_pitch"] == pytest.approx(fp, rel=1e-12)
     modes = modal_analysis(model, p)
     # a damped 1-DOF oscillator: |lambda| = omega_n, zeta = c / (2 sqrt(k m))
     assert modes["bounce"]["f_Hz"] == pytest.approx(fb, rel=1e-9)
