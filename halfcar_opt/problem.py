@@ -50,7 +50,7 @@ from .metrics import (
     objective_coefficients,
     sample_signals,
 )
-from .names import DESIGN_NAMES
+from .names import DESIGN_NAMES, METRICS
 from .vehicle import NU, NV, HalfCarModel
 
 #: Our IPOPT defaults. The variables are scaled to O(1) by construction, so IPOPT's own
@@ -505,7 +505,10 @@ class DesignProblem:
         self.ipopt_options = dict(ipopt or {})
         b0 = self.blocks[0]
         self.metrics, self.valued = b0.metrics, b0.valued
-        #: Rows of the aggregate of each valued metric (weighted sum of several scenarios).
+        #: The metrics that have an aggregate (those that can be objectives; a static sag
+        #: or a frequency is limited per scenario only).
+        self.aggregated = [n for n in self.valued if METRICS[n].objective]
+        #: Rows of the aggregate of each such metric (weighted sum of several scenarios).
         self._agg_rows = aggregate == "weighted_sum" and S > 1
         self._build_nlp()
         self.build_s = time.perf_counter() - t0
@@ -550,9 +553,9 @@ class DesignProblem:
         for b, W in zip(self.blocks[1:], Ws[1:], strict=True):  # one design: tie the copies
             rows.append(W[b.layout.p, 0] - Ws[0][P, 0])
         if self._agg_rows:
-            rows.append(ca.vertcat(*(sum(self.omega[s] / self.norms[s][n] * vals[s][j]
-                                         for s in range(S))
-                                     for j, n in enumerate(self.valued))))
+            rows.append(ca.vertcat(*(sum(self.omega[s] / self.norms[s][n]
+                                         * vals[s][self.valued.index(n)] for s in range(S))
+                                     for n in self.aggregated)))
         per_block = [sum(c[j, s] * vals[s][j] for j in range(nm)) if nm else 0
                      for s in range(S)]
         if self.aggregate == "worst_case":
@@ -593,7 +596,8 @@ class DesignProblem:
         for j, n in enumerate(self.valued):
             for s in range(S):
                 scale = 1.0 if self.aggregate == "worst_case" else self.omega[s]
-                c[j, s] = coef.get(n, 0.0) * scale / self.norms[s][n]
+                if coef.get(n):
+                    c[j, s] = coef[n] * scale / self.norms[s][n]
         return c
 
     def block_limits(self, limits: dict[str, tuple[float | None, float | None]],
@@ -604,10 +608,11 @@ class DesignProblem:
         S = len(self.blocks)
         out = [dict(scenario_limits[s]) if scenario_limits else {} for s in range(S)]
         for name, (lo, hi) in limits.items():
-            per_block = (not self._agg_rows) or name not in self.valued
-            if not per_block:
-                continue
-            if self.aggregate == "worst_case" and S > 1 and lo is not None and name in self.valued:
+            if self._agg_rows and name in self.aggregated:
+                continue  # a row of its own
+            if name not in self.aggregated and name in self.valued and S > 1:
+                raise ValueError(f"{name} has no aggregate; limit it per scenario")
+            if self.aggregate == "worst_case" and S > 1 and lo is not None:
                 raise ValueError(f"a lower limit on the worst case of {name} is not a "
                                  "constraint on each scenario")
             for s in range(S):
@@ -656,7 +661,7 @@ class DesignProblem:
         lbg.append(np.zeros(nties))
         ubg.append(np.zeros(nties))
         if self._agg_rows:
-            for n in self.valued:
+            for n in self.aggregated:
                 lo, hi = limits.get(n, (None, None))
                 lbg.append([-np.inf if lo is None else lo])
                 ubg.append([np.inf if hi is None else hi])
@@ -695,7 +700,7 @@ class DesignProblem:
     def aggregate_of(self, per_block: list[dict[str, float]]) -> dict[str, float]:
         """The aggregate ``A_i`` of each metric over the blocks (:class:`DesignProblem`)."""
         out = {}
-        for n in per_block[0]:
+        for n in self.aggregated:
             v = [per_block[s][n] / self.norms[s].get(n, 1.0) for s in range(len(per_block))]
             out[n] = (float(max(v)) if self.aggregate == "worst_case" and len(v) > 1
                       else float(np.dot(self.omega, v)))

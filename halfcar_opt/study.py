@@ -23,7 +23,7 @@ from .config import Config, validate
 from .integrate import Grid, Trajectory, make_grid
 from .metrics import metrics_from_samples, modal_analysis, objective_value, static_loads
 from .names import DESIGN_NAMES
-from .problem import DesignProblem, Solution
+from .problem import DesignProblem, ShootingBlock, Solution
 from .road import RoadInput, road_input
 from .vehicle import HalfCarModel, build_model
 
@@ -104,6 +104,9 @@ class Study:
         refinement of an optimum that missed ``tol`` builds its study so.
     step : StepReport, optional
         The report to carry on with such a ``dt`` (how the step came about).
+    model : HalfCarModel, optional
+        The model, already built (a load case: the study's own model with the laden
+        vehicle's numbers, :meth:`HalfCarModel.with_vehicle`).
 
     Raises
     ------
@@ -112,10 +115,10 @@ class Study:
     """
 
     def __init__(self, cfg: Config, threads: int | None = None, dt: float | None = None,
-                 step: StepReport | None = None) -> None:
+                 step: StepReport | None = None, model: HalfCarModel | None = None) -> None:
         cfg = validate(cfg)  # a Config made in Python is checked like a loaded file
         self.cfg, self.threads = cfg, threads
-        self.model: HalfCarModel = build_model(cfg.vehicle, cfg.model)
+        self.model: HalfCarModel = model or build_model(cfg.vehicle, cfg.model)
         self.road: RoadInput = road_input(cfg)
         T, p0 = cfg.scenario.T, design_vector(cfg.vehicle.design)
         self.ladder = Ladder(self.model, self.road, T)
@@ -160,6 +163,19 @@ class Study:
             names += list(self.cfg.pareto.objectives)
         return tuple(dict.fromkeys(names))
 
+    def block(self, metrics: tuple[str, ...]) -> ShootingBlock:
+        """This scenario's shooting block for ``metrics`` (scaled by a simulation of the
+        vehicle's own design)."""
+        if not self._box_checked:  # the optimiser may visit the whole box (start included)
+            self.warnings += check_step(
+                self.model, self.dt, float(self.grid.h.max()),
+                box_corners(self.cfg.optimize.bounds, DESIGN_NAMES),
+                "the design box (optimize.bounds)")
+            self._box_checked = True
+        p0 = design_vector(self.cfg.vehicle.design)
+        return ShootingBlock(self.model, self.grid, self.cfg.scenario.T, metrics,
+                             self.simulator.run(p0), p0, self.cfg.optimize.shooting_steps)
+
     def problem(self, extra_metrics: tuple[str, ...] = ()) -> DesignProblem:
         """The design NLP, built on first use and then reused.
 
@@ -168,18 +184,15 @@ class Study:
         problem has rebuilds it.
         """
         names = tuple(dict.fromkeys(self.used_metrics + tuple(extra_metrics)))
-        if not self._box_checked:  # the optimiser may visit the whole box (start included)
-            self.warnings += check_step(
-                self.model, self.dt, float(self.grid.h.max()),
-                box_corners(self.cfg.optimize.bounds, DESIGN_NAMES),
-                "the design box (optimize.bounds)")
-            self._box_checked = True
         if self._problem is None or not set(names) <= set(self._problem.metrics):
-            p0 = design_vector(self.cfg.vehicle.design)
-            self._problem = DesignProblem.single(
-                self.model, self.grid, self.cfg.scenario.T, names, self.simulator.run(p0), p0,
-                self.cfg.optimize.ipopt, self.cfg.optimize.shooting_steps, self.threads)
+            self._problem = DesignProblem([self.block(names)], self.cfg.optimize.ipopt,
+                                          self.threads)
         return self._problem
+
+    def initial_guess(self, prob: DesignProblem, design: dict[str, float]) -> np.ndarray:
+        """Lifted variables of ``prob`` from a simulation of ``design``."""
+        p = design_vector(design)
+        return prob.initial_guess(self.simulator.run(p), p)
 
     @property
     def limits(self) -> dict[str, tuple[float | None, float | None]]:
