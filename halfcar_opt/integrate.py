@@ -83,7 +83,27 @@ def grid_times(T: float, dt: float, kinks: np.ndarray) -> np.ndarray:
 
 def make_grid(road: RoadInput, T: float, dt: float) -> Grid:
     """Build the kink-aligned grid and its stage inputs for a scenario."""
-    t = grid_times(T, dt, road.kinks(T))
+    return grid_on(road, grid_times(T, dt, road.kinks(T)))
+
+
+def moved_grid(grid: Grid, road: RoadInput, old_kinks: np.ndarray, T: float) -> Grid:
+    """The grid of ``road`` with the topology of ``grid``: every node that was one of
+    ``old_kinks`` moves to the corresponding kink of ``road`` (same order), the others
+    stay. For a small change of the road (a speed, a height) this is the grid that
+    varies smoothly with it, whose derivative the sensitivities of an optimum need."""
+    new = road.kinks(T)
+    if len(new) != len(old_kinks):
+        raise ValueError("the change moves a kink out of the window")
+    t = grid.t.copy()
+    for a, b in zip(old_kinks, new, strict=True):
+        t[np.flatnonzero(t == a)] = b
+    if np.any(np.diff(t) <= 0):
+        raise ValueError("the change reorders the grid's nodes")
+    return grid_on(road, t)
+
+
+def grid_on(road: RoadInput, t: np.ndarray) -> Grid:
+    """The grid on nodes ``t`` (which hold every kink) with its stage inputs."""
     t0, t1 = t[:-1], t[1:]
     tm = (t0 + t1) / 2
     U = np.vstack([road.evaluate(t0, tm), road.evaluate(tm, tm), road.evaluate(t1, tm)])

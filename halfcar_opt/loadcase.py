@@ -53,6 +53,11 @@ class LoadCaseStudy:
         A validated config with a scenario list.
     threads : int, optional
         Threads for the NLP's function evaluations.
+    baseline : LoadCaseEvaluation, optional
+        The evaluation whose scenario metrics normalise the aggregates (default: the
+        vehicle's design in this config). A study of a perturbed config given the
+        original's baseline keeps the original objective (finite-difference checks of the
+        sensitivities do so).
 
     Raises
     ------
@@ -60,7 +65,8 @@ class LoadCaseStudy:
         A bad config, or a scenario whose step or horizon RK4 cannot take.
     """
 
-    def __init__(self, cfg: Config, threads: int | None = None) -> None:
+    def __init__(self, cfg: Config, threads: int | None = None,
+                 baseline: LoadCaseEvaluation | None = None) -> None:
         cfg = validate(cfg)
         if not cfg.scenarios:
             raise ValueError("a load-case study needs a config with scenarios")
@@ -76,7 +82,7 @@ class LoadCaseStudy:
                                             model=self.model.with_vehicle(sub.vehicle))
         self.names = list(self.studies)
         self._problem: DesignProblem | None = None
-        self._base: LoadCaseEvaluation | None = None
+        self._base: LoadCaseEvaluation | None = baseline
 
     # ---------------------------------------------------------------- what it uses
     @property

@@ -133,6 +133,8 @@ class Solution:
     scenario_metrics: list[dict[str, float]] = field(default_factory=list, repr=False)
     scenario_limits: list[dict[str, tuple[float | None, float | None]]] = field(
         default_factory=list, repr=False)
+    #: The bounds of the solve: ``lbx, ubx, lbg, ubg`` (for the sensitivities' active set).
+    bounds: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 
     @property
     def stats(self) -> dict[str, Any]:
@@ -296,16 +298,19 @@ class ShootingBlock:
         g, M = self.grid, self.steps
         live = np.flatnonzero(np.any(g.U != 0.0, axis=0))
         k0 = int(live[0]) if len(live) and not self.floors else 0
-        n = g.N - k0
-        K = -(-n // M)
-        pad = K * M - n
+        self.k0, self.K = k0, -(-(g.N - k0) // M)
+        self.U_chunks, self.H_chunks = self.chunks(g)
+        self.nodes = np.minimum(k0 + M * np.arange(self.K + 1), g.N)  # grid index of each node
+
+    def chunks(self, g: Grid) -> tuple[np.ndarray, np.ndarray]:
+        """A grid's stage inputs and steps by shooting interval (this block's layout):
+        ``U`` (column k: the inputs of the steps of interval k), ``H`` (their lengths)."""
+        M, k0 = self.steps, self.k0
+        pad = self.K * M - (g.N - k0)
         UV = np.vstack([g.U, g.V])  # per step: RK4 stage inputs, then interior-sample inputs
         U = np.hstack([UV[:, k0:], np.repeat(UV[:, -1:], pad, axis=1)])
         H = np.concatenate([g.h[k0:], np.zeros(pad)])
-        self.k0, self.K = k0, K
-        self.U_chunks = U.T.reshape(K, M * U.shape[0]).T  # column k: steps of interval k
-        self.H_chunks = H.reshape(K, M).T
-        self.nodes = np.minimum(k0 + M * np.arange(K + 1), g.N)  # grid index of each node
+        return U.T.reshape(self.K, M * U.shape[0]).T, H.reshape(self.K, M).T
 
     def _split(self, w: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
         """A node's blocks ``x, q, p, s`` in their units (the variables are scaled)."""
@@ -745,4 +750,4 @@ class DesignProblem:
             history={k: list(map(float, it.get(k, []))) for k in ("obj", "inf_pr", "inf_du")},
             w=w, lam_g=np.array(res["lam_g"]).ravel(), lam_x=np.array(res["lam_x"]).ravel(),
             rows_at=sum(len(b.full) for b in self.blocks), scenario_metrics=per_block,
-            scenario_limits=blim)
+            scenario_limits=blim, bounds={k: args[k] for k in ("lbx", "ubx", "lbg", "ubg")})

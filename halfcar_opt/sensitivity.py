@@ -1,0 +1,268 @@
+"""Sensitivity of an optimum to the vehicle's and the scenarios' numbers, and to its limits.
+
+At a regular optimum (strict complementarity, independent active constraints) the
+solution ``z*(theta)`` of the NLP is a smooth function of its data ``theta``, and its
+derivative solves the KKT system at the solution::
+
+    [ H    A^T ] [ dz/dtheta   ]     [ d(grad_z L)/dtheta ]
+    [ A    0   ] [ dlam/dtheta ] = - [ d(g_A)/dtheta      ]
+
+with ``H`` the Hessian of the Lagrangian ``L = f + lam^T g``, ``A`` the Jacobian of the
+active constraints (equalities, limits that hold with equality, active bounds fix their
+variables). The optimal objective moves by ``dJ/dtheta = dL/dtheta`` (envelope theorem).
+A limit ``b`` of an active row moves the solution by the same system with a unit right
+side in that row, and ``J`` by ``-lam``.
+
+The NLP depends on a number through its data: each block's vehicle numbers ``v``, stage
+inputs ``U`` and steps ``H``. Their derivatives with respect to a config number are
+central differences of the (smooth, cheap) data maps at a fixed grid topology: the nodes
+on kinks move with the kinks (:func:`~halfcar_opt.integrate.moved_grid`), so a speed
+change is a smooth change of the steps, not a regrid. Everything downstream of the data
+is CasADi's exact AD. The objective's normalisers (the vehicle's own metrics) are held
+fixed: ``J`` keeps its meaning while a number moves.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .config import Config, scenario_configs
+from .integrate import moved_grid
+from .names import DESIGN_NAMES, DESIGN_UNITS, METRICS
+from .problem import DesignProblem, Solution
+from .road import road_input
+from .vehicle import vehicle_numbers
+
+#: A multiplier above this (the NLP is scaled to O(1)) marks an active row or bound.
+ACTIVE_LAM = 1e-7
+#: Relative step of the central differences of the data maps.
+DATA_STEP = 1e-6
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A number of the config that the optimum depends on.
+
+    Attributes
+    ----------
+    name : str
+        Key path (``vehicle.mass``, ``scenarios.laden_25.road.speed``, ``payloads.full``).
+    unit : str
+        Its unit.
+    value : float
+        Its value in the config.
+    per : float
+        The change it is reported for (100 kg, 1 km/h ...), in ``unit``.
+    per_label : str
+        That change for people (``per +100 kg``).
+    """
+
+    name: str
+    unit: str
+    value: float
+    per: float
+    per_label: str
+
+
+def parameters(cfg: Config) -> list[Parameter]:
+    """The numbers whose effect on the optimum is reported: body mass, pitch inertia and
+    tyre stiffness, each payload's mass, and each scenario's speed, bump height and
+    pitch moment (where it has one)."""
+    v = cfg.vehicle
+    out = [Parameter("vehicle.mass", "kg", v.mass, 100.0, "per +100 kg"),
+           Parameter("vehicle.Iyy", "kg m^2", v.Iyy, 100.0, "per +100 kg m^2")]
+    if cfg.model == "tyre":
+        out.append(Parameter("vehicle.kt", "N/m", v.kt, 10000.0, "per +10 kN/m"))
+    for name, items in cfg.payloads.items():
+        if cfg.scenarios and any(sc.payload == name for sc in cfg.scenarios):
+            out.append(Parameter(f"payloads.{name}", "kg", sum(i.mass for i in items), 100.0,
+                                 "per +100 kg (all its masses in proportion)"))
+    roads = ([(f"scenarios.{sc.name}.", sc.road, sc.moment) for sc in cfg.scenarios]
+             if cfg.scenarios else [("", cfg.road, cfg.moment)])
+    for at, road, moment in roads:
+        out.append(Parameter(f"{at}road.speed", "m/s", road.speed, 1 / 3.6, "per +1 km/h"))
+        if road.kind.endswith("hump") or road.kind == "step":
+            out.append(Parameter(f"{at}road.height", "m", road.height, 0.01, "per +1 cm"))
+        if moment.M0 != 0:
+            out.append(Parameter(f"{at}moment.M0", "N m", moment.M0, 10.0, "per +10 N m"))
+    return out
+
+
+def perturbed(cfg: Config, name: str, delta: float) -> Config:
+    """``cfg`` with the number ``name`` (a :class:`Parameter` name) changed by ``delta``."""
+    rep = dataclasses.replace
+    parts = name.split(".")
+    if parts[0] == "vehicle":
+        return rep(cfg, vehicle=rep(cfg.vehicle, **{parts[1]: getattr(cfg.vehicle, parts[1])
+                                                     + delta}))
+    if parts[0] == "payloads":
+        items = cfg.payloads[parts[1]]
+        scale = 1 + delta / sum(i.mass for i in items)
+        return rep(cfg, payloads={**cfg.payloads, parts[1]: tuple(rep(i, mass=i.mass * scale)
+                                                                   for i in items)})
+
+    def moved(obj: Any, key: str) -> Any:
+        return rep(obj, **{key: getattr(obj, key) + delta})
+
+    if parts[0] == "scenarios":
+        scs = []
+        for sc in cfg.scenarios:
+            if sc.name == parts[1]:
+                sc = rep(sc, **{parts[2]: moved(getattr(sc, parts[2]), parts[3])})
+            scs.append(sc)
+        return rep(cfg, scenarios=tuple(scs))
+    return rep(cfg, **{parts[0]: moved(getattr(cfg, parts[0]), parts[1])})
+
+
+def _block_data(prob: DesignProblem, cfgs: list[Config], base: list[Config]) -> list[tuple]:
+    """Each block's ``(U, H, v)`` for the scenario configs ``cfgs``, on the topology of
+    the blocks' grids (built for ``base``)."""
+    out = []
+    for b, c, c0 in zip(prob.blocks, cfgs, base, strict=True):
+        T = c0.scenario.T
+        g = moved_grid(b.grid, road_input(c), road_input(c0).kinks(T), T)
+        U, H = b.chunks(g)
+        out.append((U, H, vehicle_numbers(c.vehicle)))
+    return out
+
+
+def _scenario_cfgs(cfg: Config) -> list[Config]:
+    return [c for _, c in scenario_configs(cfg)] if cfg.scenarios else [cfg]
+
+
+def data_derivatives(prob: DesignProblem, cfg: Config, params: list[Parameter]
+                     ) -> list[list[tuple]]:
+    """Per parameter, per block: ``(dU, dH, dv)`` per unit of the parameter."""
+    base = _scenario_cfgs(cfg)
+    out = []
+    for par in params:
+        eps = DATA_STEP * max(abs(par.value), par.per)
+        up = _block_data(prob, _scenario_cfgs(perturbed(cfg, par.name, eps)), base)
+        dn = _block_data(prob, _scenario_cfgs(perturbed(cfg, par.name, -eps)), base)
+        out.append([tuple((a - b) / (2 * eps) for a, b in zip(u, d, strict=True))
+                    for u, d in zip(up, dn, strict=True)])
+    return out
+
+
+def _active(lam: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    return (lo == hi) | (np.abs(lam) > ACTIVE_LAM)
+
+
+def _limit_rows(prob: DesignProblem, sol: Solution) -> list[tuple[int, str, str, float]]:
+    """The active metric limits: ``(row of g, label, metric, bound)``, one scenario's or
+    an aggregate's."""
+    rows, at = [], 0
+    multi = len(prob.blocks) > 1
+    for s, b in enumerate(prob.blocks):
+        at += b.n_int
+        for j, n in enumerate(b.valued):
+            lo, hi = sol.scenario_limits[s].get(n, (None, None))
+            lam = sol.lam_g[at + j]
+            bound = hi if lam > 0 else lo
+            if abs(lam) > ACTIVE_LAM and bound is not None:
+                label = f"{b.name}: {n}" if multi else n
+                rows.append((at + j, label, n, float(bound)))
+        at += len(b.valued)
+    return rows
+
+
+def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict[str, float],
+                  f_norm: dict[str, float], params: list[Parameter] | None = None
+                  ) -> dict[str, Any]:
+    """The derivatives of the optimal design and of ``J`` with respect to the config's
+    numbers and to each active limit, from the KKT system at ``sol``.
+
+    Parameters
+    ----------
+    prob : DesignProblem
+        The problem ``sol`` solves (the study's, as last rebuilt).
+    sol : Solution
+        A successful solve.
+    cfg : Config
+        The study's config (the scenarios' numbers come from it).
+    weights, f_norm : dict
+        The objective ``sol`` minimised (its normalisers are held fixed).
+    params : list of Parameter, optional
+        Default :func:`parameters`.
+
+    Returns
+    -------
+    dict
+        ``parameters``: per number its value, unit, the change reported, and the change of
+        each design variable and of ``J`` for it; ``limits``: the same per active limit
+        (per 1 % of the limit); ``kkt``: the system's size and its residual.
+    """
+    params = parameters(cfg) if params is None else params
+    nth = len(params)
+    dd = data_derivatives(prob, cfg, params)
+    th = ca.MX.sym("theta", nth)
+    data = []
+    for s, b in enumerate(prob.blocks):
+        U0, H0, v0 = b.data()
+        dU = ca.horzcat(*(ca.vec(ca.DM(dd[j][s][0])) for j in range(nth)))
+        dH = ca.horzcat(*(ca.vec(ca.DM(dd[j][s][1])) for j in range(nth)))
+        dv = ca.horzcat(*(ca.DM(dd[j][s][2]) for j in range(nth)))
+        data.append((U0 + ca.reshape(ca.mtimes(dU, th), U0.shape),
+                     H0 + ca.reshape(ca.mtimes(dH, th), H0.shape), v0 + ca.mtimes(dv, th)))
+    ex = prob.expressions(data)
+    x, c, f, g = ex["x"], ex["p"], ex["f"], ex["g"]
+    lam = ca.MX.sym("lam", g.numel())
+    L = f + ca.dot(lam, g)
+    gradL = ca.gradient(L, x)
+    fun = ca.Function("kkt_parts", [x, c, th, lam],
+                      [ca.jacobian(gradL, x), ca.jacobian(g, x), ca.jacobian(gradL, th),
+                       ca.jacobian(g, th), ca.gradient(L, th)])
+    cval = prob.coefficients(weights, f_norm).ravel(order="F")
+    Hs, A, B, Gt, dL = fun(sol.w, cval, np.zeros(nth), sol.lam_g)
+    lbx, ubx, lbg, ubg = (sol.bounds[k] for k in ("lbx", "ubx", "lbg", "ubg"))
+    act_g = np.flatnonzero(_active(sol.lam_g, lbg, ubg))
+    fixed = _active(sol.lam_x, lbx, ubx)
+    free = np.flatnonzero(~fixed)
+    n, m = len(free), len(act_g)
+    Hf = Hs[free.tolist(), free.tolist()]
+    Af = A[act_g.tolist(), free.tolist()]
+    K = ca.blockcat([[Hf, Af.T], [Af, ca.DM(m, m)]])
+    limit_rows = _limit_rows(prob, sol)
+    # right sides: the parameters, then a unit change of each active limit's bound
+    R = ca.vertcat(-B[free.tolist(), :], -Gt[act_g.tolist(), :])
+    E = ca.DM(n + m, len(limit_rows))
+    pos = {int(r): i for i, r in enumerate(act_g)}
+    for k, (row, *_rest) in enumerate(limit_rows):
+        E[n + pos[row], k] = 1.0
+    rhs = ca.horzcat(R, E)
+    sol_kkt = ca.solve(K, rhs, "qr")  # sparse QR: stable on the indefinite KKT matrix
+    # relative residual of each right side (the columns' units differ: kg, m/s, N m ...)
+    res = np.abs(np.array(ca.mtimes(K, sol_kkt) - rhs))
+    size = np.maximum(np.abs(np.array(rhs)).max(0), 1e-300)
+    resid = res.max(0) / size
+    dz = np.zeros((prob.n_var, rhs.shape[1]))
+    dz[free] = np.array(sol_kkt[:n, :])
+    b0 = prob.blocks[0]
+    dp = dz[b0.layout.p] * b0.p_ref[:, None]  # design per unit of each right side
+    dJ = np.array(dL).ravel()
+    out_p = []
+    for j, par in enumerate(params):
+        out_p.append({"name": par.name, "unit": par.unit, "value": par.value, "per": par.per,
+                      "per_label": par.per_label,
+                      "design": {k: float(dp[i, j] * par.per) for i, k in enumerate(DESIGN_NAMES)},
+                      "J": float(dJ[j] * par.per)})
+    out_l = []
+    for k, (row, label, metric, bound) in enumerate(limit_rows):
+        per = 0.01 * abs(bound) if bound else 1.0
+        out_l.append({"name": label, "metric": metric, "unit": METRICS[metric].unit,
+                      "value": bound, "per": per, "per_label": "per +1 % of the limit",
+                      "design": {kk: float(dp[i, nth + k] * per)
+                                 for i, kk in enumerate(DESIGN_NAMES)},
+                      "J": float(-sol.lam_g[row] * per)})
+    return {"parameters": out_p, "limits": out_l, "design_units": DESIGN_UNITS,
+            "normalisers_held": True,
+            "kkt": {"free_variables": n, "active_rows": m,
+                    "relative_residual": float(resid.max()) if resid.size else 0.0,
+                    "relative_residual_of": dict(zip(
+                        [p.name for p in params] + [r[1] for r in limit_rows],
+                        map(float, resid), strict=True))}}
