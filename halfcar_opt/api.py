@@ -24,13 +24,15 @@ from typing import Any
 import numpy as np
 
 from .config import Config, ConfigError, ParetoConfig, load_config, validate
+from .loadcase import LoadCaseEvaluation, LoadCaseStudy, make_study
 from .names import DESIGN_NAMES, DESIGN_UNITS, METRICS
 from .pareto import ParetoFront, make_front
 from .problem import Solution
+from .sensitivity import sensitivities
 from .study import Evaluation, Study
 
-__all__ = ["ConfigError", "Optimization", "ParetoRun", "Simulation", "load_config",
-           "optimize", "pareto", "simulate"]
+__all__ = ["ConfigError", "LoadCaseOptimization", "Optimization", "ParetoRun", "Simulation",
+           "load_config", "optimize", "pareto", "simulate"]
 
 
 @dataclass(frozen=True)
@@ -120,6 +122,49 @@ class Optimization:
     active: list[str]
     violated: list[str]
     solution: Solution = field(repr=False)
+    sensitivity: dict | None = field(default=None, repr=False)
+
+
+@dataclass(frozen=True)
+class LoadCaseOptimization:
+    """The optimum of a load-case study: one design for every scenario.
+
+    Attributes
+    ----------
+    design_baseline, design : dict
+        The vehicle's design and the returned design (per corner).
+    baseline, optimum : dict of str to Simulation
+        Each scenario's forward simulation of the two designs.
+    aggregate_baseline, aggregate : dict
+        The aggregate of each metric over the scenarios (``optimize.aggregate``; each
+        scenario's value over the vehicle's own there, so the baseline's are 1).
+    J_baseline, J : float
+        The objective of each.
+    success, status, active, violated, solution
+        As in :class:`Optimization`; the active and violated limits name their scenario.
+    sensitivity : dict
+        The derivatives of the optimal design and of ``J`` with respect to the vehicle's
+        and the scenarios' numbers and the active limits
+        (:func:`halfcar_opt.sensitivity.sensitivities`); ``None`` after a failed solve.
+    study : LoadCaseStudy
+        The study (its scenarios' studies, the NLP).
+    """
+
+    design_baseline: dict[str, float]
+    design: dict[str, float]
+    baseline: dict[str, Simulation] = field(repr=False)
+    optimum: dict[str, Simulation] = field(repr=False)
+    aggregate_baseline: dict[str, float] = field(repr=False)
+    aggregate: dict[str, float] = field(repr=False)
+    J_baseline: float
+    J: float
+    success: bool
+    status: str
+    active: list[str]
+    violated: list[str]
+    solution: Solution = field(repr=False)
+    sensitivity: dict | None = field(repr=False)
+    study: LoadCaseStudy = field(repr=False, compare=False)
 
 
 @dataclass(frozen=True)
@@ -137,8 +182,9 @@ class ParetoRun:
         Every solve (anchors, sweep points): id, status, design, metrics, limits.
     front : ParetoFront
         Hypervolume, reference point, utopia, nadir, knee.
-    baseline : Simulation
-        The vehicle's own design.
+    baseline : Simulation or LoadCaseEvaluation
+        The vehicle's own design (over load cases: its evaluation in every scenario,
+        whose aggregates are the front's axes).
     wall_s : float
         Wall time of the sweep (s).
     """
@@ -148,7 +194,7 @@ class ParetoRun:
     F: np.ndarray = field(repr=False)
     records: list[dict] = field(repr=False)
     front: ParetoFront = field(repr=False)
-    baseline: Simulation
+    baseline: Simulation | LoadCaseEvaluation
     wall_s: float
     utopia: dict[str, float]
     nadir: dict[str, float]
@@ -193,8 +239,9 @@ def _simulation(study: Study, ev: Evaluation) -> Simulation:
 
 
 def simulate(cfg: Config | str | Path, design: dict[str, float] | None = None,
-             study: Study | None = None) -> Simulation:
-    """Simulate a design (default: the vehicle's own) over the config's scenario.
+             study: Study | None = None) -> Simulation | dict[str, Simulation]:
+    """Simulate a design (default: the vehicle's own) over the config's scenario; over
+    each of its load cases (``{name: Simulation}``) if it lists scenarios.
 
     Parameters
     ----------
@@ -205,8 +252,12 @@ def simulate(cfg: Config | str | Path, design: dict[str, float] | None = None,
     study : Study, optional
         A study of ``cfg`` already built (to reuse its model and grid).
     """
-    study = study or Study(_as_config(cfg))
+    study = study or make_study(_as_config(cfg))
     design = design_of(study.cfg, design)
+    if isinstance(study, LoadCaseStudy):
+        study.check(design, "simulated design")
+        ev = study.evaluate(design)
+        return {n: _simulation(st, ev.scenarios[n]) for n, st in study.studies.items()}
     study.check(design, "simulated design")
     return _simulation(study, study.evaluate(design))
 
@@ -223,7 +274,8 @@ def violations(study: Study, metrics: dict[str, float]) -> list[str]:
     return out
 
 
-def optimize(cfg: Config | str | Path, study: Study | None = None) -> Optimization:
+def optimize(cfg: Config | str | Path, study: Study | LoadCaseStudy | None = None,
+             sensitivity: bool = True) -> Optimization | LoadCaseOptimization:
     """Solve the config's design problem with IPOPT and re-simulate the result.
 
     The objective, limits, bounds and start come from ``cfg.optimize``. A failed solve
@@ -232,8 +284,15 @@ def optimize(cfg: Config | str | Path, study: Study | None = None) -> Optimizati
     misses ``scenario.tol`` halves the step and solves again from the coarse optimum
     (at most :data:`MAX_REFINEMENTS` times). ``Optimization.baseline.study.step`` says
     what was done and how accurate every metric is.
+
+    A config with ``scenarios:`` is solved over all its load cases at once and returns a
+    :class:`LoadCaseOptimization`. With ``sensitivity`` (default) the optimum's
+    derivatives with respect to the config's numbers and its active limits come too.
     """
-    study = study or Study(_as_config(cfg))
+    if study is None:
+        study = make_study(_as_config(cfg))
+    if isinstance(study, LoadCaseStudy):
+        return optimize_loadcases(study, sensitivity)
     base = study.evaluate(study.cfg.vehicle.design)
     sol = study.optimize(base)
     step = study.check(sol.design, "optimum")
@@ -244,21 +303,49 @@ def optimize(cfg: Config | str | Path, study: Study | None = None) -> Optimizati
         base = study.evaluate(study.cfg.vehicle.design)
         sol = study.optimize(base, start=sol.design)  # warm: from the coarse optimum
         step = study.check(sol.design, "optimum")
-    return optimization(study, base, sol)
+    sens = (sensitivities(study.problem(), sol, study.cfg, study.cfg.optimize.weights,
+                          base.metrics) if sensitivity and sol.success else None)
+    return optimization(study, base, sol, sens)
+
+
+def optimize_loadcases(study: LoadCaseStudy, sensitivity: bool = True) -> LoadCaseOptimization:
+    """Solve a load-case study's joint problem and re-simulate the result in every
+    scenario (the optimum is checked on half of each scenario's step)."""
+    base = study.baseline()
+    sol = study.optimize(base)
+    study.check(sol.design, "optimum")
+    opt = study.evaluate(sol.design)
+    viol = [f"{n}: {v}" for n, st in study.studies.items()
+            for v in violations(st, opt.scenarios[n].metrics)]
+    sens = (sensitivities(study.problem(), sol, study.cfg, study.cfg.optimize.weights,
+                          base.metrics) if sensitivity and sol.success else None)
+    per = {n: e.metrics for n, e in base.scenarios.items()}
+    return LoadCaseOptimization(
+        design_baseline=base.design, design=opt.design,
+        baseline={n: _simulation(st, base.scenarios[n]) for n, st in study.studies.items()},
+        optimum={n: _simulation(st, opt.scenarios[n]) for n, st in study.studies.items()},
+        aggregate_baseline=base.metrics, aggregate=opt.metrics,
+        J_baseline=study.objective(base.metrics, base.metrics, scenarios=per),
+        J=study.objective(opt.metrics, base.metrics,
+                          scenarios={n: e.metrics for n, e in opt.scenarios.items()}),
+        success=sol.success, status=sol.status, active=sol.active, violated=viol,
+        solution=sol, sensitivity=sens, study=study)
 
 
 #: Grid halvings :func:`optimize` may make after an optimum fails the accuracy check.
 MAX_REFINEMENTS = 3
 
 
-def optimization(study: Study, base: Evaluation, sol: Solution) -> Optimization:
+def optimization(study: Study, base: Evaluation, sol: Solution,
+                 sensitivity: dict | None = None) -> Optimization:
     """Package a solve: re-simulate its design (the forward simulator is the judge)."""
     opt = study.evaluate(sol.design)
     return Optimization(
         baseline=_simulation(study, base), optimum=_simulation(study, opt),
         J_baseline=study.objective(base.metrics, base.metrics),
         J=study.objective(opt.metrics, base.metrics), success=sol.success, status=sol.status,
-        active=sol.active, violated=violations(study, opt.metrics), solution=sol)
+        active=sol.active, violated=violations(study, opt.metrics), solution=sol,
+        sensitivity=sensitivity)
 
 
 def with_default_sweep(cfg: Config) -> Config:
@@ -292,10 +379,14 @@ def pareto(cfg: Config | str | Path, journal: str | Path | None = None, *, worke
     cfg = with_default_sweep(_as_config(cfg))
     if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
         raise ConfigError("workers", f"must be an integer >= 1, got {workers!r}")
-    study = study if study is not None and study.cfg.pareto == cfg.pareto else Study(cfg)
+    study = (study if study is not None and study.cfg.pareto == cfg.pareto
+             else make_study(cfg))
     base = study.evaluate(cfg.vehicle.design)
-    # every worker solves on the study's grid: its step is given, not chosen again
-    fixed = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, dt=study.dt))
+    fixed = cfg
+    if isinstance(study, Study):
+        # every worker solves on the study's grid: its step is given, not chosen again
+        fixed = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario,
+                                                                      dt=study.dt))
     SweepContext.prime(study, base, fixed)
     t0 = time.perf_counter()
     place = (contextlib.nullcontext(str(Path(journal).parent)) if journal is not None
@@ -308,5 +399,6 @@ def pareto(cfg: Config | str | Path, journal: str | Path | None = None, *, worke
     front = make_front(res.records, obj, np.array([res.utopia[k] for k in obj]),
                        np.array([res.nadir[k] for k in obj]), ref)
     return ParetoRun(objectives=obj, X=front.X, F=front.F, records=res.records, front=front,
-                     baseline=_simulation(study, base), wall_s=time.perf_counter() - t0,
+                     baseline=(_simulation(study, base) if isinstance(study, Study)
+                               else base), wall_s=time.perf_counter() - t0,
                      utopia=res.utopia, nadir=res.nadir, anchors=res.anchors)

@@ -125,21 +125,26 @@ def metric_table(columns: dict[str, dict[str, float]], names: tuple[str, ...],
 def simulate(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1) -> int:
     """``halfcar-opt simulate``: the vehicle's own design -> ``<output>/<name>-simulate/``."""
     dest = destination(cfg, out, "simulate")
-    sim = api.simulate(cfg)
-    _warn(sim.warnings)
+    sims = api.simulate(cfg)
+    sims = sims if isinstance(sims, dict) else {"baseline": sims}  # load cases: one each
+    for sim in sims.values():
+        _warn(sim.warnings)
     meta = _meta(cfg, "simulate")
 
     def fill(d: Path) -> None:
-        (d / "baseline").mkdir()
         figures: list[plots.Job] = []
-        write_evaluation(d / "baseline", sim, meta, csv_every, "baseline", figures)
+        for n, sim in sims.items():
+            (d / n).mkdir()
+            write_evaluation(d / n, sim, meta, csv_every, "baseline", figures)
         plots.render(figures)
 
     write_bundle(dest, fill, meta)
-    _say(quiet, f"{cfg.name}: {cfg.model} model, {sim.study.grid.N} RK4 steps")
-    _say(quiet, accuracy_line(sim.accuracy))
-    _say(quiet, metric_table({"baseline": {**sim.design, **sim.metrics}},
-                             DESIGN_NAMES + REPORTED))
+    for n, sim in sims.items():
+        _say(quiet, f"{cfg.name}{'' if n == 'baseline' else ', load case ' + n}: {cfg.model} "
+             f"model, {sim.study.grid.N} RK4 steps")
+        _say(quiet, accuracy_line(sim.accuracy))
+        _say(quiet, metric_table({"baseline": {**sim.design, **sim.metrics}},
+                                 DESIGN_NAMES + REPORTED))
     _say(quiet, f"wrote {dest}")
     return 0
 
@@ -232,7 +237,12 @@ def _sweep(cfg: Config, dest: Path, study: Study, quiet: bool, workers: int | No
 def run(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
         workers: int | None = None, dask: str | None = None, resume: bool = False) -> int:
     """``halfcar-opt CONFIG``: baseline, optimum, re-simulation, and the sweep if the
-    config has a ``pareto:`` section -> ``<output>/<name>/``."""
+    config has a ``pareto:`` section -> ``<output>/<name>/``; over its load cases if it
+    lists scenarios (:mod:`halfcar_opt.loadcase_bundle`)."""
+    if cfg.scenarios:
+        from . import loadcase_bundle
+
+        return loadcase_bundle.run(cfg, out, quiet, csv_every, workers, dask, resume)
     dest = destination(cfg, out, "run")
     study = Study(cfg)
     _say(quiet, f"{cfg.name}: {cfg.model} model, {study.grid.N} RK4 steps of "
@@ -280,7 +290,7 @@ def _point_row(rec: dict, objectives: tuple[str, ...], on_front: bool) -> dict:
     row = {"id": rec["id"], "kind": rec["kind"], "status": rec["status"],
            "success": rec["success"], "on_front": on_front, "iterations": rec["iterations"],
            "time_s": rec["time_s"], "warm_start": rec["warm"], **rec["design"],
-           **{k: rec["metrics"][k] for k in METRICS}}
+           **{k: rec["metrics"][k] for k in METRICS if k in rec["metrics"]}}
     for k in objectives:
         row[f"eps_{k}"] = rec["limits"].get(k, "")
         row[f"w_{k}"] = rec["weights"].get(k, 0.0)
@@ -299,8 +309,11 @@ def write_pareto(folder: Path, cfg: Config, prun: api.ParetoRun, journal: Path,
     by_id = {r["id"]: r for r in prun.records}
     kid = front.ids[front.knee] if front.knee >= 0 else None
     base = prun.baseline.metrics
+    labels = ([plots.aggregate_axis(k, cfg.optimize.aggregate) for k in obj]
+              if cfg.scenarios else [plots.metric_axis(k) for k in obj])
     write_json(folder / "pareto.json", {
         "objectives": list(obj), "method": cfg.pareto.method,
+        "axes": labels if cfg.scenarios else None,
         "front": {"ids": front.ids, "X": front.X, "F": front.F,
                   "designs": [by_id[i]["design"] for i in front.ids]},
         "anchors": {a: {"design": by_id[a]["design"],
@@ -320,12 +333,12 @@ def write_pareto(folder: Path, cfg: Config, prun: api.ParetoRun, journal: Path,
     for a, b in pairs(obj):
         i, j = obj.index(a), obj.index(b)
         figures.append((plots.pareto_pair, (F_all, front.F, obj, i, j, bF, front.knee,
-                                            cfg.name), folder / f"front_{a}_{b}.png"))
+                                            cfg.name, labels), folder / f"front_{a}_{b}.png"))
     if len(obj) == 3:
-        figures.append((plots.pareto_parallel, (front.F, obj, bF, front.knee, cfg.name),
-                        folder / "front_parallel.png"))
+        figures.append((plots.pareto_parallel, (front.F, obj, bF, front.knee, cfg.name,
+                                                labels), folder / "front_parallel.png"))
     figures.append((plots.pareto_designs, (front.X, front.F, obj[0], front.knee,
-                                           cfg.optimize.bounds, cfg.name),
+                                           cfg.optimize.bounds, cfg.name, labels[0]),
                     folder / "front_designs.png"))
 
 

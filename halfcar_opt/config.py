@@ -474,6 +474,12 @@ def config_from_dict(data: Any, base: Path | None = None, name: str = "study",
     if cfg.pareto is not None:
         _validate_pareto(cfg.pareto)
     _choice(opt.aggregate, AGGREGATES, "optimize.aggregate")
+    if (cfg.scenarios and cfg.pareto is not None and cfg.pareto.method == "weighted_sum"
+            and opt.aggregate == "worst_case"):
+        # a weighted sum of worst cases is not the worst case of the weighted sum the NLP
+        # minimises: such points would not lie on the front of the aggregates
+        raise ConfigError("pareto.method", "weighted_sum does not combine with "
+                          "optimize.aggregate: worst_case; use epsilon")
     scenarios = _validate_scenarios(cfg, base, opt.constraints, merge=not resolved)
     return replace(cfg, road=road, optimize=opt, scenarios=scenarios)
 

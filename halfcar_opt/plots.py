@@ -244,10 +244,23 @@ def convergence(history: dict[str, Sequence[float]], title: str = "") -> Figure:
     return fig
 
 
+def _labels(names: Sequence[str], labels: Sequence[str] | None) -> list[str]:
+    return list(labels) if labels is not None else [metric_axis(n) for n in names]
+
+
+def aggregate_axis(name: str, aggregate: str) -> str:
+    """Axis label of a metric's aggregate over load cases (dimensionless)."""
+    how = "worst case" if aggregate == "worst_case" else "weighted mean"
+    return f"{METRICS[name].label} {name}, {how} over load cases [x vehicle's own]"
+
+
 def pareto_pair(F_all: np.ndarray, F_front: np.ndarray, names: Sequence[str], i: int, j: int,
-                baseline: np.ndarray, knee: int, title: str = "") -> Figure:
+                baseline: np.ndarray, knee: int, title: str = "",
+                labels: Sequence[str] | None = None) -> Figure:
     """One pair of objectives: the front (coloured by the third objective, if any), the
-    solved points off the front, the vehicle's design and the knee."""
+    solved points off the front, the vehicle's design and the knee. ``labels`` replace
+    the metrics' axis labels (aggregates over load cases)."""
+    axis = _labels(names, labels)
     fig = Figure(figsize=(6.4, 5.0), layout="constrained")
     ax = fig.subplots()
     third = [k for k in range(len(names)) if k not in (i, j)]
@@ -260,7 +273,7 @@ def pareto_pair(F_all: np.ndarray, F_front: np.ndarray, names: Sequence[str], i:
         k = third[0]
         sc = ax.scatter(F_front[:, i], F_front[:, j], c=F_front[:, k], cmap="viridis", s=30,
                         zorder=3, label="Pareto front")
-        fig.colorbar(sc, ax=ax, label=metric_axis(names[k]))
+        fig.colorbar(sc, ax=ax, label=axis[k])
         note = (f"colour: {names[k]}; a point that looks beaten here is better in {names[k]}")
     else:
         order = np.argsort(F_front[:, i])
@@ -271,8 +284,8 @@ def pareto_pair(F_all: np.ndarray, F_front: np.ndarray, names: Sequence[str], i:
     if knee >= 0:
         ax.plot(F_front[knee, i], F_front[knee, j], "*", color="C3", ms=16, zorder=4,
                 label="knee (balanced design)")
-    ax.set_xlabel(metric_axis(names[i]))
-    ax.set_ylabel(metric_axis(names[j]))
+    ax.set_xlabel(axis[i])
+    ax.set_ylabel(axis[j])
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(f"Trade-off {names[i]} vs {names[j]}" + (f" ({title})" if title else "")
@@ -281,7 +294,7 @@ def pareto_pair(F_all: np.ndarray, F_front: np.ndarray, names: Sequence[str], i:
 
 
 def pareto_parallel(F_front: np.ndarray, names: Sequence[str], baseline: np.ndarray, knee: int,
-                    title: str = "") -> Figure:
+                    title: str = "", labels: Sequence[str] | None = None) -> Figure:
     """Parallel coordinates of the front: each objective scaled to [0, 1] over the front
     (0 best), one line per design; the vehicle's design and the knee stand out."""
     fig = Figure(figsize=(7, 4.6), layout="constrained")
@@ -295,8 +308,9 @@ def pareto_parallel(F_front: np.ndarray, names: Sequence[str], baseline: np.ndar
     if knee >= 0:
         ax.plot(x, (F_front[knee] - lo) / span, "*-", color="C3", ms=12, lw=2,
                 label="knee (balanced design)")
-    ax.set_xticks(x, [f"{metric_axis(n)}\n{lo[k]:.4g} .. {hi[k]:.4g}"
-                      for k, n in enumerate(names)], fontsize=8)
+    axis = _labels(names, labels)
+    ax.set_xticks(x, [f"{axis[k]}\n{lo[k]:.4g} .. {hi[k]:.4g}"
+                      for k in range(len(names))], fontsize=8)
     ax.set_ylabel("scaled over the front: 0 best, 1 worst [-]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
@@ -306,7 +320,8 @@ def pareto_parallel(F_front: np.ndarray, names: Sequence[str], baseline: np.ndar
 
 
 def pareto_designs(X: np.ndarray, F: np.ndarray, name: str, knee: int,
-                   bounds: dict[str, tuple[float, float]], title: str = "") -> Figure:
+                   bounds: dict[str, tuple[float, float]], title: str = "",
+                   label: str | None = None) -> Figure:
     """How each design variable moves along the front (against the first objective), with
     the design box's bounds drawn."""
     fig = Figure(figsize=(8, 6.2), layout="constrained")
@@ -326,7 +341,63 @@ def pareto_designs(X: np.ndarray, F: np.ndarray, name: str, knee: int,
         ax.legend(fontsize=7)
         ax.ticklabel_format(axis="y", useOffset=False, style="plain")
     for ax in axes[-1]:
-        ax.set_xlabel(metric_axis(name))
+        ax.set_xlabel(label or metric_axis(name))
     fig.suptitle("Design along the front (per corner)" + (f"\n{title}" if title else ""),
                  fontsize=10)
+    return fig
+
+
+def scenario_bars(values: dict[str, dict[str, dict[str, float]]], names: Sequence[str],
+                  limits: dict[str, dict[str, tuple[float | None, float | None]]],
+                  title: str = "") -> Figure:
+    """Each metric in each load case, at the baseline and at the optimum, in the
+    metric's unit; each scenario's limits drawn on its bars.
+
+    ``values[design][scenario][metric]`` with ``design`` in ``baseline, optimum``;
+    ``limits[scenario][metric] = (min, max)``.
+    """
+    scen = list(values["baseline"])
+    fig = Figure(figsize=(8, 2.3 * len(names) + 1.0), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(len(names), 1, sharex=True))
+    x = np.arange(len(scen))
+    for ax, n in zip(axes, names, strict=True):
+        for off, design in ((-0.2, "baseline"), (0.2, "optimum")):
+            ax.bar(x + off, [values[design][s][n] for s in scen], 0.38,
+                   color=STYLE[design]["color"], label=design)
+        drawn = False
+        for i, s in enumerate(scen):
+            for bound in limits.get(s, {}).get(n, (None, None)):
+                if bound is not None:
+                    ax.hlines(bound, i - 0.45, i + 0.45, label=None if drawn else "limit",
+                              **LIMIT)
+                    drawn = True
+        ax.set_ylabel(f"{n} [{METRICS[n].unit}]")
+        ax.set_title(METRICS[n].description, fontsize=8, loc="left")
+        ax.grid(alpha=0.3, axis="y")
+        ax.legend(fontsize=7, loc="upper right")
+    axes[-1].set_xticks(x, scen, rotation=15, fontsize=8)
+    fig.suptitle("Metrics per load case, baseline vs optimum" + (f"\n{title}" if title else ""),
+                 fontsize=10)
+    return fig
+
+
+def sensitivity_bars(entries: Sequence[dict], title: str = "") -> Figure:
+    """How far each number (and each active limit) moves the optimal design: one panel
+    per design variable, one bar per number, for the change stated in its label
+    (``vehicle.mass per +100 kg``)."""
+    fig = Figure(figsize=(9, 1.6 + 0.32 * len(entries) * 2), layout="constrained")
+    axes = fig.subplots(2, 2, sharey=True)
+    y = np.arange(len(entries))
+    labels = [f"{e['name']} {e['per_label']}" for e in entries]
+    colours = ["C0" if e.get("metric") is None else "C1" for e in entries]
+    for ax, k in zip(axes.ravel(), DESIGN_NAMES, strict=True):
+        ax.barh(y, [e["design"][k] for e in entries], color=colours)
+        ax.axvline(0.0, color="k", lw=0.8)
+        ax.set_xlabel(f"change of optimal {k} [{DESIGN_UNITS[k]}]")
+        ax.grid(alpha=0.3, axis="x")
+    for ax in axes[:, 0]:
+        ax.set_yticks(y, labels, fontsize=7)
+    axes[0, 0].invert_yaxis()
+    fig.suptitle("Sensitivity of the optimum (KKT system; blue: vehicle and road numbers, "
+                 "orange: active limits)" + (f"\n{title}" if title else ""), fontsize=9)
     return fig

@@ -25,6 +25,7 @@ import numpy as np
 from .config import Config, ConfigError, config_to_dict
 from .errors import SweepError
 from .interrupt import worker_init
+from .loadcase import make_study
 from .metrics import objective_value
 from .pareto import PointSpec, anchor_specs, sweep_specs, utopia_nadir
 from .study import Evaluation, Study, design_vector
@@ -52,7 +53,7 @@ class SweepContext:
         """The context of ``cfg`` in this process, built on first use."""
         key = config_key(cfg)
         if key not in cls._built:
-            st = Study(cfg, threads=threads)
+            st = make_study(cfg, threads=threads)
             base = st.evaluate(cfg.vehicle.design)
             st.problem(tuple(cfg.pareto.objectives) if cfg.pareto else ())
             cls._built[key] = cls(st, base)
@@ -89,8 +90,7 @@ def solve_point(cfg: Config, spec: PointSpec, ranges: dict[str, float], warm: An
     if isinstance(warm, tuple):
         w0, *lam = warm
     else:
-        p = design_vector(warm or cfg.vehicle.design)
-        w0 = prob.initial_guess(st.simulator.run(p), p)
+        w0 = st.initial_guess(prob, warm or cfg.vehicle.design)
     t0 = time.perf_counter()
     sol = st.solve(prob, weights=spec.weights, f_norm=ranges, limits=limits,
                    bounds=cfg.optimize.bounds, w0=w0, lam_g0=lam[0], lam_x0=lam[1])
@@ -346,7 +346,7 @@ def run_sweep(cfg: Config, journal_path: Path, *, workers: int = 1, dask: str | 
         anchors = anchor_specs(objectives)
         # anchors are normalised by the vehicle's own metrics; the sweep by the front's range
         base = SweepContext.of(cfg, threads).base if isinstance(ex, SerialExecutor) else None
-        f0 = base.metrics if base is not None else Study(cfg).metrics(
+        f0 = base.metrics if base is not None else make_study(cfg).metrics(
             design_vector(cfg.vehicle.design))
         norm0 = {k: f0[k] for k in objectives}
         payload = _drive(ex, cfg, anchors, norm0, {}, journal, threads, prog, "anchors")

@@ -1,0 +1,213 @@
+"""The bundle of a load-case study (``halfcar-opt CONFIG`` on a config with scenarios).
+
+``<output>/<name>/`` holds:
+
+* ``summary.json``: the aggregate objective at the baseline and the optimum, each
+  scenario's metrics at both (``scenarios: {name: {baseline, optimum}}``), the active
+  limits by scenario, the solver's statistics, each scenario's step and estimated error,
+  and the sensitivities of the optimum;
+* ``scenarios.csv``: one row per scenario and design (its payload, mass, CG, speed and
+  every metric), the table to read first;
+* ``sensitivity.csv`` and ``sensitivity.png``: how far each number and each active limit
+  moves the optimal design and ``J``;
+* ``scenarios.png``: the metrics per scenario, baseline against optimum, limits drawn;
+* ``optimum.yaml``, ``convergence.png``;
+* one folder per scenario with both runs' time series and the comparison figures;
+* ``pareto/`` when the config sweeps (the axes are the aggregates).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from . import api, plots
+from .app import (
+    REPORTED,
+    _d_limit,
+    _meta,
+    _say,
+    _say_front,
+    _sweep,
+    _warn,
+    accuracy_line,
+    destination,
+    hump_window,
+    metric_table,
+    write_pareto,
+)
+from .config import Config
+from .loadcase import LoadCaseStudy
+from .names import DESIGN_NAMES, METRICS
+from .results import write_bundle, write_json, write_table, write_timeseries, write_yaml
+
+#: The metrics drawn per scenario (the default objective, the travel and the tyre's floor).
+DRAWN = ("a_rms", "l_rms", "d_max", "min_tyre_load")
+
+
+def _scenario_rows(o: api.LoadCaseOptimization) -> list[dict]:
+    rows = []
+    for spec in o.study.specs:
+        st = o.study.studies[spec.name]
+        v = st.cfg.vehicle
+        for design, sims in (("baseline", o.baseline), ("optimum", o.optimum)):
+            sim = sims[spec.name]
+            rows.append({"scenario": spec.name, "design": design,
+                         "payload": spec.payload or "", "mass_kg": v.mass, "Lf_m": v.Lf,
+                         "Lr_m": v.Lr, "Iyy_kgm2": v.Iyy, "speed_kmh": spec.road.speed * 3.6,
+                         "road": spec.road.kind, "weight": float(o.study.weights[
+                             o.study.names.index(spec.name)]),
+                         **sim.design, **{k: sim.metrics[k] for k in METRICS}})
+    return rows
+
+
+def _sensitivity_rows(sens: dict) -> list[dict]:
+    rows = []
+    for kind in ("parameters", "limits"):
+        for e in sens[kind]:
+            rows.append({"kind": kind[:-1], "name": e["name"], "value": e["value"],
+                         "unit": e["unit"], "change": e["per_label"], "per": e["per"],
+                         **{f"d{k}": e["design"][k] for k in DESIGN_NAMES}, "dJ": e["J"]})
+    return rows
+
+
+def summary(o: api.LoadCaseOptimization, meta: dict) -> dict:
+    """``summary.json`` of a load-case study."""
+    study, sol = o.study, o.solution
+    prob = study.problem()
+    key = "optimum" if o.success else "last_iterate"
+    scen = {}
+    for spec, b in zip(study.specs, prob.blocks, strict=True):
+        st = study.studies[spec.name]
+        scen[spec.name] = {
+            "payload": spec.payload, "weight": float(study.weights[study.names.index(
+                spec.name)]), "vehicle": {k: getattr(st.cfg.vehicle, k)
+                                          for k in ("mass", "Iyy", "Lf", "Lr")},
+            "road": {"kind": spec.road.kind, "speed": spec.road.speed,
+                     "height": spec.road.height}, "moment": {"M0": spec.moment.M0,
+                                                             "t_on": spec.moment.t_on},
+            "T": spec.T, "limits": {k: (v.min, v.max) for k, v in spec.constraints.items()},
+            "baseline": {"metrics": o.baseline[spec.name].metrics,
+                         "static": o.baseline[spec.name].static},
+            key: {"metrics": o.optimum[spec.name].metrics},
+            "accuracy": o.optimum[spec.name].accuracy,
+            "grid": {"rk4_steps": st.grid.N, "dt": st.dt, "shooting_intervals": b.K,
+                     "intervals_with_peak_rows": len(b.full)}}
+    return {
+        "result": "optimal" if o.success else f"failed: {o.status}",
+        "aggregate": study.cfg.optimize.aggregate,
+        "baseline": {"design": o.design_baseline, "J": o.J_baseline,
+                     "aggregate": o.aggregate_baseline},
+        key: {"design": o.design, "J": o.J, "aggregate": o.aggregate},
+        "scenarios": scen,
+        "active": o.active, "violated": o.violated,
+        "solver": {**sol.stats, "J_nlp": sol.J, "variables": prob.n_var,
+                   "constraints": prob.n_con, "blocks": len(prob.blocks)},
+        "sensitivity": o.sensitivity,
+        "warnings": study.warnings,
+        "problem": {"weights": study.cfg.optimize.weights,
+                    "normalised_by": "each metric by the vehicle's own value in each scenario",
+                    "bounds": study.cfg.optimize.bounds},
+        **meta}
+
+
+def write(folder: Path, o: api.LoadCaseOptimization, meta: dict, csv_every: int,
+          figures: list[plots.Job]) -> None:
+    """The load-case bundle's files; its figures join ``figures``."""
+    study, name = o.study, o.study.cfg.name
+    write_json(folder / "summary.json", summary(o, meta))
+    write_table(folder / "scenarios.csv", _scenario_rows(o))
+    state = "optimum" if o.success else f"LAST ITERATE of a FAILED solve ({o.status})"
+    write_yaml(folder / "optimum.yaml", {"vehicle": o.design},
+               header=f"# {name}: {state} over {len(study.names)} load cases, halfcar-opt "
+               f"{meta['version']}.\n# Per-corner springs (N/m) and dampers (N s/m); merge "
+               "into a config's vehicle:.")
+    values = {d: {n: sims[n].metrics for n in study.names}
+              for d, sims in (("baseline", o.baseline), ("optimum", o.optimum))}
+    limits = {spec.name: {k: (v.min, v.max) for k, v in spec.constraints.items()}
+              for spec in study.specs}
+    figures.append((plots.scenario_bars, (values, DRAWN, limits, name),
+                    folder / "scenarios.png"))
+    if o.sensitivity is not None:
+        write_table(folder / "sensitivity.csv", _sensitivity_rows(o.sensitivity))
+        entries = o.sensitivity["parameters"] + o.sensitivity["limits"]
+        figures.append((plots.sensitivity_bars, (entries, f"{name}: optimum "
+                                                 f"{plots.design_label(o.design)}"),
+                        folder / "sensitivity.png"))
+    if o.solution.history["obj"]:
+        figures.append((plots.convergence, (o.solution.history, f"{name}: {o.status}"),
+                        folder / "convergence.png"))
+    label = "optimum" if o.success else "last iterate"
+    for n, st in study.studies.items():
+        sub = folder / n
+        sub.mkdir()
+        base, opt = o.baseline[n], o.optimum[n]
+        write_timeseries(sub / "timeseries_baseline.csv", st.thin(base.columns, csv_every))
+        write_timeseries(sub / "timeseries_optimum.csv", st.thin(opt.columns, csv_every))
+        runs = {"baseline": base.columns, "optimum": opt.columns}
+        title = (f"{name}, load case {n}: baseline {plots.design_label(base.design)}\n"
+                 f"{label} {plots.design_label(opt.design)}")
+        d_lim, static = _d_limit(st), st.model.static_tyre_load
+        figures += [
+            (plots.body_acceleration, (runs, title), sub / "compare_body_acceleration.png"),
+            (plots.wheel_forces, (runs, static, title), sub / "compare_wheel_forces.png"),
+            (plots.deflections, (runs, d_lim, title), sub / "compare_deflections.png")]
+        win = hump_window(st)
+        if win is not None:
+            figures += [(plots.zoomed, (plots.wheel_forces, *win, runs, static, title),
+                         sub / "compare_wheel_forces_zoom.png"),
+                        (plots.zoomed, (plots.deflections, *win, runs, d_lim, title),
+                         sub / "compare_deflections_zoom.png")]
+
+
+def run(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
+        workers: int | None = None, dask: str | None = None, resume: bool = False) -> int:
+    """``halfcar-opt CONFIG`` for a config with scenarios -> ``<output>/<name>/``."""
+    dest = destination(cfg, out, "run")
+    study = LoadCaseStudy(cfg)
+    steps = ", ".join(f"{n} {st.grid.N} x {st.dt * 1e3:g} ms" for n, st in study.studies.items())
+    _say(quiet, f"{cfg.name}: {cfg.model} model, {len(study.names)} load cases ({steps}); "
+         f"optimising {', '.join(DESIGN_NAMES)} for the {cfg.optimize.aggregate} ...")
+    o = api.optimize(cfg, study=study)
+    _warn(study.warnings)
+    meta = _meta(cfg, "run")
+    swept = None
+    if cfg.pareto is not None and o.success:
+        swept = _sweep(cfg, dest, study, quiet, workers, dask, resume)
+
+    def fill(d: Path) -> None:
+        figures: list[plots.Job] = []
+        write(d, o, meta, csv_every, figures)
+        if swept is not None:
+            (d / "pareto").mkdir()
+            write_pareto(d / "pareto", cfg, swept[0], swept[1], meta, figures)
+        plots.render(figures)
+
+    write_bundle(dest, fill, meta)
+    if swept is not None:
+        swept[1].unlink(missing_ok=True)  # the bundle holds its copy
+    label = "optimum" if o.success else "last iterate"
+    for n in study.names:
+        cols = {"baseline": {**o.design_baseline, **o.baseline[n].metrics},
+                label: {**o.design, **o.optimum[n].metrics}}
+        _say(quiet, f"--- load case {n}")
+        _say(quiet, metric_table(cols, (*DESIGN_NAMES, *REPORTED), change=True))
+        _say(quiet, accuracy_line(o.optimum[n].accuracy))
+    sol = o.solution
+    _say(quiet, f"J ({cfg.optimize.aggregate}): {o.J_baseline:.6g} -> {o.J:.6g}")
+    _say(quiet, f"IPOPT: {sol.status}, {sol.iterations} iterations, build {sol.build_s:.1f} s, "
+         f"solve {sol.solve_s:.1f} s; active: {', '.join(sol.active) or 'none'}")
+    if o.sensitivity is not None:
+        top = max(o.sensitivity["parameters"],
+                  key=lambda e: max(abs(v) / o.design[k] for k, v in e["design"].items()))
+        moved = ", ".join(f"{k} {v:+.4g}" for k, v in top["design"].items())
+        _say(quiet, f"moves the optimum most: {top['name']} {top['per_label']}: {moved}")
+    if swept is not None:
+        _say_front(quiet, swept[0])
+    _say(quiet, f"wrote {dest}")
+    if not o.success:
+        print(f"halfcar-opt: optimisation failed: IPOPT status {o.status}"
+              + (f"; last iterate violates {'; '.join(o.violated)}" if o.violated else ""),
+              file=sys.stderr)
+        return 1
+    return 0
