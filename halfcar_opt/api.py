@@ -303,9 +303,22 @@ def optimize(cfg: Config | str | Path, study: Study | LoadCaseStudy | None = Non
         base = study.evaluate(study.cfg.vehicle.design)
         sol = study.optimize(base, start=sol.design)  # warm: from the coarse optimum
         step = study.check(sol.design, "optimum")
-    sens = (sensitivities(study.problem(), sol, study.cfg, study.cfg.optimize.weights,
-                          base.metrics) if sensitivity and sol.success else None)
+    sens = _sensitivity(study, sol, base.metrics) if sensitivity and sol.success else None
     return optimization(study, base, sol, sens)
+
+
+def _sensitivity(study: Study | LoadCaseStudy, sol: Solution, f_norm: dict[str, float]
+                 ) -> dict | None:
+    """The optimum's sensitivities, or ``None`` with a warning where the KKT system at
+    the solution is singular (a degenerate active set: the optimum is not a smooth
+    function of the numbers there)."""
+    try:
+        return sensitivities(study.problem(), sol, study.cfg, study.cfg.optimize.weights,
+                             f_norm)
+    except RuntimeError as exc:
+        study.warn(f"no sensitivities: the KKT system at the optimum is singular "
+                              f"({str(exc).splitlines()[-1][:80]})")
+        return None
 
 
 def optimize_loadcases(study: LoadCaseStudy, sensitivity: bool = True) -> LoadCaseOptimization:
@@ -317,8 +330,7 @@ def optimize_loadcases(study: LoadCaseStudy, sensitivity: bool = True) -> LoadCa
     opt = study.evaluate(sol.design)
     viol = [f"{n}: {v}" for n, st in study.studies.items()
             for v in violations(st, opt.scenarios[n].metrics)]
-    sens = (sensitivities(study.problem(), sol, study.cfg, study.cfg.optimize.weights,
-                          base.metrics) if sensitivity and sol.success else None)
+    sens = _sensitivity(study, sol, base.metrics) if sensitivity and sol.success else None
     per = {n: e.metrics for n, e in base.scenarios.items()}
     return LoadCaseOptimization(
         design_baseline=base.design, design=opt.design,

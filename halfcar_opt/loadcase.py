@@ -83,12 +83,18 @@ class LoadCaseStudy:
         self.names = list(self.studies)
         self._problem: DesignProblem | None = None
         self._base: LoadCaseEvaluation | None = baseline
+        self._warnings: list[str] = []
 
     # ---------------------------------------------------------------- what it uses
     @property
     def warnings(self) -> list[str]:
-        """Every scenario's physics warnings, each prefixed with its name."""
-        return [f"{n}: {w}" for n, st in self.studies.items() for w in st.warnings]
+        """The study's warnings and every scenario's, each prefixed with its name."""
+        return self._warnings + [f"{n}: {w}" for n, st in self.studies.items()
+                                 for w in st.warnings]
+
+    def warn(self, message: str) -> None:
+        """Record a warning about the study as a whole."""
+        self._warnings.append(message)
 
     @property
     def step(self) -> dict[str, StepReport]:

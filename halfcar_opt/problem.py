@@ -133,7 +133,8 @@ class Solution:
     scenario_metrics: list[dict[str, float]] = field(default_factory=list, repr=False)
     scenario_limits: list[dict[str, tuple[float | None, float | None]]] = field(
         default_factory=list, repr=False)
-    #: The bounds of the solve: ``lbx, ubx, lbg, ubg`` (for the sensitivities' active set).
+    #: The bounds of the solve: ``lbx, ubx, lbg, ubg``, and the rows ``g`` at the returned
+    #: iterate (for the sensitivities' active set).
     bounds: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 
     @property
@@ -750,4 +751,5 @@ class DesignProblem:
             history={k: list(map(float, it.get(k, []))) for k in ("obj", "inf_pr", "inf_du")},
             w=w, lam_g=np.array(res["lam_g"]).ravel(), lam_x=np.array(res["lam_x"]).ravel(),
             rows_at=sum(len(b.full) for b in self.blocks), scenario_metrics=per_block,
-            scenario_limits=blim, bounds={k: args[k] for k in ("lbx", "ubx", "lbg", "ubg")})
+            scenario_limits=blim, bounds={**{k: args[k] for k in ("lbx", "ubx", "lbg", "ubg")},
+                                          "g": np.array(res["g"]).ravel()})

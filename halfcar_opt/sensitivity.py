@@ -38,7 +38,9 @@ from .problem import DesignProblem, Solution
 from .road import road_input
 from .vehicle import vehicle_numbers
 
-#: A multiplier above this (the NLP is scaled to O(1)) marks an active row or bound.
+#: A limit row is taken as active where its multiplier exceeds this (the NLP is scaled to
+#: O(1)) and its slack; an interior point method leaves ``lam * slack ~ mu`` on every row,
+#: so the ratio, not the multiplier alone, tells an active row from a near one.
 ACTIVE_LAM = 1e-7
 #: Relative step of the central differences of the data maps.
 DATA_STEP = 1e-6
@@ -149,14 +151,25 @@ def data_derivatives(prob: DesignProblem, cfg: Config, params: list[Parameter]
     return out
 
 
-def _active(lam: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    return (lo == hi) | (np.abs(lam) > ACTIVE_LAM)
+def _active(lam: np.ndarray, val: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Equalities, and the inequalities whose multiplier is both above
+    :data:`ACTIVE_LAM` and larger than its slack (strict complementarity)."""
+    with np.errstate(invalid="ignore"):
+        slack = np.where(lam > 0, hi - val, val - lo)
+    return (lo == hi) | ((np.abs(lam) > ACTIVE_LAM) & (np.abs(lam) > np.abs(slack)))
 
 
-def _limit_rows(prob: DesignProblem, sol: Solution) -> list[tuple[int, str, str, float]]:
-    """The active metric limits: ``(row of g, label, metric, bound)``, one scenario's or
-    an aggregate's."""
-    rows, at = [], 0
+def _limit_rows(prob: DesignProblem, sol: Solution
+                ) -> list[tuple[int, str, str, float, list[int]]]:
+    """The active metric limits: ``(row of g, label, metric, bound, rows)``.
+
+    A limit on a design metric (a static deflection) of scenarios with the same vehicle
+    numbers is one function of the one design, so its rows are duplicates (the KKT
+    matrix would be singular): they form one limit, kept as its first row, labelled with
+    every scenario; ``rows`` lists them all (their multipliers add up).
+    """
+    groups: dict[tuple, list] = {}
+    at = 0
     multi = len(prob.blocks) > 1
     for s, b in enumerate(prob.blocks):
         at += b.n_int
@@ -164,11 +177,20 @@ def _limit_rows(prob: DesignProblem, sol: Solution) -> list[tuple[int, str, str,
             lo, hi = sol.scenario_limits[s].get(n, (None, None))
             lam = sol.lam_g[at + j]
             bound = hi if lam > 0 else lo
-            if abs(lam) > ACTIVE_LAM and bound is not None:
-                label = f"{b.name}: {n}" if multi else n
-                rows.append((at + j, label, n, float(bound)))
+            g = sol.bounds["g"][at + j]
+            if (bound is not None and abs(lam) > ACTIVE_LAM
+                    and abs(lam) > abs(g - bound)):
+                same = (tuple(b.model.numbers) if METRICS[n].kind == "design" else s)
+                key = (n, float(bound), same)
+                groups.setdefault(key, [n, float(bound), [], []])
+                groups[key][2].append(b.name)
+                groups[key][3].append(at + j)
         at += len(b.valued)
-    return rows
+    out = []
+    for n, bound, names, rows in groups.values():
+        label = f"{', '.join(names)}: {n}" if multi else n
+        out.append((rows[0], label, n, bound, rows))
+    return out
 
 
 def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict[str, float],
@@ -220,14 +242,17 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
     cval = prob.coefficients(weights, f_norm).ravel(order="F")
     Hs, A, B, Gt, dL = fun(sol.w, cval, np.zeros(nth), sol.lam_g)
     lbx, ubx, lbg, ubg = (sol.bounds[k] for k in ("lbx", "ubx", "lbg", "ubg"))
-    act_g = np.flatnonzero(_active(sol.lam_g, lbg, ubg))
-    fixed = _active(sol.lam_x, lbx, ubx)
+    limit_rows = _limit_rows(prob, sol)
+    act = _active(sol.lam_g, sol.bounds["g"], lbg, ubg)
+    for *_, rows in limit_rows:
+        act[rows[1:]] = False  # duplicates of the group's first row
+    act_g = np.flatnonzero(act)
+    fixed = _active(sol.lam_x, sol.w, lbx, ubx)
     free = np.flatnonzero(~fixed)
     n, m = len(free), len(act_g)
     Hf = Hs[free.tolist(), free.tolist()]
     Af = A[act_g.tolist(), free.tolist()]
     K = ca.blockcat([[Hf, Af.T], [Af, ca.DM(m, m)]])
-    limit_rows = _limit_rows(prob, sol)
     # right sides: the parameters, then a unit change of each active limit's bound
     R = ca.vertcat(-B[free.tolist(), :], -Gt[act_g.tolist(), :])
     E = ca.DM(n + m, len(limit_rows))
@@ -252,13 +277,13 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
                       "design": {k: float(dp[i, j] * par.per) for i, k in enumerate(DESIGN_NAMES)},
                       "J": float(dJ[j] * par.per)})
     out_l = []
-    for k, (row, label, metric, bound) in enumerate(limit_rows):
+    for k, (_row, label, metric, bound, rows) in enumerate(limit_rows):
         per = 0.01 * abs(bound) if bound else 1.0
         out_l.append({"name": label, "metric": metric, "unit": METRICS[metric].unit,
                       "value": bound, "per": per, "per_label": "per +1 % of the limit",
                       "design": {kk: float(dp[i, nth + k] * per)
                                  for i, kk in enumerate(DESIGN_NAMES)},
-                      "J": float(-sol.lam_g[row] * per)})
+                      "J": float(-sol.lam_g[rows].sum() * per)})
     return {"parameters": out_p, "limits": out_l, "design_units": DESIGN_UNITS,
             "normalisers_held": True,
             "kkt": {"free_variables": n, "active_rows": m,

@@ -146,6 +146,10 @@ class Study:
         self._problem: DesignProblem | None = None
         self._box_checked = auto  # an automatic step is stable over the whole box
 
+    def warn(self, message: str) -> None:
+        """Record a warning about the study."""
+        self.warnings.append(message)
+
     def check(self, design: dict[str, float], label: str) -> StepReport:
         """Estimate the discretisation error of every metric at ``design`` (a run at half
         the step) and record it in :attr:`step` as checked at ``label``."""

@@ -1,0 +1,86 @@
+# Toyota Avalon XLE 2015, 4-DOF model: ONE suspension for how the car is used. A driver
+# alone and the car fully laden, over the road hump at three speeds, pulling away. The
+# wheel and tyre data are the ASSUMPTIONS of configs/avalon.yaml (the paper gives none).
+name: avalon_loadcases
+model: tyre
+
+vehicle:                  # curb vehicle (sprung body without occupants)
+  mass: 1570.0            # kg
+  Iyy: 2730.0             # kg m^2
+  Lf: 1.23                # m, CG to front axle
+  Lr: 1.65                # m, CG to rear axle (wheelbase 2.88 m)
+  Kf: 36400.0             # N/m per corner
+  Kr: 27300.0
+  Cf: 3250.0              # N s/m per corner
+  Cr: 2600.0
+  muf: 45.0               # kg per corner, ASSUMED
+  mur: 40.0
+  kt: 200000.0            # N/m per tyre, ASSUMED
+  ct: 0.0
+
+# Point masses at their seats, x ahead of the curb CG (ASSUMED, typical of a mid-size
+# sedan: front hip points 1.35 m behind the front axle, rear bench 2.25 m, the boot's
+# load 0.4 m behind the rear axle; 75 kg per occupant, 80 kg of luggage). Fully laden is
+# 455 kg, about the Avalon's rated payload.
+payloads:
+  driver:
+    - {name: driver, mass: 75.0, x: -0.12}
+  laden:
+    - {name: driver, mass: 75.0, x: -0.12}
+    - {name: front passenger, mass: 75.0, x: -0.12}
+    - {name: rear passengers (3), mass: 225.0, x: -1.02}
+    - {name: luggage, mass: 80.0, x: -2.07}
+
+road:                     # the hump of the single-event study; each case sets its speed
+  kind: circular_hump
+  length: 0.9             # m chord
+  height: 0.1             # m
+  speed: 4.166666666666667
+  t_start: 6.0            # s
+
+moment:                   # pulling away, every case
+  M0: 133.0               # N m, nose down
+  t_on: 3.0               # s
+
+scenario:
+  T: 10.0
+  dt: auto
+  tol: 1.0e-4
+
+# Each case's weight in the weighted-sum aggregate: the driver alone is the usual use.
+scenarios:
+  - name: driver_10kmh
+    payload: driver
+    weight: 2.0
+    road: {speed: 2.7777777777777777}
+  - name: driver_15kmh
+    payload: driver
+    weight: 2.0
+    road: {speed: 4.166666666666667}
+  - name: driver_25kmh
+    payload: driver
+    weight: 1.0
+    road: {speed: 6.944444444444445}
+  - name: laden_15kmh
+    payload: laden
+    weight: 1.0
+    road: {speed: 4.166666666666667}
+    constraints: {d_max: {max: 0.10}}            # the bump stop, at full load
+  - name: laden_25kmh
+    payload: laden
+    weight: 1.0
+    road: {speed: 6.944444444444445}
+    constraints: {d_max: {max: 0.10}}
+
+optimize:
+  aggregate: weighted_sum
+  weights: {a_rms: 0.3333333333333333, l_rms: 0.3333333333333333, d_max: 0.3333333333333333}
+  bounds:
+    Kf: [15000.0, 80000.0]
+    Kr: [15000.0, 80000.0]
+    Cf: [500.0, 8000.0]
+    Cr: [500.0, 8000.0]
+  constraints:            # on every case; the bump stop only where stated above
+    d_max: null
+    static_defl_f: {max: 0.15}
+    static_defl_r: {max: 0.15}
