@@ -20,7 +20,14 @@ from .config import Config, ScenarioSpec, scenario_configs, validate
 from .metrics import objective_value
 from .names import METRICS
 from .problem import DesignProblem, Solution
-from .study import Evaluation, Study, design_dict, design_vector, screened_solve
+from .study import (
+    Evaluation,
+    Study,
+    design_dict,
+    design_vector,
+    screened_solve,
+    static_start,
+)
 from .vehicle import HalfCarModel, build_model
 
 
@@ -231,7 +238,10 @@ class LoadCaseStudy:
         o = self.cfg.optimize
         weights = o.weights if weights is None else weights
         limits = self.limits if limits is None else limits
-        start = start or o.start or self.cfg.vehicle.design
+        start = start or o.start or static_start(self.cfg.vehicle.design, [
+            (st.model.sprung_weight, lim) for st, lim in zip(self.studies.values(),
+                                                            self.scenario_limits, strict=True)],
+            o.bounds)
         prob = self.problem(tuple(weights) + tuple(limits))
         base = baseline or self.baseline()
         return self.solve(prob, weights=weights, f_norm=base.metrics, limits=limits,

@@ -17,9 +17,11 @@ The NLP depends on a number through its data: each block's vehicle numbers ``v``
 inputs ``U`` and steps ``H``. Their derivatives with respect to a config number are
 central differences of the (smooth, cheap) data maps at a fixed grid topology: the nodes
 on kinks move with the kinks (:func:`~halfcar_opt.integrate.moved_grid`), so a speed
-change is a smooth change of the steps, not a regrid. Everything downstream of the data
-is CasADi's exact AD. The objective's normalisers (the vehicle's own metrics) are held
-fixed: ``J`` keeps its meaning while a number moves.
+change is a smooth change of the steps, not a regrid. The NLP's gradient, rows and
+Lagrangian along each such direction are central differences too (relative step 1e-6:
+their error is ~1e-9, far below what the tests ask); ``H`` and ``A`` are the solver's
+exact ones. The objective's normalisers (the vehicle's own metrics) are held fixed:
+``J`` keeps its meaning while a number moves.
 """
 
 from __future__ import annotations
@@ -235,12 +237,24 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
     x, c, f, g = ex["x"], ex["p"], ex["f"], ex["g"]
     lam = ca.MX.sym("lam", g.numel())
     L = f + ca.dot(lam, g)
-    gradL = ca.gradient(L, x)
-    fun = ca.Function("kkt_parts", [x, c, th, lam],
-                      [ca.jacobian(gradL, x), ca.jacobian(g, x), ca.jacobian(gradL, th),
-                       ca.jacobian(g, th), ca.gradient(L, th)])
+    # along each number's direction of the data, the change of the gradient, the rows and
+    # L: central differences of these exact functions (they are smooth in the data; a
+    # symbolic Jacobian in the data would cost as much as building the NLP again)
+    fun = ca.Function("kkt_data", [x, c, th, lam], [ca.gradient(L, x), g, L])
     cval = prob.coefficients(weights, f_norm).ravel(order="F")
-    Hs, A, B, Gt, dL = fun(sol.w, cval, np.zeros(nth), sol.lam_g)
+    B, Gt, dL = np.zeros((prob.n_var, nth)), np.zeros((g.numel(), nth)), np.zeros(nth)
+    for j, par in enumerate(params):
+        e = np.zeros(nth)
+        e[j] = DATA_STEP * max(abs(par.value), par.per)
+        up, dn = fun(sol.w, cval, e, sol.lam_g), fun(sol.w, cval, -e, sol.lam_g)
+        dgrad, drows, dlag = ((np.array(a).ravel() - np.array(b).ravel()) / (2 * e[j])
+                              for a, b in zip(up, dn, strict=True))
+        B[:, j], Gt[:, j], dL[j] = dgrad, drows, dlag[0]
+    B, Gt = ca.DM(B), ca.DM(Gt)
+    # the Hessian and the Jacobian at the solution: the solver's own (built for IPOPT)
+    triu = prob.solver.get_function("nlp_hess_l")(sol.w, cval, 1.0, sol.lam_g)
+    Hs = triu + triu.T - ca.diag(ca.diag(triu))
+    A = prob.solver.get_function("nlp_jac_g")(sol.w, cval)[1]
     lbx, ubx, lbg, ubg = (sol.bounds[k] for k in ("lbx", "ubx", "lbg", "ubg"))
     limit_rows = _limit_rows(prob, sol)
     act = _active(sol.lam_g, sol.bounds["g"], lbg, ubg)
@@ -269,7 +283,7 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
     dz[free] = np.array(sol_kkt[:n, :])
     b0 = prob.blocks[0]
     dp = dz[b0.layout.p] * b0.p_ref[:, None]  # design per unit of each right side
-    dJ = np.array(dL).ravel()
+    dJ = dL
     out_p = []
     for j, par in enumerate(params):
         out_p.append({"name": par.name, "unit": par.unit, "value": par.value, "per": par.per,

@@ -66,6 +66,29 @@ class Evaluation:
     trajectory: Trajectory
 
 
+#: How far inside a static-deflection limit :func:`static_start` puts a spring.
+START_MARGIN = 1e-3
+
+
+def static_start(design: dict[str, float], cases: list[tuple[tuple[float, float], dict]],
+                 bounds: dict[str, tuple[float, float]]) -> dict[str, float]:
+    """``design`` with each spring stiffened just enough that its static deflection
+    ``W / (2 K)`` meets every case's ``static_defl_*`` limit (clipped to the bounds).
+
+    ``cases`` holds each scenario's sprung axle weights and its limits. A start that
+    breaks a limit which depends on the design alone makes IPOPT's first iterations
+    wander (a laden car's rear spring: 44 iterations instead of 17); projecting it onto
+    those limits costs nothing and changes no optimum.
+    """
+    out = dict(design)
+    for (Wf, Wr), limits in cases:
+        for k, W, name in (("Kf", Wf, "static_defl_f"), ("Kr", Wr, "static_defl_r")):
+            hi = limits.get(name, (None, None))[1]
+            if hi is not None and hi > 0:
+                out[k] = max(out[k], W / (2 * hi) * (1 + START_MARGIN))
+    return {k: float(np.clip(v, *bounds[k])) for k, v in out.items()}
+
+
 def screened_solve(prob: DesignProblem, simulators: list, kw: dict
                    ) -> tuple[DesignProblem, Solution]:
     """``prob.solve(**kw)``, then the forward simulation of the result in every block
@@ -220,7 +243,8 @@ class Study:
         o = self.cfg.optimize
         weights = o.weights if weights is None else weights
         limits = self.limits if limits is None else limits
-        start = start or o.start or self.cfg.vehicle.design
+        start = start or o.start or static_start(self.cfg.vehicle.design, [
+            (self.model.sprung_weight, limits)], o.bounds)
         prob = self.problem(tuple(weights) + tuple(limits))
         p = design_vector(start)
         w0 = prob.initial_guess(self.simulator.run(p), p)
