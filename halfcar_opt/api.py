@@ -323,10 +323,23 @@ def _sensitivity(study: Study | LoadCaseStudy, sol: Solution, f_norm: dict[str, 
 
 def optimize_loadcases(study: LoadCaseStudy, sensitivity: bool = True) -> LoadCaseOptimization:
     """Solve a load-case study's joint problem and re-simulate the result in every
-    scenario (the optimum is checked on half of each scenario's step)."""
+    scenario. The optimum is checked on half of each scenario's step; a scenario with
+    ``dt: auto`` whose check misses ``tol`` gets half the step and the joint problem is
+    solved again from the optimum (at most :data:`MAX_REFINEMENTS` times)."""
     base = study.baseline()
     sol = study.optimize(base)
-    study.check(sol.design, "optimum")
+    for _ in range(MAX_REFINEMENTS):
+        reports = study.check(sol.design, "optimum")
+        coarse = {n: r for n, r in reports.items()
+                  if r.auto and sol.success and r.worst > r.tol}
+        if not coarse:
+            break
+        steps = {**reports, **{n: dataclasses.replace(r, dt=r.dt / 2,
+                                                      refinements=r.refinements + 1)
+                               for n, r in coarse.items()}}
+        study = LoadCaseStudy(study.cfg, study.threads, steps=steps)
+        base = study.baseline()
+        sol = study.optimize(base, start=sol.design)  # warm: from the coarse optimum
     opt = study.evaluate(sol.design)
     viol = [f"{n}: {v}" for n, st in study.studies.items()
             for v in violations(st, opt.scenarios[n].metrics)]

@@ -65,6 +65,9 @@ class LoadCaseStudy:
         vehicle's design in this config). A study of a perturbed config given the
         original's baseline keeps the original objective (finite-difference checks of the
         sensitivities do so).
+    steps : dict of str to StepReport, optional
+        Scenarios whose RK4 step is given (a refinement after the optimum's check), with
+        the report to carry on.
 
     Raises
     ------
@@ -73,7 +76,8 @@ class LoadCaseStudy:
     """
 
     def __init__(self, cfg: Config, threads: int | None = None,
-                 baseline: LoadCaseEvaluation | None = None) -> None:
+                 baseline: LoadCaseEvaluation | None = None,
+                 steps: dict[str, StepReport] | None = None) -> None:
         cfg = validate(cfg)
         if not cfg.scenarios:
             raise ValueError("a load-case study needs a config with scenarios")
@@ -83,10 +87,13 @@ class LoadCaseStudy:
         self.specs: list[ScenarioSpec] = []
         #: ``{name: Study}`` of every scenario, in config order.
         self.studies: dict[str, Study] = {}
+        steps = steps or {}
         for spec, sub in scenario_configs(cfg):
             self.specs.append(spec)
-            self.studies[spec.name] = Study(sub, threads,
-                                            model=self.model.with_vehicle(sub.vehicle))
+            given = steps.get(spec.name)
+            self.studies[spec.name] = Study(
+                sub, threads, dt=None if given is None else given.dt, step=given,
+                model=self.model.with_vehicle(sub.vehicle))
         self.names = list(self.studies)
         self._problem: DesignProblem | None = None
         self._base: LoadCaseEvaluation | None = baseline

@@ -313,20 +313,38 @@ class ShootingBlock:
         H = np.concatenate([g.h[k0:], np.zeros(pad)])
         return U.T.reshape(self.K, M * U.shape[0]).T, H.reshape(self.K, M).T
 
-    def _split(self, w: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
-        """A node's blocks ``x, q, p, s`` in their units (the variables are scaled)."""
-        L, sc = self.layout, self.w_scale
+    def _split(self, w: ca.SX, sc: Any = None) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+        """A node's blocks ``x, q, p, s`` in their units (the variables are scaled by
+        ``sc``, default this block's :attr:`w_scale`)."""
+        L = self.layout
+        sc = self.w_scale if sc is None else sc
         return tuple(w[b] * sc[b] for b in (L.x, L.q, L.p, L.s))
 
     def _build_interval(self) -> None:
-        """``(w_k, w_k+1, U, H, v) -> (gaps, path)`` for one shooting interval, in SX;
-        ``v`` the vehicle's numbers."""
+        """The interval functions, shared by every block of the same model (and payload
+        variants of it), steps and metrics: the scaling is an input, so one function and
+        its derivatives serve all of a study's scenarios (built once, not per block)."""
+        key = ("interval", self.steps, tuple(self.peaks), tuple(self.floors),
+               tuple(self.q_idx))
+        if key not in self.model.cache:
+            self.model.cache[key] = self._make_interval()
+        self._interval, self._gaps_only, self._floor_rows = self.model.cache[key]
+        self._scales = np.concatenate([self.w_scale, self.s_ref,
+                                       [self.f_ref[n] for n in self.floors]])
+
+    def _make_interval(self) -> tuple[ca.Function, ca.Function, dict[str, np.ndarray]]:
+        """``(w_k, w_k+1, U, H, v, scales) -> (gaps, path)`` for one shooting interval, in
+        SX; ``v`` the vehicle's numbers, ``scales`` the node scaling, then the peaks' and
+        the floors' reference values."""
         m, M, nu3 = self.model, self.steps, 3 * NU
         nuv = nu3 + len(INTERIOR) * NU
         wk, wn = ca.SX.sym("wk", self.nw), ca.SX.sym("wn", self.nw)
         U, H, vp = ca.SX.sym("U", nuv * M), ca.SX.sym("H", M), ca.SX.sym("v", NV)
-        x, q, p, s = self._split(wk)
-        xn, qn, pn, sn = self._split(wn)
+        scales = ca.SX.sym("scales", self.nw + self.ns + len(self.floors))
+        sc, s_ref = scales[:self.nw], scales[self.nw:self.nw + self.ns]
+        f_ref = dict(zip(self.floors, ca.vertsplit(scales[self.nw + self.ns:]), strict=True))
+        x, q, p, s = self._split(wk, sc)
+        xn, qn, pn, sn = self._split(wn, sc)
         pf = ca.vertcat(p, vp)  # the model's parameters: the design and the vehicle
         W = m.static_load(pf)
         step, sig, inner = rk4_step(m), sample_signals(m), interior_signals(m)
@@ -339,7 +357,7 @@ class ShootingBlock:
             between = inner(x, xf, pf, u[:NU], u[2 * NU:], v, H[j])  # on the Hermite cubic
             mids += [between[:, c] for c in range(len(INTERIOR))]
             x, q = xf, q + dq[self.q_idx]
-        gaps = (ca.vertcat(x, q, p, s) - ca.vertcat(xn, qn, pn, sn)) / self.w_scale  # close gaps
+        gaps = (ca.vertcat(x, q, p, s) - ca.vertcat(xn, qn, pn, sn)) / sc  # close the gaps
         # the samples of the simulator's metrics: both one-sided limits at the nodes (a
         # continuous signal has one value there) and the interior points of every step
         every = [*starts, *ends, *mids]
@@ -348,18 +366,19 @@ class ShootingBlock:
             rows = SIGNAL_ROWS[name]
             for smp in ([*ends, *mids] if name in CONTINUOUS else every):
                 # epigraph: -S <= signal <= S
-                path += [(s[i] - smp[rows]) / self.s_ref[i], (s[i] + smp[rows]) / self.s_ref[i]]
-        self._floor_rows: dict[str, np.ndarray] = {}
+                path += [(s[i] - smp[rows]) / s_ref[i], (s[i] + smp[rows]) / s_ref[i]]
+        floor_rows: dict[str, np.ndarray] = {}
         for name in self.floors:
             rows = SIGNAL_ROWS[name]
             first = self.nw + sum(int(r.numel()) for r in path)
             for smp in every:
-                path.append(smp[rows] / self.f_ref[name])
+                path.append(smp[rows] / f_ref[name])
             last = self.nw + sum(int(r.numel()) for r in path)
-            self._floor_rows[name] = np.arange(first, last)
+            floor_rows[name] = np.arange(first, last)
         path_v = ca.vertcat(*path) if path else ca.SX(0, 1)
-        self._interval = ca.Function("interval", [wk, wn, U, H, vp], [gaps, path_v])
-        self._gaps_only = ca.Function("interval_gaps", [wk, wn, U, H, vp], [gaps])
+        args = [wk, wn, U, H, vp, scales]
+        return (ca.Function("interval", args, [gaps, path_v]),
+                ca.Function("interval_gaps", args, [gaps]), floor_rows)
 
     def data(self) -> tuple[ca.DM, ca.DM, ca.DM]:
         """The block's fixed data: stage inputs ``U``, steps ``H``, vehicle numbers ``v``."""
@@ -379,7 +398,7 @@ class ShootingBlock:
             n, i = len(idx), idx.tolist()
             fm = fun.map(n, "thread", threads) if threads > 1 else fun.map(n)
             return fm.call([W[:, i], W[:, [k + 1 for k in i]], U[:, i], H[:, i],
-                            ca.repmat(vp, 1, n)])
+                            ca.repmat(vp, 1, n), ca.repmat(ca.DM(self._scales), 1, n)])
 
         out = []
         if len(self.full):  # gaps and path rows of an interval together (close in the KKT)

@@ -98,6 +98,9 @@ class HalfCarModel:
     static_tyre_load: tuple[float, float]
     sprung_weight: tuple[float, float]
     unladen_weight: tuple[float, float]
+    #: Functions built from this model (the NLP's interval functions), shared by every
+    #: copy of it :meth:`with_vehicle` makes.
+    cache: dict = dataclasses.field(default_factory=dict, compare=False, repr=False)
 
     @property
     def nx(self) -> int:
