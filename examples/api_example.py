@@ -43,3 +43,18 @@ try:
     hc.simulate(cfg, design={"Cf": -100.0})
 except hc.ConfigError as exc:
     print("refused:", exc)
+
+# 5. Load cases: one design for the driver alone and a laden car, at two speeds
+laden = (hc.PayloadItem(name="rear passengers", mass=150.0, x=-1.02),
+         hc.PayloadItem(name="luggage", mass=80.0, x=-2.07))
+cases = dataclasses.replace(cfg, payloads={"laden": laden}, scenarios=(
+    hc.ScenarioSpec(name="alone_15kmh", road=cfg.road, T=cfg.scenario.T),
+    hc.ScenarioSpec(name="laden_25kmh", road=dataclasses.replace(cfg.road, speed=25 / 3.6),
+                    T=cfg.scenario.T, payload="laden")))
+both = hc.optimize(cases)  # a LoadCaseOptimization
+print(f"load cases: J {both.J_baseline:.4f} -> {both.J:.4f}; design",
+      {k: round(v) for k, v in both.design.items()})
+for name, sim in both.optimum.items():
+    print(f"  {name}: a_rms {sim.metrics['a_rms']:.4f} m/s^2, d_max {sim.metrics['d_max']:.4f} m")
+top = max(both.sensitivity["parameters"], key=lambda e: abs(e["design"]["Cr"]))
+print(f"  Cr moves most with {top['name']}: {top['design']['Cr']:+.1f} N s/m {top['per_label']}")

@@ -7,6 +7,7 @@ The Python API (:mod:`halfcar_opt.api`)::
     sim = hc.simulate(cfg)        # Simulation: metrics, series with units, modes
     opt = hc.optimize(cfg)        # Optimization: baseline, optimum, J, IPOPT status
     front = hc.pareto(cfg)        # ParetoRun: X, F, hypervolume, knee
+    cases = hc.optimize("configs/avalon_loadcases.yaml")  # LoadCaseOptimization
 
 The package is a pipeline with one module per stage::
 
@@ -25,6 +26,7 @@ except PackageNotFoundError:  # running from a source tree that is not installed
 
 # bound after the submodules load: the function pareto, not the module of that name
 from .api import (
+    LoadCaseOptimization,
     Optimization,
     ParetoRun,
     Simulation,
@@ -32,8 +34,9 @@ from .api import (
     pareto,
     simulate,
 )
-from .config import Config, load_config, validate
+from .config import Config, PayloadItem, ScenarioSpec, load_config, validate
 from .schema import ConfigError
 
-__all__ = ["Config", "ConfigError", "Optimization", "ParetoRun", "Simulation", "__version__",
-           "load_config", "optimize", "pareto", "simulate", "validate"]
+__all__ = ["Config", "ConfigError", "LoadCaseOptimization", "Optimization", "ParetoRun",
+           "PayloadItem", "ScenarioSpec", "Simulation", "__version__", "load_config",
+           "optimize", "pareto", "simulate", "validate"]

@@ -186,11 +186,33 @@ def optimization_summary(o: api.Optimization, meta: dict) -> dict:
         "accuracy": o.optimum.accuracy,
         "active": o.active,
         "violated": o.violated,
+        "sensitivity": o.sensitivity,
         "warnings": study.warnings,
         "problem": {"weights": study.cfg.optimize.weights,
                     "normalised_by": {k: base.metrics[k] for k in study.cfg.optimize.weights},
                     "limits": study.limits, "bounds": study.cfg.optimize.bounds},
         **meta}
+
+
+def _sensitivity_rows(sens: dict) -> list[dict]:
+    rows = []
+    for kind in ("parameters", "limits"):
+        for e in sens[kind]:
+            rows.append({"kind": kind[:-1], "name": e["name"], "value": e["value"],
+                         "unit": e["unit"], "change": e["per_label"], "per": e["per"],
+                         **{f"d{k}": e["design"][k] for k in DESIGN_NAMES}, "dJ": e["J"]})
+    return rows
+
+
+def write_sensitivity(folder: Path, sens: dict | None, title: str,
+                      figures: list[plots.Job]) -> None:
+    """``sensitivity.csv`` and (joining ``figures``) ``sensitivity.png``, if there are
+    sensitivities (a successful solve with a regular KKT system)."""
+    if sens is None:
+        return
+    write_table(folder / "sensitivity.csv", _sensitivity_rows(sens))
+    figures.append((plots.sensitivity_bars, (sens["parameters"] + sens["limits"], title),
+                    folder / "sensitivity.png"))
 
 
 def write_optimization(folder: Path, o: api.Optimization, meta: dict, csv_every: int,
@@ -224,6 +246,8 @@ def write_optimization(folder: Path, o: api.Optimization, meta: dict, csv_every:
     if o.solution.history["obj"]:
         figures.append((plots.convergence, (o.solution.history, f"{study.cfg.name}: "
                                             f"{o.status}"), folder / "convergence.png"))
+    write_sensitivity(folder, o.sensitivity, f"{study.cfg.name}: optimum "
+                      f"{plots.design_label(o.optimum.design)}", figures)
 
 
 def _sweep(cfg: Config, dest: Path, study: Study, quiet: bool, workers: int | None,

@@ -314,8 +314,8 @@ def _resolve_scenarios(data: dict) -> dict:
     return {**data, "scenarios": out}
 
 
-def _validate_scenarios(cfg: Config, base: Path | None, cons: dict[str, Limit],
-                        merge: bool = True) -> tuple[ScenarioSpec, ...] | None:
+def _validate_scenarios(cfg: Config, base: Path | None, cons: dict[str, Limit]
+                        ) -> tuple[ScenarioSpec, ...] | None:
     for name, items in cfg.payloads.items():
         if not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
             raise ConfigError(f"payloads.{name}", "use letters, digits, '_', '-', '.' only")
@@ -347,9 +347,10 @@ def _validate_scenarios(cfg: Config, base: Path | None, cons: dict[str, Limit],
         if cfg.scenario.dt != "auto" and cfg.scenario.dt > sc.T:
             raise ConfigError(f"{at}.T", f"horizon {sc.T:g} s is shorter than the step "
                               f"scenario.dt = {cfg.scenario.dt:g} s")
-        # a resolved config holds each scenario's whole set (a removal stays removed)
-        own = _merge_limits(cons if merge else {}, sc.constraints, f"{at}.constraints")
-        out.append(replace(sc, road=road, constraints=own))
+        # checked as merged; kept as given (a change to optimize.constraints, null a
+        # removal), so a resolved config validates to itself
+        _merge_limits(cons, sc.constraints, f"{at}.constraints")
+        out.append(replace(sc, road=road))
     if not sum(sc.weight for sc in out) > 0:
         raise ConfigError("scenarios", "at least one scenario weight must be > 0")
     return tuple(out)
@@ -361,7 +362,8 @@ def scenario_configs(cfg: Config) -> list[tuple[ScenarioSpec, Config]]:
     out = []
     for sc in cfg.scenarios or ():
         v = laden(cfg.vehicle, cfg.payloads[sc.payload] if sc.payload else ())
-        opt = replace(cfg.optimize, constraints=dict(sc.constraints), start=cfg.optimize.start
+        own = _merge_limits(cfg.optimize.constraints, sc.constraints, "")
+        opt = replace(cfg.optimize, constraints=own, start=cfg.optimize.start
                       or cfg.vehicle.design)
         out.append((sc, replace(cfg, name=f"{cfg.name}-{sc.name}", vehicle=v, road=sc.road,
                                 moment=sc.moment, scenario=replace(cfg.scenario, T=sc.T),
@@ -480,7 +482,7 @@ def config_from_dict(data: Any, base: Path | None = None, name: str = "study",
         # minimises: such points would not lie on the front of the aggregates
         raise ConfigError("pareto.method", "weighted_sum does not combine with "
                           "optimize.aggregate: worst_case; use epsilon")
-    scenarios = _validate_scenarios(cfg, base, opt.constraints, merge=not resolved)
+    scenarios = _validate_scenarios(cfg, base, opt.constraints)
     return replace(cfg, road=road, optimize=opt, scenarios=scenarios)
 
 

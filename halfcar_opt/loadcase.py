@@ -120,8 +120,8 @@ class LoadCaseStudy:
         """Metrics the objective, any scenario's constraints or the sweep use."""
         o = self.cfg.optimize
         names = [k for k, w in o.weights.items() if w > 0]
-        for spec in self.specs:
-            names += list(spec.constraints)
+        for st in self.studies.values():
+            names += list(st.cfg.optimize.constraints)
         if self.cfg.pareto is not None:
             names += list(self.cfg.pareto.objectives)
         return tuple(dict.fromkeys(names))
@@ -133,8 +133,9 @@ class LoadCaseStudy:
 
     @property
     def scenario_limits(self) -> list[dict[str, tuple[float | None, float | None]]]:
-        """Each scenario's own limits (metric units), config order."""
-        return [{k: (v.min, v.max) for k, v in spec.constraints.items()} for spec in self.specs]
+        """Each scenario's limits (metric units: optimize.constraints with its own merged
+        on), config order."""
+        return [st.limits for st in self.studies.values()]
 
     @property
     def weights(self) -> np.ndarray:

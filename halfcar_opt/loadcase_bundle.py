@@ -35,6 +35,7 @@ from .app import (
     hump_window,
     metric_table,
     write_pareto,
+    write_sensitivity,
 )
 from .config import Config
 from .loadcase import LoadCaseStudy
@@ -61,16 +62,6 @@ def _scenario_rows(o: api.LoadCaseOptimization) -> list[dict]:
     return rows
 
 
-def _sensitivity_rows(sens: dict) -> list[dict]:
-    rows = []
-    for kind in ("parameters", "limits"):
-        for e in sens[kind]:
-            rows.append({"kind": kind[:-1], "name": e["name"], "value": e["value"],
-                         "unit": e["unit"], "change": e["per_label"], "per": e["per"],
-                         **{f"d{k}": e["design"][k] for k in DESIGN_NAMES}, "dJ": e["J"]})
-    return rows
-
-
 def summary(o: api.LoadCaseOptimization, meta: dict) -> dict:
     """``summary.json`` of a load-case study."""
     study, sol = o.study, o.solution
@@ -86,7 +77,7 @@ def summary(o: api.LoadCaseOptimization, meta: dict) -> dict:
             "road": {"kind": spec.road.kind, "speed": spec.road.speed,
                      "height": spec.road.height}, "moment": {"M0": spec.moment.M0,
                                                              "t_on": spec.moment.t_on},
-            "T": spec.T, "limits": {k: (v.min, v.max) for k, v in spec.constraints.items()},
+            "T": spec.T, "limits": st.limits,
             "baseline": {"metrics": o.baseline[spec.name].metrics,
                          "static": o.baseline[spec.name].static},
             key: {"metrics": o.optimum[spec.name].metrics},
@@ -124,16 +115,11 @@ def write(folder: Path, o: api.LoadCaseOptimization, meta: dict, csv_every: int,
                "into a config's vehicle:.")
     values = {d: {n: sims[n].metrics for n in study.names}
               for d, sims in (("baseline", o.baseline), ("optimum", o.optimum))}
-    limits = {spec.name: {k: (v.min, v.max) for k, v in spec.constraints.items()}
-              for spec in study.specs}
+    limits = {n: st.limits for n, st in study.studies.items()}
     figures.append((plots.scenario_bars, (values, DRAWN, limits, name),
                     folder / "scenarios.png"))
-    if o.sensitivity is not None:
-        write_table(folder / "sensitivity.csv", _sensitivity_rows(o.sensitivity))
-        entries = o.sensitivity["parameters"] + o.sensitivity["limits"]
-        figures.append((plots.sensitivity_bars, (entries, f"{name}: optimum "
-                                                 f"{plots.design_label(o.design)}"),
-                        folder / "sensitivity.png"))
+    write_sensitivity(folder, o.sensitivity, f"{name}: optimum {plots.design_label(o.design)}",
+                      figures)
     if o.solution.history["obj"]:
         figures.append((plots.convergence, (o.solution.history, f"{name}: {o.status}"),
                         folder / "convergence.png"))

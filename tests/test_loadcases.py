@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import copy
+import csv
+import json
 
 import numpy as np
 import pytest
+import yaml
 
+from halfcar_opt import api, cli
 from halfcar_opt.config import ConfigError, config_from_dict, laden
 from halfcar_opt.loadcase import LoadCaseStudy
 from halfcar_opt.study import Study, design_vector
@@ -147,3 +151,56 @@ def test_bad_load_cases_name_their_key(change, path):
     with pytest.raises(ConfigError) as err:
         config_from_dict(doc(**change))
     assert err.value.path == path
+
+
+def _two_cases(**top):
+    return doc([{"name": "empty", "road": {"speed": 2.78}},
+                {"name": "full", "payload": "full", "constraints": {"d_max": {"max": 0.09}}}],
+               payloads={"full": FULL}, **top)
+
+
+def test_run_writes_the_load_case_bundle(tmp_path):
+    path = tmp_path / "lc.yaml"
+    path.write_text(yaml.safe_dump(_two_cases(name="lc")))
+    out = tmp_path / "out"
+    assert cli.main([str(path), "--out", str(out), "--quiet"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["result"] == "optimal" and set(s["scenarios"]) == {"empty", "full"}
+    for name in ("empty", "full"):
+        sc = s["scenarios"][name]
+        assert {"baseline", "optimum", "accuracy", "limits"} <= set(sc)
+        assert (out / name / "timeseries_optimum.csv").is_file()
+        assert (out / name / "compare_deflections.png").is_file()
+    assert s["scenarios"]["full"]["optimum"]["metrics"]["d_max"] <= 0.09 * (1 + 1e-7)
+    assert s["baseline"]["J"] == pytest.approx(1.0)  # each metric over the vehicle's own
+    assert s["sensitivity"]["parameters"] and (out / "sensitivity.png").is_file()
+    rows = list(csv.DictReader((out / "scenarios.csv").open()))
+    assert [(r["scenario"], r["design"]) for r in rows] == [
+        ("empty", "baseline"), ("empty", "optimum"), ("full", "baseline"), ("full", "optimum")]
+    assert float(rows[2]["mass_kg"]) == pytest.approx(1760.0)
+    # the optimum's metrics in the table are the re-simulated ones of the summary
+    assert float(rows[3]["d_max"]) == pytest.approx(s["scenarios"]["full"]["optimum"][
+        "metrics"]["d_max"], rel=1e-12)
+
+
+def test_pareto_over_load_cases_sweeps_the_aggregates():
+    cfg = config_from_dict(_two_cases(pareto={"objectives": ["a_rms", "d_max"], "points": 3}))
+    run = api.pareto(cfg)
+    assert all(r["success"] for r in run.records)
+    lc = LoadCaseStudy(cfg)
+    # the comfort anchor is the joint problem's optimum of the a_rms aggregate alone
+    anchor = next(r for r in run.records if r["id"] == "anchor-a_rms")
+    own = lc.optimize(weights={"a_rms": 1.0})
+    assert anchor["metrics"]["a_rms"] == pytest.approx(own.metrics["a_rms"], rel=1e-7)
+    # every front point's values are the aggregates of its design, re-simulated
+    for x, f in zip(run.X, run.F, strict=True):
+        m = lc.metrics(x)
+        assert f == pytest.approx([m["a_rms"], m["d_max"]], rel=1e-9)
+    assert np.all(np.diff(run.F[np.argsort(run.F[:, 0]), 1]) <= 1e-9)  # a front
+
+
+def test_simulate_gives_each_load_case():
+    sims = api.simulate(config_from_dict(_two_cases()))
+    assert set(sims) == {"empty", "full"}
+    assert sims["full"].metrics["sag_r"] > sims["full"].metrics["sag_f"] > 0  # rear-heavy load
+    assert sims["empty"].metrics["sag_f"] == 0.0

@@ -39,3 +39,23 @@ def test_no_shipped_text_points_outside_the_repository():
     for path in texts:
         body = path.read_text()
         assert "../" + "shared" not in body and "MODEL" + ".md" not in body, path
+
+
+def test_shipped_load_case_bundle_is_whole_and_made_from_its_config():
+    folder = REPO / "results" / "avalon_loadcases"
+    man = json.loads((folder / "manifest.json").read_text())
+    assert man["tool"] == "halfcar-opt" and man["command"] == "run"
+    listed = {p.relative_to(folder).as_posix() for p in folder.rglob("*")} - {"manifest.json"}
+    assert set(man["files"]) == listed
+    summary = json.loads((folder / "summary.json").read_text())
+    cfg = load_config(CONFIGS / "avalon_loadcases.yaml")
+    assert summary["config"] == json.loads(json.dumps(config_to_dict(cfg)))
+    assert summary["result"] == "optimal"
+    assert set(summary["scenarios"]) == {sc.name for sc in cfg.scenarios}
+    for name, sc in summary["scenarios"].items():
+        assert sc["accuracy"]["meets_tol"], name
+        assert {"baseline", "optimum"} <= set(sc)
+        assert (folder / name / "timeseries_optimum.csv").is_file()
+    with open(folder / "scenarios.csv", newline="") as fh:
+        assert sum(1 for _ in csv.DictReader(fh)) == 2 * len(cfg.scenarios)
+    assert summary["sensitivity"]["kkt"]["relative_residual"] < 1e-8
