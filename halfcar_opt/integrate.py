@@ -186,7 +186,9 @@ def rk4_step(model: HalfCarModel) -> ca.Function:
     k4, c4 = rhs(x + h * k3, u1)
     xf = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     dq = h / 6 * (c1 + 2 * c2 + 2 * c3 + c4)
-    return ca.Function("rk4", [x, p, u, h], [xf, dq], ["x", "p", "u", "h"], ["xf", "dq"])
+    out = ca.cse(ca.vertcat(xf, dq))  # the stages share the vehicle's derived numbers
+    return ca.Function("rk4", [x, p, u, h], [out[:model.nx], out[model.nx:]],
+                       ["x", "p", "u", "h"], ["xf", "dq"])
 
 
 @dataclass(frozen=True)

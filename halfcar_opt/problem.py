@@ -376,6 +376,11 @@ class ShootingBlock:
             last = self.nw + sum(int(r.numel()) for r in path)
             floor_rows[name] = np.arange(first, last)
         path_v = ca.vertcat(*path) if path else ca.SX(0, 1)
+        # one node per repeated subexpression: the vehicle's numbers are symbols, so each
+        # inlined RK4 stage would otherwise recompute the same 1/m, W, ... (and their
+        # derivatives): ~25 % of an iteration
+        both = ca.cse(ca.vertcat(gaps, path_v))
+        gaps, path_v = both[:self.nw], both[self.nw:]
         args = [wk, wn, U, H, vp, scales]
         return (ca.Function("interval", args, [gaps, path_v]),
                 ca.Function("interval_gaps", args, [gaps]), floor_rows)
