@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .accuracy import StepReport
-from .config import Config, ScenarioSpec, scenario_configs, validate
+from .config import Config, ConfigError, ScenarioSpec, scenario_configs, validate
 from .metrics import objective_value
 from .names import METRICS
 from .problem import DesignProblem, Solution
@@ -88,12 +88,15 @@ class LoadCaseStudy:
         #: ``{name: Study}`` of every scenario, in config order.
         self.studies: dict[str, Study] = {}
         steps = steps or {}
-        for spec, sub in scenario_configs(cfg):
+        for i, (spec, sub) in enumerate(scenario_configs(cfg)):
             self.specs.append(spec)
             given = steps.get(spec.name)
-            self.studies[spec.name] = Study(
-                sub, threads, dt=None if given is None else given.dt, step=given,
-                model=self.model.with_vehicle(sub.vehicle))
+            try:
+                self.studies[spec.name] = Study(
+                    sub, threads, dt=None if given is None else given.dt, step=given,
+                    model=self.model.with_vehicle(sub.vehicle))
+            except ConfigError as exc:  # name the scenario's own key where it has one
+                raise _in_scenario(exc, i, spec.name) from None
         self.names = list(self.studies)
         self._problem: DesignProblem | None = None
         self._base: LoadCaseEvaluation | None = baseline
@@ -193,10 +196,16 @@ class LoadCaseStudy:
         if self.cfg.optimize.aggregate == "worst_case":
             if scenarios is None:
                 raise ValueError("the worst case needs each scenario's metrics")
-            base = self.baseline().scenarios
-            return max(objective_value(scenarios[n], weights, base[n].metrics)
-                       for n in self.names)
+            return max(self.scenario_J(scenarios, weights).values())
         return objective_value(metrics, weights, baseline)
+
+    def scenario_J(self, scenarios: dict[str, dict[str, float]],
+                   weights: dict[str, float] | None = None) -> dict[str, float]:
+        """Each scenario's own ``J_s = sum_i w_i f_i^s / f_i^s(p0)`` (what the worst case
+        takes the largest of)."""
+        weights = self.cfg.optimize.weights if weights is None else weights
+        base = self.baseline().scenarios
+        return {n: objective_value(scenarios[n], weights, base[n].metrics) for n in self.names}
 
     # ---------------------------------------------------------------- the NLP
     def problem(self, extra_metrics: tuple[str, ...] = ()) -> DesignProblem:
@@ -258,6 +267,16 @@ class LoadCaseStudy:
     def check(self, design: dict[str, float], label: str) -> dict[str, StepReport]:
         """Each scenario's discretisation error at ``design`` (:meth:`Study.check`)."""
         return {n: st.check(design, label) for n, st in self.studies.items()}
+
+
+def _in_scenario(exc: ConfigError, i: int, name: str) -> ConfigError:
+    """A scenario study's error, with the key path of the scenario list."""
+    head = exc.path.split(".")[0]
+    if exc.path == "scenario.T":
+        return ConfigError(f"scenarios[{i}].T", exc.reason)
+    if head in ("road", "moment"):
+        return ConfigError(f"scenarios[{i}].{exc.path}", exc.reason)
+    return ConfigError(exc.path, f"{exc.reason} (load case {name})")
 
 
 def make_study(cfg: Config, threads: int | None = None) -> Study | LoadCaseStudy:

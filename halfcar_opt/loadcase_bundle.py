@@ -67,6 +67,8 @@ def summary(o: api.LoadCaseOptimization, meta: dict) -> dict:
     study, sol = o.study, o.solution
     prob = study.problem()
     key = "optimum" if o.success else "last_iterate"
+    J_base = study.scenario_J({n: s.metrics for n, s in o.baseline.items()})
+    J_opt = study.scenario_J({n: s.metrics for n, s in o.optimum.items()})
     scen = {}
     for spec, b in zip(study.specs, prob.blocks, strict=True):
         st = study.studies[spec.name]
@@ -79,8 +81,9 @@ def summary(o: api.LoadCaseOptimization, meta: dict) -> dict:
                                                              "t_on": spec.moment.t_on},
             "T": spec.T, "limits": st.limits,
             "baseline": {"metrics": o.baseline[spec.name].metrics,
-                         "static": o.baseline[spec.name].static},
-            key: {"metrics": o.optimum[spec.name].metrics},
+                         "static": o.baseline[spec.name].static,
+                         "J": J_base[spec.name]},
+            key: {"metrics": o.optimum[spec.name].metrics, "J": J_opt[spec.name]},
             "accuracy": o.optimum[spec.name].accuracy,
             "grid": {"rk4_steps": st.grid.N, "dt": st.dt, "shooting_intervals": b.K,
                      "intervals_with_peak_rows": len(b.full)}}

@@ -204,3 +204,11 @@ def test_simulate_gives_each_load_case():
     assert set(sims) == {"empty", "full"}
     assert sims["full"].metrics["sag_r"] > sims["full"].metrics["sag_f"] > 0  # rear-heavy load
     assert sims["empty"].metrics["sag_f"] == 0.0
+
+
+def test_a_scenario_horizon_that_misses_its_event_names_the_scenario():
+    d = _two_cases()
+    d["scenarios"][0]["T"] = 1.5  # the rear axle leaves the hump at 2.36 s
+    with pytest.raises(ConfigError) as err:
+        LoadCaseStudy(config_from_dict(d))
+    assert err.value.path == "scenarios[0].T" and "2.36 s" in err.value.reason
