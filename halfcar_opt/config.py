@@ -12,6 +12,7 @@ from dataclasses import dataclass, fields, is_dataclass, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from .names import (
@@ -25,7 +26,13 @@ from .names import (
 from .schema import ConfigError, as_number, build, meta_field
 
 MODEL_KINDS = ("rigid", "tyre")
-ROAD_KINDS = ("circular_hump", "cosine_hump", "step", "table")
+ROAD_KINDS = ("circular_hump", "cosine_hump", "step", "table", "iso8608")
+#: ISO 8608 road classes and their displacement PSD at n0 = 0.1 cycles/m (m^3): the
+#: geometric mean of each class, 16e-6 m^3 for A and 4x per class.
+ISO8608_CLASSES: dict[str, float] = {c: 16e-6 * 4.0**i for i, c in enumerate("ABCDEFGH")}
+#: Keys of a random road and their defaults.
+ISO8608_DEFAULTS: dict[str, Any] = {"waviness": 2.0, "band": (0.011, 2.83), "seed": 0,
+                                    "components": 1000, "fade": 10.0}
 PARETO_METHODS = ("epsilon", "weighted_sum")
 AGGREGATES = ("weighted_sum", "worst_case")
 _f = meta_field
@@ -68,6 +75,19 @@ class RoadConfig:
     ramp: float | None = _f(None, unit="m", doc="length over which a step rises (step; "
                             "default 0.05)", check=">0")
     file: str | None = _f(None, doc="CSV with columns s, h in m (table); relative to the config")
+    iso_class: str | None = _f(None, doc="ISO 8608 class A-H (iso8608; or give Gd0)")
+    Gd0: float | None = _f(None, unit="m^3", doc="displacement PSD at n0 = 0.1 cycles/m "
+                           "(iso8608; instead of iso_class)", check=">0")
+    waviness: float | None = _f(None, doc="PSD exponent w, Gd(n) = Gd0 (n/n0)^-w "
+                                "(iso8608; 2)", check=">0")
+    band: tuple[float, float] | None = _f(None, unit="cycles/m", doc="spatial-frequency "
+                                          "band of the realisation (iso8608; 0.011-2.83)",
+                                          check=">0")
+    seed: int | None = _f(None, doc="random phases' seed (iso8608; 0)", check=">=0")
+    components: int | None = _f(None, doc="sinusoids of the realisation, evenly spaced "
+                                "over the band (iso8608; 1000)", check=">0")
+    fade: float | None = _f(None, unit="m", doc="fade-in length from a flat start, so the "
+                            "car starts at rest (iso8608; 10)", check=">0")
 
 
 @dataclass(frozen=True)
@@ -210,11 +230,12 @@ def _choice(value: str, legal: tuple[str, ...], path: str) -> None:
 
 def _validate_road(r: RoadConfig, base: Path | None, at: str = "road") -> RoadConfig:
     _choice(r.kind, ROAD_KINDS, f"{at}.kind")
+    iso = ("iso_class", "Gd0", *ISO8608_DEFAULTS)
     needs = {"circular_hump": ("length", "height"), "cosine_hump": ("length", "height"),
-             "step": ("height",), "table": ("file",)}[r.kind]
+             "step": ("height",), "table": ("file",), "iso8608": ()}[r.kind]
     allowed = {"circular_hump": needs, "cosine_hump": needs, "step": ("height", "ramp"),
-               "table": ("file",)}[r.kind]
-    for key in ("length", "height", "ramp", "file"):
+               "table": ("file",), "iso8608": iso}[r.kind]
+    for key in ("length", "height", "ramp", "file", *iso):
         val = getattr(r, key)
         if key in needs and val is None:
             raise ConfigError(f"{at}.{key}", f"missing required key for kind {r.kind}")
@@ -239,7 +260,41 @@ def _validate_road(r: RoadConfig, base: Path | None, at: str = "road") -> RoadCo
         if not p.is_file():
             raise ConfigError(f"{at}.file", f"no such file {str(p)!r}")
         r = replace(r, file=str(p.resolve()))
+    if r.kind == "iso8608":
+        r = _validate_iso8608(r, at)
     return r
+
+
+def _validate_iso8608(r: RoadConfig, at: str) -> RoadConfig:
+    if (r.iso_class is None) == (r.Gd0 is None):
+        raise ConfigError(f"{at}.iso_class", "give the class (A-H) or Gd0, one of them")
+    if r.iso_class is not None and r.iso_class not in ISO8608_CLASSES:
+        raise ConfigError(f"{at}.iso_class", f"unknown {r.iso_class!r}, expected one of "
+                          f"{', '.join(ISO8608_CLASSES)}")
+    r = replace(r, **{k: v for k, v in ISO8608_DEFAULTS.items() if getattr(r, k) is None})
+    lo, hi = r.band
+    if not lo < hi:
+        raise ConfigError(f"{at}.band", f"need lower < upper, got [{lo:g}, {hi:g}]")
+    return r
+
+
+def road_repeat_length(r: RoadConfig) -> float:
+    """Distance (m) after which a random road's sum of sinusoids, spaced ``dn`` apart,
+    recurs (``1/dn``: every component's phase has moved on by the same angle)."""
+    lo, hi = r.band
+    return r.components / (hi - lo)
+
+
+def _check_repeat(r: RoadConfig, T: float, wheelbase: float, at: str) -> None:
+    """A random road must not repeat within the distance a run covers."""
+    if r.kind != "iso8608":
+        return
+    covered = r.speed * max(T - r.t_start, 0.0) + wheelbase
+    if road_repeat_length(r) < covered:
+        need = int(np.ceil(covered * (r.band[1] - r.band[0])))
+        raise ConfigError(f"{at}.components", f"the realisation recurs after "
+                          f"{road_repeat_length(r):.0f} m but the run covers {covered:.0f} m; "
+                          f"use components >= {need}")
 
 
 def _validate_vehicle(v: VehicleConfig, model: str) -> None:
@@ -344,6 +399,7 @@ def _validate_scenarios(cfg: Config, base: Path | None, cons: dict[str, Limit]
             raise ConfigError(f"{at}.payload", f"unknown {sc.payload!r}, expected one of "
                               f"{', '.join(cfg.payloads) or '(no payloads defined)'}")
         road = _validate_road(sc.road, base, f"{at}.road")
+        _check_repeat(road, sc.T, cfg.wheelbase, f"{at}.road")
         if cfg.scenario.dt != "auto" and cfg.scenario.dt > sc.T:
             raise ConfigError(f"{at}.T", f"horizon {sc.T:g} s is shorter than the step "
                               f"scenario.dt = {cfg.scenario.dt:g} s")
@@ -463,6 +519,7 @@ def config_from_dict(data: Any, base: Path | None = None, name: str = "study",
         if dt > cfg.scenario.T:
             raise ConfigError("scenario.dt", f"step {dt:g} s exceeds the horizon "
                               f"T = {cfg.scenario.T:g} s")
+    _check_repeat(road, cfg.scenario.T, cfg.wheelbase, "road")
     if not cfg.scenario.tol < 0.1:
         raise ConfigError("scenario.tol", f"a relative error, expected < 0.1, got "
                           f"{cfg.scenario.tol:g}")

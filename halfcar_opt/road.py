@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import Config, ConfigError, MomentConfig, RoadConfig
+from .config import ISO8608_CLASSES, Config, ConfigError, MomentConfig, RoadConfig
 
 
 @dataclass(frozen=True)
@@ -117,6 +117,51 @@ class Table(Profile):
         return np.where(inside, h_in, h_out), np.where(inside, slope, 0.0)
 
 
+@dataclass(frozen=True)
+class Iso8608(Profile):
+    """A random road of ISO 8608: ``h(s) = sum_k A_k cos(2 pi n_k s + phi_k)`` with the
+    spatial frequencies ``n_k`` evenly spaced over the band, amplitudes
+    ``A_k = sqrt(2 Gd(n_k) dn)`` from the one-sided displacement PSD
+    ``Gd(n) = Gd(n0) (n / n0)^-w`` (``n0 = 0.1`` cycles/m), and seeded random phases.
+
+    The road is flat before ``s = 0`` and fades in over ``fade`` metres with the weight
+    ``(1 - cos(pi s / fade)) / 2`` (continuous with its slope: the car starts at rest
+    and the input has no kink); beyond the fade it is the realisation itself.
+    """
+
+    n: np.ndarray
+    amplitude: np.ndarray
+    phase: np.ndarray
+    fade: float
+
+    def realisation(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Height and slope of the sum of sinusoids (no fade)."""
+        s = np.asarray(s, dtype=float)
+        arg = 2 * np.pi * np.multiply.outer(s, self.n) + self.phase
+        h = np.cos(arg) @ self.amplitude
+        dh = -np.sin(arg) @ (2 * np.pi * self.n * self.amplitude)
+        return h, dh
+
+    def eval_on(self, s: np.ndarray, piece: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        s = np.asarray(s, dtype=float)
+        h, dh = self.realisation(s.ravel())
+        h, dh = h.reshape(s.shape), dh.reshape(s.shape)
+        x = np.clip(s / self.fade, 0.0, 1.0)
+        w = np.where(piece == 0, 0.0, np.where(piece == 1, (1 - np.cos(np.pi * x)) / 2, 1.0))
+        dw = np.where(piece == 1, np.pi / (2 * self.fade) * np.sin(np.pi * x), 0.0)
+        return w * h, dw * h + w * dh
+
+    @property
+    def n_max(self) -> float:
+        """Highest spatial frequency of the realisation (cycles/m)."""
+        return float(self.n.max())
+
+
+def iso8608_psd(n: np.ndarray, Gd0: float, waviness: float) -> np.ndarray:
+    """ISO 8608's displacement PSD ``Gd(n) = Gd(n0) (n / n0)^-w`` (m^3), n0 = 0.1."""
+    return Gd0 * (np.asarray(n, dtype=float) / 0.1) ** (-waviness)
+
+
 def read_table(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """Read a CSV road table with a header row ``s,h`` (m, m).
 
@@ -163,6 +208,14 @@ def make_profile(r: RoadConfig) -> Profile:
     if r.kind == "table":
         s, h = read_table(r.file)
         return Table(s.copy(), s, h)
+    if r.kind == "iso8608":
+        lo, hi = r.band
+        dn = (hi - lo) / r.components
+        n = lo + dn * (np.arange(r.components) + 0.5)
+        Gd0 = r.Gd0 if r.Gd0 is not None else ISO8608_CLASSES[r.iso_class]
+        amp = np.sqrt(2 * iso8608_psd(n, Gd0, r.waviness) * dn)
+        phase = np.random.default_rng(r.seed).uniform(0.0, 2 * np.pi, r.components)
+        return Iso8608(np.array([0.0, r.fade]), n, amp, phase, r.fade)
     raise ValueError(f"unknown road kind {r.kind!r}")  # config validation prevents this
 
 
@@ -189,6 +242,14 @@ class RoadInput:
     t_start: float
     wheelbase: float
     moment: MomentConfig
+
+    @property
+    def max_step(self) -> float:
+        """The longest RK4 step (s) that resolves the road: 8 steps per period of its
+        highest temporal frequency (a random road's ``speed * n_max``); inf otherwise."""
+        if isinstance(self.profile, Iso8608):
+            return 1.0 / (8 * self.speed * self.profile.n_max)
+        return np.inf
 
     def kinks(self, T: float) -> np.ndarray:
         """Instants in ``(0, T)`` where the input is not smooth, sorted (s).

@@ -154,7 +154,7 @@ class Study:
             h_stable, _ = largest_stable_step(self.model, [*corners, p0])
             start = design_vector(cfg.optimize.start or cfg.vehicle.design)
             step = choose_step(self.ladder, start, self.used_metrics, cfg.scenario.tol,
-                               h_stable / LONGEST_STEP)
+                               min(h_stable / LONGEST_STEP, self.road.max_step))
             dt = step.dt
         elif dt is None:
             dt = cfg.scenario.dt
@@ -165,6 +165,10 @@ class Study:
         if not auto:  # an explicit step: refuse what RK4 cannot take, warn when coarse
             self.warnings += check_step(self.model, self.dt, float(self.grid.h.max()),
                                         [p0], "the vehicle's design")
+            if self.dt > self.road.max_step:
+                self.warnings.append(
+                    f"scenario.dt: {self.dt:g} s does not resolve the road's highest "
+                    f"frequency (8 steps a period need dt <= {self.road.max_step:.3g} s)")
         self.simulator = self.ladder.simulator(self.dt)
         self._problem: DesignProblem | None = None
         self._box_checked = auto  # an automatic step is stable over the whole box
