@@ -407,11 +407,13 @@ def pareto(cfg: Config | str | Path, journal: str | Path | None = None, *, worke
     study = (study if study is not None and study.cfg.pareto == cfg.pareto
              else make_study(cfg))
     base = study.evaluate(cfg.vehicle.design)
-    fixed = cfg
+    # every worker solves on the study's grids: their steps are given, not chosen again
     if isinstance(study, Study):
-        # every worker solves on the study's grid: its step is given, not chosen again
         fixed = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario,
                                                                       dt=study.dt))
+    else:
+        fixed = dataclasses.replace(cfg, scenarios=tuple(
+            dataclasses.replace(sc, dt=study.studies[sc.name].dt) for sc in cfg.scenarios))
     SweepContext.prime(study, base, fixed)
     t0 = time.perf_counter()
     place = (contextlib.nullcontext(str(Path(journal).parent)) if journal is not None

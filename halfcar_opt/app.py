@@ -13,7 +13,9 @@ import os
 import shutil
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -258,6 +260,30 @@ def _sweep(cfg: Config, dest: Path, study: Study, quiet: bool, workers: int | No
     return prun, journal
 
 
+def bundle_with_sweep(cfg: Config, dest: Path, study: Any, ok: bool, meta: dict,
+                      write_main: Callable[[Path, list[plots.Job]], None], quiet: bool,
+                      workers: int | None, dask: str | None, resume: bool
+                      ) -> tuple[api.ParetoRun, Path] | None:
+    """Run the config's sweep (if it has one and the optimum succeeded), then write the
+    bundle whole: ``write_main``'s files, ``pareto/``, every figure. Returns the sweep."""
+    swept = None
+    if cfg.pareto is not None and ok:
+        swept = _sweep(cfg, dest, study, quiet, workers, dask, resume)
+
+    def fill(d: Path) -> None:
+        figures: list[plots.Job] = []
+        write_main(d, figures)
+        if swept is not None:
+            (d / "pareto").mkdir()
+            write_pareto(d / "pareto", cfg, swept[0], swept[1], meta, figures)
+        plots.render(figures)
+
+    write_bundle(dest, fill, meta)
+    if swept is not None:
+        swept[1].unlink(missing_ok=True)  # the bundle holds its copy
+    return swept
+
+
 def run(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
         workers: int | None = None, dask: str | None = None, resume: bool = False) -> int:
     """``halfcar-opt CONFIG``: baseline, optimum, re-simulation, and the sweep if the
@@ -275,21 +301,10 @@ def run(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
     study = o.baseline.study  # the refined one, if the optimum's check halved the step
     _warn(study.warnings)
     meta = _meta(cfg, "run")
-    swept = None
-    if cfg.pareto is not None and o.success:
-        swept = _sweep(cfg, dest, study, quiet, workers, dask, resume)
-
-    def fill(d: Path) -> None:
-        figures: list[plots.Job] = []
-        write_optimization(d, o, meta, csv_every, figures)
-        if swept is not None:
-            (d / "pareto").mkdir()
-            write_pareto(d / "pareto", cfg, swept[0], swept[1], meta, figures)
-        plots.render(figures)
-
-    write_bundle(dest, fill, meta)
-    if swept is not None:
-        swept[1].unlink(missing_ok=True)  # the bundle holds its copy
+    swept = bundle_with_sweep(
+        cfg, dest, study, o.success, meta,
+        lambda d, figures: write_optimization(d, o, meta, csv_every, figures),
+        quiet, workers, dask, resume)
     label = "optimum" if o.success else "last iterate"
     cols = {"baseline": {**o.baseline.design, **o.baseline.metrics, "J": o.J_baseline},
             label: {**o.optimum.design, **o.optimum.metrics, "J": o.J}}

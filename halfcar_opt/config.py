@@ -187,6 +187,8 @@ class ScenarioSpec:
     T: float = _f(unit="s", doc="horizon (default scenario.T)", check=">0")
     moment: MomentConfig = _f(factory=MomentConfig, doc="pitch-moment input (merged onto "
                               "the top-level moment)")
+    dt: Any = _f(None, unit="s", doc="RK4 step of this case, or 'auto' (default "
+                 "scenario.dt)")
     payload: str | None = _f(None, doc="a name in payloads (default: none, the vehicle as "
                              "configured)")
     weight: float = _f(1.0, doc="weight in the weighted-sum aggregate (scaled to sum 1 "
@@ -283,6 +285,26 @@ def road_repeat_length(r: RoadConfig) -> float:
     recurs (``1/dn``: every component's phase has moved on by the same angle)."""
     lo, hi = r.band
     return r.components / (hi - lo)
+
+
+def _step(dt: Any, T: float, at: str) -> Any:
+    """A step key (``<at>.dt``): ``auto`` or a step in s, no longer than the horizon."""
+    if dt == "auto":
+        return dt
+    if isinstance(dt, str):  # PyYAML reads 1e-3 as a string: the loader's number rule
+        try:
+            dt = as_number(dt, f"{at}.dt")
+        except ConfigError:
+            raise ConfigError(f"{at}.dt", f"expected a step in s or 'auto', got "
+                              f"{dt!r}") from None
+    if isinstance(dt, bool) or not isinstance(dt, int | float):
+        raise ConfigError(f"{at}.dt", f"expected a step in s or 'auto', got {dt!r}")
+    dt = float(dt)
+    if not dt > 0:
+        raise ConfigError(f"{at}.dt", f"must be > 0, got {dt:g}")
+    if dt > T:
+        raise ConfigError(f"{at}.dt", f"step {dt:g} s exceeds the horizon T = {T:g} s")
+    return dt
 
 
 def _check_repeat(r: RoadConfig, T: float, wheelbase: float, at: str) -> None:
@@ -400,9 +422,10 @@ def _validate_scenarios(cfg: Config, base: Path | None, cons: dict[str, Limit]
                               f"{', '.join(cfg.payloads) or '(no payloads defined)'}")
         road = _validate_road(sc.road, base, f"{at}.road")
         _check_repeat(road, sc.T, cfg.wheelbase, f"{at}.road")
-        if cfg.scenario.dt != "auto" and cfg.scenario.dt > sc.T:
+        if sc.dt is None and cfg.scenario.dt != "auto" and cfg.scenario.dt > sc.T:
             raise ConfigError(f"{at}.T", f"horizon {sc.T:g} s is shorter than the step "
                               f"scenario.dt = {cfg.scenario.dt:g} s")
+        sc = replace(sc, dt=None if sc.dt is None else _step(sc.dt, sc.T, at))
         # checked as merged; kept as given (a change to optimize.constraints, null a
         # removal), so a resolved config validates to itself
         _merge_limits(cons, sc.constraints, f"{at}.constraints")
@@ -422,7 +445,9 @@ def scenario_configs(cfg: Config) -> list[tuple[ScenarioSpec, Config]]:
         opt = replace(cfg.optimize, constraints=own, start=cfg.optimize.start
                       or cfg.vehicle.design)
         out.append((sc, replace(cfg, name=f"{cfg.name}-{sc.name}", vehicle=v, road=sc.road,
-                                moment=sc.moment, scenario=replace(cfg.scenario, T=sc.T),
+                                moment=sc.moment, scenario=replace(
+                                    cfg.scenario, T=sc.T,
+                                    dt=cfg.scenario.dt if sc.dt is None else sc.dt),
                                 optimize=opt, pareto=None, scenarios=None, payloads={})))
     return out
 
@@ -502,23 +527,8 @@ def config_from_dict(data: Any, base: Path | None = None, name: str = "study",
         raise ConfigError("name", f"use letters, digits, '_', '-', '.' only, got {cfg.name!r}")
     _validate_vehicle(cfg.vehicle, cfg.model)
     road = _validate_road(cfg.road, base)
-    dt = cfg.scenario.dt
-    if dt != "auto":
-        if isinstance(dt, str):  # PyYAML reads 1e-3 as a string: the loader's number rule
-            try:
-                dt = as_number(dt, "scenario.dt")
-            except ConfigError:
-                raise ConfigError("scenario.dt", f"expected a step in s or 'auto', got "
-                                  f"{dt!r}") from None
-        if isinstance(dt, bool) or not isinstance(dt, int | float):
-            raise ConfigError("scenario.dt", f"expected a step in s or 'auto', got {dt!r}")
-        dt = float(dt)
-        cfg = replace(cfg, scenario=replace(cfg.scenario, dt=dt))
-        if not dt > 0:
-            raise ConfigError("scenario.dt", f"must be > 0, got {dt:g}")
-        if dt > cfg.scenario.T:
-            raise ConfigError("scenario.dt", f"step {dt:g} s exceeds the horizon "
-                              f"T = {cfg.scenario.T:g} s")
+    cfg = replace(cfg, scenario=replace(cfg.scenario, dt=_step(cfg.scenario.dt,
+                                                               cfg.scenario.T, "scenario")))
     _check_repeat(road, cfg.scenario.T, cfg.wheelbase, "road")
     if not cfg.scenario.tol < 0.1:
         raise ConfigError("scenario.tol", f"a relative error, expected < 0.1, got "

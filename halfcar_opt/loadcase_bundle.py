@@ -28,19 +28,18 @@ from .app import (
     _meta,
     _say,
     _say_front,
-    _sweep,
     _warn,
     accuracy_line,
+    bundle_with_sweep,
     destination,
     hump_window,
     metric_table,
-    write_pareto,
     write_sensitivity,
 )
 from .config import Config
 from .loadcase import LoadCaseStudy
 from .names import DESIGN_NAMES, METRICS
-from .results import write_bundle, write_json, write_table, write_timeseries, write_yaml
+from .results import write_json, write_table, write_timeseries, write_yaml
 
 #: The metrics drawn per scenario (the default objective, the travel and the tyre's floor).
 DRAWN = ("a_rms", "l_rms", "d_max", "min_tyre_load")
@@ -158,23 +157,12 @@ def run(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
     _say(quiet, f"{cfg.name}: {cfg.model} model, {len(study.names)} load cases ({steps}); "
          f"optimising {', '.join(DESIGN_NAMES)} for the {cfg.optimize.aggregate} ...")
     o = api.optimize(cfg, study=study)
+    study = o.study  # the refined one, if a scenario's check halved its step
     _warn(study.warnings)
     meta = _meta(cfg, "run")
-    swept = None
-    if cfg.pareto is not None and o.success:
-        swept = _sweep(cfg, dest, study, quiet, workers, dask, resume)
-
-    def fill(d: Path) -> None:
-        figures: list[plots.Job] = []
-        write(d, o, meta, csv_every, figures)
-        if swept is not None:
-            (d / "pareto").mkdir()
-            write_pareto(d / "pareto", cfg, swept[0], swept[1], meta, figures)
-        plots.render(figures)
-
-    write_bundle(dest, fill, meta)
-    if swept is not None:
-        swept[1].unlink(missing_ok=True)  # the bundle holds its copy
+    swept = bundle_with_sweep(cfg, dest, study, o.success, meta,
+                              lambda d, figures: write(d, o, meta, csv_every, figures),
+                              quiet, workers, dask, resume)
     label = "optimum" if o.success else "last iterate"
     for n in study.names:
         cols = {"baseline": {**o.design_baseline, **o.baseline[n].metrics},

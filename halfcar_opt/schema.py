@@ -86,6 +86,8 @@ def _coerce(tp: Any, v: Any, path: str, check: str | None = None) -> Any:
             raise ConfigError(path, f"expected a string, got {type(v).__name__} {v!r}")
         return v
     if tp is typing.Any:
+        if v is None:  # the field's own validation says whether null is meaningful
+            return None
         if not isinstance(v, str | int | float | bool):
             raise ConfigError(path, f"expected a number or string, got {type(v).__name__}")
         return v

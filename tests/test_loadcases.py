@@ -146,6 +146,8 @@ def test_per_scenario_constraint_binds_only_where_stated():
     ({"payloads": {"p": [{"mass": 900, "x": 4.0}]}}, "payloads.p"),
     ({"payloads": {"p": [{"mass": 0, "x": 1.0}]}}, "payloads.p[0].mass"),
     ({"optimize": {"aggregate": "median"}}, "optimize.aggregate"),
+    ({"scenarios": [{"name": "a", "dt": "fast"}]}, "scenarios[0].dt"),
+    ({"scenarios": [{"name": "a", "dt": 9.0}]}, "scenarios[0].dt"),
 ])
 def test_bad_load_cases_name_their_key(change, path):
     with pytest.raises(ConfigError) as err:
