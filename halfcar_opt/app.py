@@ -217,6 +217,24 @@ def write_sensitivity(folder: Path, sens: dict | None, title: str,
                     folder / "sensitivity.png"))
 
 
+def compare_figures(folder: Path, study: Study, base: api.Simulation, opt: api.Simulation,
+                    title: str, figures: list[plots.Job]) -> None:
+    """Baseline against optimum (``compare_*.png``): body accelerations, tyre loads,
+    deflections, and zooms on the road event; they join ``figures``."""
+    runs = {"baseline": base.columns, "optimum": opt.columns}
+    d_lim, static = _d_limit(study), study.model.static_tyre_load
+    figures += [
+        (plots.body_acceleration, (runs, title), folder / "compare_body_acceleration.png"),
+        (plots.wheel_forces, (runs, static, title), folder / "compare_wheel_forces.png"),
+        (plots.deflections, (runs, d_lim, title), folder / "compare_deflections.png")]
+    win = hump_window(study)
+    if win is not None:
+        figures += [(plots.zoomed, (plots.body_acceleration, *win, runs, title),
+                     folder / "compare_body_acceleration_zoom.png"),
+                    (plots.zoomed, (plots.deflections, *win, runs, d_lim, title),
+                     folder / "compare_deflections_zoom.png")]
+
+
 def write_optimization(folder: Path, o: api.Optimization, meta: dict, csv_every: int,
                        figures: list[plots.Job]) -> None:
     """The main job's bundle: summary, optimum fragment, both runs, overlays, convergence;
@@ -231,20 +249,9 @@ def write_optimization(folder: Path, o: api.Optimization, meta: dict, csv_every:
     for name, sim, lab in (("baseline", o.baseline, "baseline"), ("optimum", o.optimum, label)):
         (folder / name).mkdir()
         write_evaluation(folder / name, sim, meta, csv_every, lab, figures)
-    runs = {"baseline": o.baseline.columns, "optimum": o.optimum.columns}
     title = (f"{study.cfg.name}: baseline {plots.design_label(o.baseline.design)}\n"
              f"optimum {plots.design_label(o.optimum.design)}")
-    d_lim, static = _d_limit(study), study.model.static_tyre_load
-    figures += [
-        (plots.body_acceleration, (runs, title), folder / "compare_body_acceleration.png"),
-        (plots.wheel_forces, (runs, static, title), folder / "compare_wheel_forces.png"),
-        (plots.deflections, (runs, d_lim, title), folder / "compare_deflections.png")]
-    win = hump_window(study)
-    if win is not None:
-        figures += [(plots.zoomed, (plots.body_acceleration, *win, runs, title),
-                     folder / "compare_body_acceleration_zoom.png"),
-                    (plots.zoomed, (plots.deflections, *win, runs, d_lim, title),
-                     folder / "compare_deflections_zoom.png")]
+    compare_figures(folder, study, o.baseline, o.optimum, title, figures)
     if o.solution.history["obj"]:
         figures.append((plots.convergence, (o.solution.history, f"{study.cfg.name}: "
                                             f"{o.status}"), folder / "convergence.png"))

@@ -24,15 +24,14 @@ from pathlib import Path
 from . import api, plots
 from .app import (
     REPORTED,
-    _d_limit,
     _meta,
     _say,
     _say_front,
     _warn,
     accuracy_line,
     bundle_with_sweep,
+    compare_figures,
     destination,
-    hump_window,
     metric_table,
     write_sensitivity,
 )
@@ -132,20 +131,9 @@ def write(folder: Path, o: api.LoadCaseOptimization, meta: dict, csv_every: int,
         base, opt = o.baseline[n], o.optimum[n]
         write_timeseries(sub / "timeseries_baseline.csv", st.thin(base.columns, csv_every))
         write_timeseries(sub / "timeseries_optimum.csv", st.thin(opt.columns, csv_every))
-        runs = {"baseline": base.columns, "optimum": opt.columns}
         title = (f"{name}, load case {n}: baseline {plots.design_label(base.design)}\n"
                  f"{label} {plots.design_label(opt.design)}")
-        d_lim, static = _d_limit(st), st.model.static_tyre_load
-        figures += [
-            (plots.body_acceleration, (runs, title), sub / "compare_body_acceleration.png"),
-            (plots.wheel_forces, (runs, static, title), sub / "compare_wheel_forces.png"),
-            (plots.deflections, (runs, d_lim, title), sub / "compare_deflections.png")]
-        win = hump_window(st)
-        if win is not None:
-            figures += [(plots.zoomed, (plots.wheel_forces, *win, runs, static, title),
-                         sub / "compare_wheel_forces_zoom.png"),
-                        (plots.zoomed, (plots.deflections, *win, runs, d_lim, title),
-                         sub / "compare_deflections_zoom.png")]
+        compare_figures(sub, st, base, opt, title, figures)
 
 
 def run(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
