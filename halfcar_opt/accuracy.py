@@ -102,14 +102,20 @@ class Ladder:
 
 
 def choose_step(ladder: Ladder, p: np.ndarray, names: tuple[str, ...], tol: float,
-                largest: float) -> StepReport:
+                largest: float, resolving: float = np.inf) -> StepReport:
     """The coarsest step of :data:`LADDER` (no larger than ``largest``) on which every
     metric of ``names`` is estimated within ``tol`` at design ``p``.
+
+    ``resolving`` is the longest step that resolves the input (a random road's highest
+    frequency); where it is the binding limit it is tried first itself, so that a
+    1.99 ms bound does not fall through the ladder's 2 ms rung to 1 ms.
 
     Falls back to the finest step of the ladder when none meets ``tol`` (the report
     says so).
     """
-    steps = [h for h in LADDER if h <= largest] or [largest]
+    steps = [h for h in LADDER if h <= min(largest, resolving)] or [min(largest, resolving)]
+    if resolving < largest and resolving not in steps and resolving < LADDER[0]:
+        steps.insert(0, resolving)
     report = StepReport(dt=steps[-1], auto=True, tol=tol)
     for h in steps:
         err = ladder.errors(h, p, names)

@@ -154,7 +154,7 @@ class Study:
             h_stable, _ = largest_stable_step(self.model, [*corners, p0])
             start = design_vector(cfg.optimize.start or cfg.vehicle.design)
             step = choose_step(self.ladder, start, self.used_metrics, cfg.scenario.tol,
-                               min(h_stable / LONGEST_STEP, self.road.max_step))
+                               h_stable / LONGEST_STEP, self.road.max_step)
             dt = step.dt
         elif dt is None:
             dt = cfg.scenario.dt

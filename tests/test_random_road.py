@@ -75,8 +75,9 @@ def test_road_fades_in_from_flat_with_its_slope_and_rear_follows_a_wheelbase_lat
 
 def test_auto_step_resolves_the_roads_highest_frequency():
     st = Study(cfg_with())
-    f_max = 20.0 * 2.83
-    assert st.dt <= 1 / (8 * f_max)
+    f_max = 20.0 * make_profile(st.cfg.road).n_max  # the highest sinusoid, just below 2.83
+    # 8 steps a period, and not finer than the tol needs: that bound itself is tried first
+    assert st.dt == pytest.approx(1 / (8 * f_max), rel=1e-12)
     assert Study(cfg_with(dt=0.01)).warnings[-1].startswith("scenario.dt: 0.01 s does not "
                                                                "resolve the road")
 
