@@ -11,7 +11,8 @@ The Python API (:mod:`halfcar_opt.api`)::
 
 The package is a pipeline with one module per stage::
 
-    config -> vehicle + road -> integrate -> metrics -> problem -> sweep -> api -> app
+    config -> vehicle + road -> integrate -> metrics -> problem -> study / loadcase
+           -> sensitivity, sweep -> api -> app, loadcase_bundle
 
 and a thin command line (:mod:`halfcar_opt.cli`). Figures (matplotlib) load only when
 a bundle is written.
