@@ -17,7 +17,7 @@ import numpy as np
 
 from .accuracy import StepReport
 from .config import Config, ConfigError, ScenarioSpec, scenario_configs, validate
-from .metrics import objective_value
+from .metrics import aggregate, objective_value
 from .names import METRICS
 from .problem import DesignProblem, Solution
 from .study import (
@@ -155,19 +155,9 @@ class LoadCaseStudy:
 
     def _aggregate(self, per: dict[str, dict[str, float]], base: dict[str, dict[str, float]]
                    ) -> dict[str, float]:
-        w, out = self.weights, {}
-        for k in per[self.names[0]]:
-            if not METRICS[k].objective:
-                continue  # a sag, a frequency, a floor: per scenario only
-            v = []
-            for n in self.names:
-                b = base[n][k]
-                v.append(per[n][k] / b if b != 0 else np.nan)
-            if self.cfg.optimize.aggregate == "worst_case":
-                out[k] = float(np.max(v))
-            else:
-                out[k] = float(np.dot(w, v))
-        return out
+        names = [k for k in per[self.names[0]] if METRICS[k].objective]  # not sags, floors
+        return aggregate([per[n] for n in self.names], [base[n] for n in self.names],
+                         self.weights, self.cfg.optimize.aggregate, names)
 
     def evaluate(self, design: dict[str, float]) -> LoadCaseEvaluation:
         """Simulate a design in every scenario."""

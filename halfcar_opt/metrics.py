@@ -152,6 +152,21 @@ def objective_value(metrics: dict[str, float], weights: dict[str, float],
     return float(sum(c * metrics[k] for k, c in objective_coefficients(weights, norm).items()))
 
 
+def aggregate(values: list[dict[str, float]], norms: list[dict[str, float]],
+              weights: np.ndarray, kind: str, names: list[str]) -> dict[str, float]:
+    """The aggregate over load cases of each metric of ``names`` (docs/model.md, "Load
+    cases"): ``n_i^s = f_i^s / norm_i^s``, then ``sum_s w_s n_i^s`` (``weighted_sum``,
+    ``w`` summing to 1) or ``max_s n_i^s`` (``worst_case``). The one formula of the
+    aggregate: the NLP's rows build the same sum (:class:`~halfcar_opt.problem.DesignProblem`).
+    A zero normaliser gives NaN (the metric cannot be normalised in that case)."""
+    out = {}
+    for k in names:
+        v = np.array([f[k] / n[k] if n[k] != 0 else np.nan
+                      for f, n in zip(values, norms, strict=True)])
+        out[k] = float(v.max() if kind == "worst_case" else np.dot(weights, v))
+    return out
+
+
 def static_loads(model: HalfCarModel) -> dict[str, float]:
     """Static axle loads (N): sprung weight per axle and total tyre load per axle.
 

@@ -46,6 +46,7 @@ from .metrics import (
     PEAK,
     RUNNING,
     SIGNAL_ROWS,
+    aggregate,
     design_metrics,
     objective_coefficients,
     sample_signals,
@@ -729,12 +730,7 @@ class DesignProblem:
 
     def aggregate_of(self, per_block: list[dict[str, float]]) -> dict[str, float]:
         """The aggregate ``A_i`` of each metric over the blocks (:class:`DesignProblem`)."""
-        out = {}
-        for n in self.aggregated:
-            v = [per_block[s][n] / self.norms[s].get(n, 1.0) for s in range(len(per_block))]
-            out[n] = (float(max(v)) if self.aggregate == "worst_case" and len(v) > 1
-                      else float(np.dot(self.omega, v)))
-        return out
+        return aggregate(per_block, self.norms, self.omega, self.aggregate, self.aggregated)
 
     def _solution(self, solver: ca.Function, res: dict, args: dict, solve_s: float,
                   blim: list[dict]) -> Solution:
@@ -745,6 +741,9 @@ class DesignProblem:
         p = w[P] * b0.p_ref
         per_block = self.values(w)
         metrics = self.aggregate_of(per_block)
+        if len(self.blocks) == 1 and all(v == 1.0 for v in self.norms[0].values()):
+            # one scenario in the metrics' own units: every metric, limits-only ones too
+            metrics = {**per_block[0], **metrics}
         active = []
         for j, k in enumerate(DESIGN_NAMES):
             lo, hi = args["lbx"][P][j], args["ubx"][P][j]
