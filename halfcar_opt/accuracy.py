@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .integrate import Simulator, make_grid
-from .metrics import DESIGN, metrics_from_samples
+from .metrics import DESIGN, metric_set, metrics_from_samples
 from .road import RoadInput
 from .vehicle import HalfCarModel
 
@@ -91,7 +91,8 @@ class Ladder:
     def metrics(self, dt: float, p: np.ndarray) -> dict[str, float]:
         """Every metric of design ``p`` on step ``dt``."""
         tr = self.simulator(dt).run(p)
-        return metrics_from_samples(tr.q, tr.s_samples, tr.design_values, self.T)
+        return metrics_from_samples(metric_set(self.model), tr.q, tr.s_samples,
+                                    tr.design_values, self.T)
 
     def errors(self, dt: float, p: np.ndarray, names: tuple[str, ...]) -> dict[str, float]:
         """Estimated relative discretisation error of each of ``names`` on step ``dt``

@@ -25,7 +25,7 @@ import numpy as np
 
 from .config import Config, ConfigError, ParetoConfig, load_config, validate
 from .loadcase import LoadCaseEvaluation, LoadCaseStudy, make_study
-from .names import DESIGN_NAMES, DESIGN_UNITS, METRICS
+from .names import DESIGN_NAMES, DESIGN_UNITS, metric_info
 from .pareto import ParetoFront, make_front
 from .problem import Solution
 from .sensitivity import sensitivities
@@ -79,7 +79,7 @@ class Simulation:
     @property
     def units(self) -> dict[str, str]:
         """Units of :attr:`design` and :attr:`metrics` entries."""
-        return {**DESIGN_UNITS, **{k: METRICS[k].unit for k in self.metrics}}
+        return {**DESIGN_UNITS, **{k: metric_info(k).unit for k in self.metrics}}
 
     def to_pandas(self) -> Any:
         """The series as a ``pandas.DataFrame`` indexed by time, columns ``name [unit]``

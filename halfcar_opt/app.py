@@ -21,7 +21,7 @@ import numpy as np
 
 from . import api, plots
 from .config import Config, config_to_dict
-from .names import DESIGN_NAMES, DESIGN_UNITS, METRICS
+from .names import DESIGN_NAMES, DESIGN_UNITS, is_metric, metric_info
 from .pareto import pairs
 from .results import (
     check_destination,
@@ -87,7 +87,7 @@ def write_evaluation(folder: Path, sim: api.Simulation, meta: dict, csv_every: i
     write_timeseries(folder / "timeseries.csv", study.thin(cols, csv_every))
     write_json(folder / "metrics.json", {
         "design": ev.design, "metrics": ev.metrics, "static": ev.static, "modes": ev.modes,
-        "units": {"design": DESIGN_UNITS, "metrics": {k: METRICS[k].unit for k in ev.metrics}},
+        "units": {"design": DESIGN_UNITS, "metrics": {k: metric_info(k).unit for k in ev.metrics}},
         "grid": {"intervals": study.grid.N, "dt": study.dt,
                  "dt_longest": float(study.grid.h.max())},
         "accuracy": sim.accuracy, "warnings": sim.warnings, **meta})
@@ -115,7 +115,7 @@ def metric_table(columns: dict[str, dict[str, float]], names: tuple[str, ...],
     lines = [f"{'':24s}" + "".join(f"{h:>14s}" for h in heads)
              + (f"{'change':>10s}" if change else "")]
     for n in names:
-        unit = DESIGN_UNITS.get(n) or (METRICS[n].unit if n in METRICS else "-")
+        unit = DESIGN_UNITS.get(n) or (metric_info(n).unit if is_metric(n) else "-")
         row = [columns[h].get(n) for h in heads]
         cells = "".join(f"{v:14.5g}" if v is not None else f"{'-':>14s}" for v in row)
         if change and row[0] and row[-1] is not None:
@@ -336,7 +336,7 @@ def _point_row(rec: dict, objectives: tuple[str, ...], on_front: bool) -> dict:
     row = {"id": rec["id"], "kind": rec["kind"], "status": rec["status"],
            "success": rec["success"], "on_front": on_front, "iterations": rec["iterations"],
            "time_s": rec["time_s"], "warm_start": rec["warm"], **rec["design"],
-           **{k: rec["metrics"][k] for k in METRICS if k in rec["metrics"]}}
+           **rec["metrics"]}
     for k in objectives:
         row[f"eps_{k}"] = rec["limits"].get(k, "")
         row[f"w_{k}"] = rec["weights"].get(k, 0.0)

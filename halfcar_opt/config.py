@@ -16,12 +16,12 @@ import numpy as np
 import yaml
 
 from .names import (
+    COMFORT_METRICS,
     DEFAULT_OBJECTIVES,
     DESIGN_NAMES,
-    FLOOR_METRICS,
     METRICS,
-    OBJECTIVE_METRICS,
-    PEAK_METRICS,
+    metric_info,
+    seat_metric_names,
 )
 from .schema import ConfigError, as_number, build, meta_field
 
@@ -122,6 +122,16 @@ class PayloadItem:
 
 
 @dataclass(frozen=True)
+class SeatConfig:
+    """A seat whose ISO 2631-1 comfort the study measures."""
+
+    name: str = _f(doc="seat name (letters, digits, '_', '-', '.'); the first seat's metrics "
+                   "are a_wz, vdv, ..., the others' a_wz@<name>, ...")
+    x: float = _f(unit="m", doc="position ahead of the unladen CG (behind: negative); the "
+                  "seat moves as z - x theta")
+
+
+@dataclass(frozen=True)
 class Limit:
     """Lower and/or upper limit on a metric, in the metric's unit."""
 
@@ -215,6 +225,9 @@ class Config:
                                                       "each a list of point masses")
     scenarios: tuple[ScenarioSpec, ...] | None = _f(None, doc="load cases (optional): one "
                                                     "design for all of them")
+    seats: tuple[SeatConfig, ...] | None = _f(None, doc="seats for the ISO 2631-1 comfort "
+                                              "metrics (optional; without it a comfort "
+                                              "metric in use is measured at the CG)")
 
     @property
     def wheelbase(self) -> float:
@@ -326,12 +339,37 @@ def _validate_vehicle(v: VehicleConfig, model: str) -> None:
                 raise ConfigError(f"vehicle.{key}", "missing required key for model tyre")
 
 
-def _merge_limits(base: dict[str, Limit], given: dict[str, Limit | None], at: str
-                  ) -> dict[str, Limit]:
-    """``given`` merged onto ``base`` (``None`` removes a limit), each one checked."""
+def legal_metrics(seats: tuple[SeatConfig, ...] | None) -> tuple[str, ...]:
+    """Every metric name a config with these seats may use: the registry's (the comfort
+    metrics at the first seat, or at the CG without seats) and the seat variants
+    ``<metric>@<seat>``."""
+    return (*METRICS, *seat_metric_names(tuple(s.name for s in seats or ())))
+
+
+def comfort_seats(cfg: Config) -> tuple[tuple[str, float], ...]:
+    """The seats ``(name, x)`` the model carries ISO 2631-1 filters for: the config's
+    seats, or one at the CG (named ``cg``) when a comfort metric is in use without them,
+    else none (no filter states: a study without comfort metrics pays nothing)."""
+    if cfg.seats:
+        return tuple((s.name, s.x) for s in cfg.seats)
+    o = cfg.optimize
+    used = [k for k, w in o.weights.items() if w > 0] + list(o.constraints)
+    used += list(cfg.pareto.objectives) if cfg.pareto is not None else []
+    for sc in cfg.scenarios or ():
+        used += [k for k, v in sc.constraints.items() if v is not None]
+    return (("cg", 0.0),) if any(k in COMFORT_METRICS for k in used) else ()
+
+
+def _merge_limits(base: dict[str, Limit], given: dict[str, Limit | None], at: str,
+                  legal: tuple[str, ...] = tuple(METRICS)) -> dict[str, Limit]:
+    """``given`` merged onto ``base`` (``None`` removes a limit), each one checked;
+    ``legal`` the metric names the config offers."""
     cons = dict(base)
     for k, lim in given.items():
-        _choice(k, tuple(METRICS), at)
+        _choice(k, legal, at)
+        if metric_info(k).kind == "ratio":
+            raise ConfigError(f"{at}.{k}", "a ratio of two metrics is reported, not limited; "
+                              f"limit {' or '.join(metric_info(k).of)}")
         if lim is None:
             cons.pop(k, None)
             continue
@@ -339,9 +377,9 @@ def _merge_limits(base: dict[str, Limit], given: dict[str, Limit | None], at: st
             raise ConfigError(f"{at}.{k}", "give min, max or both")
         if lim.min is not None and lim.max is not None and lim.min > lim.max:
             raise ConfigError(f"{at}.{k}", f"min {lim.min:g} > max {lim.max:g}")
-        if k in PEAK_METRICS and lim.min is not None:
+        if metric_info(k).kind == "peak" and lim.min is not None:
             raise ConfigError(f"{at}.{k}.min", "a peak can only be limited from above (max)")
-        if k in FLOOR_METRICS and lim.max is not None:
+        if metric_info(k).kind == "floor" and lim.max is not None:
             raise ConfigError(f"{at}.{k}.max", "the smallest tyre load can only be limited "
                               "from below (min)")
         cons[k] = lim
@@ -428,7 +466,7 @@ def _validate_scenarios(cfg: Config, base: Path | None, cons: dict[str, Limit]
         sc = replace(sc, dt=None if sc.dt is None else _step(sc.dt, sc.T, at))
         # checked as merged; kept as given (a change to optimize.constraints, null a
         # removal), so a resolved config validates to itself
-        _merge_limits(cons, sc.constraints, f"{at}.constraints")
+        _merge_limits(cons, sc.constraints, f"{at}.constraints", legal_metrics(cfg.seats))
         out.append(replace(sc, road=road))
     if not sum(sc.weight for sc in out) > 0:
         raise ConfigError("scenarios", "at least one scenario weight must be > 0")
@@ -441,20 +479,49 @@ def scenario_configs(cfg: Config) -> list[tuple[ScenarioSpec, Config]]:
     out = []
     for sc in cfg.scenarios or ():
         v = laden(cfg.vehicle, cfg.payloads[sc.payload] if sc.payload else ())
-        own = _merge_limits(cfg.optimize.constraints, sc.constraints, "")
+        own = _merge_limits(cfg.optimize.constraints, sc.constraints, "",
+                            legal_metrics(cfg.seats))
+        # the seats stay where they are on the body; measured from the laden CG
+        seats = comfort_seats(cfg)
+        seats = tuple(SeatConfig(n, x + v.Lf - cfg.vehicle.Lf) for n, x in seats) or None
         opt = replace(cfg.optimize, constraints=own, start=cfg.optimize.start
                       or cfg.vehicle.design)
         out.append((sc, replace(cfg, name=f"{cfg.name}-{sc.name}", vehicle=v, road=sc.road,
                                 moment=sc.moment, scenario=replace(
                                     cfg.scenario, T=sc.T,
                                     dt=cfg.scenario.dt if sc.dt is None else sc.dt),
-                                optimize=opt, pareto=None, scenarios=None, payloads={})))
+                                optimize=opt, pareto=None, scenarios=None, payloads={},
+                                seats=seats)))
     return out
 
 
-def _validate_optimize(o: OptimizeConfig, v: VehicleConfig, merge: bool) -> OptimizeConfig:
+def _objectives(legal: tuple[str, ...]) -> tuple[str, ...]:
+    return tuple(k for k in legal if metric_info(k).objective)
+
+
+def _validate_seats(cfg: Config) -> None:
+    if cfg.seats is None:
+        return
+    if not cfg.seats:
+        raise ConfigError("seats", "an empty list; give at least one seat or leave the key out")
+    seen: set[str] = set()
+    v = cfg.vehicle
+    for i, st in enumerate(cfg.seats):
+        if not re.fullmatch(r"[A-Za-z0-9_.-]+", st.name):
+            raise ConfigError(f"seats[{i}].name", f"use letters, digits, '_', '-', '.' only, "
+                              f"got {st.name!r}")
+        if st.name in seen:
+            raise ConfigError(f"seats[{i}].name", f"{st.name!r} is used twice")
+        seen.add(st.name)
+        if not -(v.Lr + 1.5) <= st.x <= v.Lf + 1.5:
+            raise ConfigError(f"seats[{i}].x", f"{st.x:g} m is off the body (the axles are "
+                              f"at {v.Lf:g} and {-v.Lr:g} m; overhangs up to 1.5 m)")
+
+
+def _validate_optimize(o: OptimizeConfig, v: VehicleConfig, merge: bool,
+                       legal: tuple[str, ...]) -> OptimizeConfig:
     for k, w in o.weights.items():
-        _choice(k, OBJECTIVE_METRICS, "optimize.weights")
+        _choice(k, _objectives(legal), "optimize.weights")
         if w < 0:
             raise ConfigError(f"optimize.weights.{k}", f"must be >= 0, got {w:g}")
     if not sum(o.weights.values()) > 0:
@@ -467,7 +534,7 @@ def _validate_optimize(o: OptimizeConfig, v: VehicleConfig, merge: bool) -> Opti
                               f"{hi:g}]")
         bounds[k] = (lo, hi)
     cons = _merge_limits(_default_constraints() if merge else {}, o.constraints,
-                         "optimize.constraints")
+                         "optimize.constraints", legal)
     start = o.start
     if start is not None:
         for k, val in start.items():
@@ -479,13 +546,13 @@ def _validate_optimize(o: OptimizeConfig, v: VehicleConfig, merge: bool) -> Opti
     return replace(o, bounds=bounds, constraints=cons, start=start)
 
 
-def _validate_pareto(p: ParetoConfig) -> None:
+def _validate_pareto(p: ParetoConfig, legal: tuple[str, ...]) -> None:
     _choice(p.method, PARETO_METHODS, "pareto.method")
     if len(p.objectives) not in (2, 3) or len(set(p.objectives)) != len(p.objectives):
         raise ConfigError("pareto.objectives", f"need 2 or 3 distinct metrics, got "
                           f"{list(p.objectives)}")
     for k in p.objectives:
-        _choice(k, OBJECTIVE_METRICS, "pareto.objectives")
+        _choice(k, _objectives(legal), "pareto.objectives")
     if p.points < 2:
         raise ConfigError("pareto.points", f"must be >= 2, got {p.points}")
     if p.reference is not None and set(p.reference) != set(p.objectives):
@@ -533,7 +600,9 @@ def config_from_dict(data: Any, base: Path | None = None, name: str = "study",
     if not cfg.scenario.tol < 0.1:
         raise ConfigError("scenario.tol", f"a relative error, expected < 0.1, got "
                           f"{cfg.scenario.tol:g}")
-    opt = _validate_optimize(cfg.optimize, cfg.vehicle, merge=not resolved)
+    _validate_seats(cfg)
+    legal = legal_metrics(cfg.seats)
+    opt = _validate_optimize(cfg.optimize, cfg.vehicle, merge=not resolved, legal=legal)
     for k, val in cfg.vehicle.design.items():
         lo, hi = opt.bounds[k]
         if not lo <= val <= hi and cfg.optimize.start is None:
@@ -541,7 +610,7 @@ def config_from_dict(data: Any, base: Path | None = None, name: str = "study",
             raise ConfigError(f"vehicle.{k}", f"{val:g} outside optimize.bounds.{k} "
                               f"[{lo:g}, {hi:g}]; widen the bounds or give optimize.start")
     if cfg.pareto is not None:
-        _validate_pareto(cfg.pareto)
+        _validate_pareto(cfg.pareto, legal)
     _choice(opt.aggregate, AGGREGATES, "optimize.aggregate")
     if (cfg.scenarios and cfg.pareto is not None and cfg.pareto.method == "weighted_sum"
             and opt.aggregate == "worst_case"):

@@ -12,11 +12,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .metrics import RUNNING, design_metrics, running_integrands, sample_signals
+from .metrics import design_metrics, metric_set, running_integrands, sample_signals
 from .road import RoadInput
 from .vehicle import NU, HalfCarModel
 
-NQ = len(RUNNING)
 #: Interior points of every step (fractions of it) where the peak and floor signals are
 #: sampled too, on the step's cubic Hermite interpolant of the states. Node samples
 #: alone miss a peak between two nodes by about |s''| h^2 / 8; at quarter steps that
@@ -166,7 +165,8 @@ def rk4_step(model: HalfCarModel) -> ca.Function:
         ``(x, p, u, h) -> (xf, dq)``: ``p`` the model's parameters
         (:meth:`HalfCarModel.params`), ``u`` stacks the inputs at the step's start,
         midpoint and end (``3*NU``), ``h`` is the step (s), ``dq`` the quadrature
-        increments of :data:`halfcar_opt.metrics.RUNNING`.
+        increments of the model's quadrature metrics
+        (:attr:`~halfcar_opt.metrics.MetricSet.quadrature`).
     """
     x = ca.SX.sym("x", model.nx)
     p = ca.SX.sym("p", model.n_par)
@@ -201,8 +201,8 @@ class Trajectory:
         Node times (s).
     x : ndarray (nx, N+1)
         States at the nodes.
-    q : ndarray (NQ,)
-        Running quadratures over the window.
+    q : ndarray (nq,)
+        The quadratures over the window (:attr:`~halfcar_opt.metrics.MetricSet.quadrature`).
     s_samples : ndarray (6, (2 + len(INTERIOR)) N)
         Peak/floor signals at both one-sided limits of the nodes and at the interior
         points of every step.
@@ -233,8 +233,9 @@ class Simulator:
     def __init__(self, model: HalfCarModel, grid: Grid) -> None:
         self.model, self.grid = model, grid
         nx, N = model.nx, grid.N
+        self.nq = len(metric_set(model).quadrature)
         step = rk4_step(model)
-        xa = ca.SX.sym("xa", nx + NQ)
+        xa = ca.SX.sym("xa", nx + self.nq)
         p = ca.SX.sym("p", model.n_par)
         u = ca.SX.sym("u", 3 * NU)
         h = ca.SX.sym("h")
@@ -263,7 +264,7 @@ class Simulator:
         nx = self.model.nx
         p = ca.DM(self.model.params(p))
         x0 = np.zeros(nx) if x0 is None else np.asarray(x0, dtype=float)
-        xa = np.array(self._roll(np.concatenate([x0, np.zeros(NQ)]), p, self._U, self._H))
+        xa = np.array(self._roll(np.concatenate([x0, np.zeros(self.nq)]), p, self._U, self._H))
         x = np.hstack([x0[:, None], xa[:nx]])
         ss = self._signals(x[:, :-1], p, self.grid.u_start)  # right limits at step starts
         se = self._signals(x[:, 1:], p, self.grid.u_end)  # left limits at step ends

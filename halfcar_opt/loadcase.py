@@ -16,9 +16,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from .accuracy import StepReport
-from .config import Config, ConfigError, ScenarioSpec, scenario_configs, validate
+from .config import (
+    Config,
+    ConfigError,
+    ScenarioSpec,
+    comfort_seats,
+    scenario_configs,
+    validate,
+)
 from .metrics import aggregate, objective_value
-from .names import METRICS
+from .names import metric_info
 from .problem import DesignProblem, Solution
 from .study import (
     Evaluation,
@@ -83,7 +90,7 @@ class LoadCaseStudy:
             raise ValueError("a load-case study needs a config with scenarios")
         self.cfg, self.threads = cfg, threads
         #: The model of the vehicle as configured; each scenario uses it with its numbers.
-        self.model: HalfCarModel = build_model(cfg.vehicle, cfg.model)
+        self.model: HalfCarModel = build_model(cfg.vehicle, cfg.model, comfort_seats(cfg))
         self.specs: list[ScenarioSpec] = []
         #: ``{name: Study}`` of every scenario, in config order.
         self.studies: dict[str, Study] = {}
@@ -155,7 +162,7 @@ class LoadCaseStudy:
 
     def _aggregate(self, per: dict[str, dict[str, float]], base: dict[str, dict[str, float]]
                    ) -> dict[str, float]:
-        names = [k for k in per[self.names[0]] if METRICS[k].objective]  # not sags, floors
+        names = [k for k in per[self.names[0]] if metric_info(k).objective]  # not sags, floors
         return aggregate([per[n] for n in self.names], [base[n] for n in self.names],
                          self.weights, self.cfg.optimize.aggregate, names)
 
@@ -206,7 +213,7 @@ class LoadCaseStudy:
             for b, n in zip(blocks, self.names, strict=True):
                 b.name = n
             base = self.baseline()
-            norms = [{k: base.scenarios[n].metrics[k] if METRICS[k].objective else 1.0
+            norms = [{k: base.scenarios[n].metrics[k] if metric_info(k).objective else 1.0
                       for k in b.valued}
                      for n, b in zip(self.names, blocks, strict=True)]
             self._problem = DesignProblem(blocks, self.cfg.optimize.ipopt, self.threads,

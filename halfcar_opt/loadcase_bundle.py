@@ -37,7 +37,7 @@ from .app import (
 )
 from .config import Config
 from .loadcase import LoadCaseStudy
-from .names import DESIGN_NAMES, METRICS
+from .names import DESIGN_NAMES
 from .results import write_json, write_table, write_timeseries, write_yaml
 
 #: The metrics drawn per scenario (the default objective, the travel and the tyre's floor).
@@ -56,7 +56,7 @@ def _scenario_rows(o: api.LoadCaseOptimization) -> list[dict]:
                          "Lr_m": v.Lr, "Iyy_kgm2": v.Iyy, "speed_kmh": spec.road.speed * 3.6,
                          "road": spec.road.kind, "weight": float(o.study.weights[
                              o.study.names.index(spec.name)]),
-                         **sim.design, **{k: sim.metrics[k] for k in METRICS}})
+                         **sim.design, **sim.metrics})
     return rows
 
 

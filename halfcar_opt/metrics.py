@@ -17,21 +17,90 @@ functions. The same definitions serve the optimiser (symbolically, inside the NL
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import casadi as ca
 import numpy as np
 
-from .names import METRICS, N_DESIGN, of_kind
-from .vehicle import OUTPUT_NAMES, VEHICLE_PARAMS, G, HalfCarModel
+from .names import METRICS, N_DESIGN, MetricInfo, metric_info, of_kind, seat_metric_names
+from .vehicle import VEHICLE_PARAMS, G, HalfCarModel
 
-#: The metrics of each kind (registry order): running metrics in the order of the
-#: quadrature vector ``q``, peaks ``max |signal|``, floors ``min signal``, and the
-#: metrics of the design alone.
-RUNNING: tuple[str, ...] = of_kind("rms")
-PEAK: tuple[str, ...] = of_kind("peak")
+#: The registry's metrics of each kind that every model has (no comfort filters), in
+#: registry order. A model's own set, seats included, is :func:`metric_set`.
+RUNNING: tuple[str, ...] = tuple(k for k in of_kind("rms") if not METRICS[k].comfort)
+PEAK: tuple[str, ...] = tuple(k for k in of_kind("peak") if not METRICS[k].comfort)
 FLOOR: tuple[str, ...] = of_kind("floor")
 DESIGN: tuple[str, ...] = of_kind("design")
-#: Peak/floor metrics whose signal is continuous in time (positions): nodes suffice.
-CONTINUOUS: frozenset[str] = frozenset(k for k in PEAK if METRICS[k].continuous)
+
+
+@dataclass(frozen=True)
+class MetricSet:
+    """The metrics one model offers, by how they are computed, each with its registry
+    entry bound to the model's seats (:func:`~halfcar_opt.names.metric_info`).
+
+    Attributes
+    ----------
+    quadrature : tuple of str
+        ``rms`` and ``dose`` metrics, in the order of the quadrature vector ``q``.
+    peak, floor, design, ratio : tuple of str
+        The other kinds.
+    info : dict
+        ``{name: MetricInfo}`` of every metric of the set.
+    signal_rows : dict
+        Rows of :func:`sample_signals` that belong to each peak/floor metric.
+    """
+
+    quadrature: tuple[str, ...]
+    peak: tuple[str, ...]
+    floor: tuple[str, ...]
+    design: tuple[str, ...]
+    ratio: tuple[str, ...]
+    info: dict[str, MetricInfo]
+    signal_rows: dict[str, slice]
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Every metric of the set, the registry's order then the seats'."""
+        return tuple(self.info)
+
+    @property
+    def continuous(self) -> frozenset[str]:
+        """Peak metrics whose signal is continuous in time (positions, filter outputs):
+        nodes suffice."""
+        return frozenset(k for k in self.peak if self.info[k].continuous)
+
+    def value(self, name: str, q: float, T: float) -> float:
+        """A quadrature metric's value from its integral ``q`` over ``[0, T]``: ``sqrt(q /
+        T)`` (rms) or ``q^(1/4)`` (dose)."""
+        q = max(q, 0.0)
+        return float(q ** 0.25 if self.info[name].kind == "dose" else np.sqrt(q / T))
+
+
+def metric_names(seats: tuple[str, ...]) -> tuple[str, ...]:
+    """Every metric name a model with these seats offers (none: no comfort metrics)."""
+    base = [k for k, m in METRICS.items() if seats or not m.comfort]
+    return (*base, *seat_metric_names(seats))
+
+
+def metric_set(model: HalfCarModel) -> MetricSet:
+    """The :class:`MetricSet` of a model (cached on it)."""
+    key = ("metric_set",)
+    if key not in model.cache:
+        seats = tuple(n for n, _ in model.seats)
+        first = seats[0] if seats else None
+        info = {k: metric_info(k, first) for k in metric_names(seats)}
+
+        def kind(*ks: str) -> tuple[str, ...]:
+            return tuple(k for k, m in info.items() if m.kind in ks)
+
+        zeros = dict.fromkeys(model.output_names, 0.0)
+        rows, n0 = {}, 0
+        for k in kind("peak") + kind("floor"):  # the order sample_signals stacks them
+            n = len(info[k].terms(zeros, (1.0, 1.0)))
+            rows[k], n0 = slice(n0, n0 + n), n0 + n
+        model.cache[key] = MetricSet(kind("rms", "dose"), kind("peak"), kind("floor"),
+                                     kind("design"), kind("ratio"), info, rows)
+    return model.cache[key]
 
 
 def _named(y: ca.SX, model: HalfCarModel) -> dict[str, ca.SX]:
@@ -39,38 +108,29 @@ def _named(y: ca.SX, model: HalfCarModel) -> dict[str, ca.SX]:
 
 
 def running_integrands(model: HalfCarModel) -> ca.Function:
-    """``c(y, W)``: integrands of the :data:`RUNNING` metrics (their units squared), from
-    the registry (:data:`halfcar_opt.names.METRICS`).
+    """``c(y, W)``: integrands of the model's quadrature metrics (:attr:`MetricSet.
+    quadrature`: RMS values' squares, the VDV's fourth powers), from the registry
+    (:data:`halfcar_opt.names.METRICS`).
 
     ``l_rms`` uses the dynamic tyre load relative to the static tyre load of each axle
     (docs/model.md: in the tyre model that includes the axle's unsprung weight), ``W``
     (``model.static_load(p)``, a function of the vehicle's numbers).
     """
+    ms = metric_set(model)
     y, W = ca.SX.sym("y", len(model.output_names)), ca.SX.sym("W", 2)
-    terms = [METRICS[k].terms(_named(y, model), (W[0], W[1]))[0] for k in RUNNING]
+    terms = [ms.info[k].terms(_named(y, model), (W[0], W[1]))[0] for k in ms.quadrature]
     return ca.Function("running_integrands", [y, W], [ca.vertcat(*terms)], ["y", "W"], ["c"])
 
 
 def sample_signals(model: HalfCarModel) -> ca.Function:
-    """``s(y, W)``: the signals of every :data:`PEAK` and :data:`FLOOR` metric, stacked in
-    registry order (rows of each metric: :data:`SIGNAL_ROWS`); ``W`` the static tyre
-    loads (``model.static_load(p)``)."""
+    """``s(y, W)``: the signals of every peak and floor metric of the model, stacked in
+    :attr:`MetricSet.signal_rows` order; ``W`` the static tyre loads
+    (``model.static_load(p)``)."""
+    ms = metric_set(model)
     y, W = ca.SX.sym("y", len(model.output_names)), ca.SX.sym("W", 2)
-    rows = [t for k in PEAK + FLOOR for t in METRICS[k].terms(_named(y, model), (W[0], W[1]))]
+    rows = [t for k in ms.peak + ms.floor
+            for t in ms.info[k].terms(_named(y, model), (W[0], W[1]))]
     return ca.Function("sample_signals", [y, W], [ca.vertcat(*rows)], ["y", "W"], ["s"])
-
-
-def _signal_rows() -> dict[str, slice]:
-    zeros = {name: 0.0 for name, _ in OUTPUT_NAMES}
-    out, first = {}, 0
-    for k in PEAK + FLOOR:
-        n = len(METRICS[k].terms(zeros, (1.0, 1.0)))
-        out[k], first = slice(first, first + n), first + n
-    return out
-
-
-#: Rows of :func:`sample_signals` that belong to each peak/floor metric.
-SIGNAL_ROWS: dict[str, slice] = _signal_rows()
 
 
 def _ride_rate(K: ca.SX, kt: ca.SX, model: HalfCarModel) -> ca.SX:
@@ -114,28 +174,34 @@ def design_metrics(model: HalfCarModel) -> ca.Function:
     return ca.Function("design_metrics", [p], [out], ["p"], ["m"])
 
 
-def metrics_from_samples(q: np.ndarray, s_samples: np.ndarray, design_values: np.ndarray,
-                         T: float) -> dict[str, float]:
-    """Assemble every metric from the quadratures, signal samples and design values.
+def metrics_from_samples(ms: MetricSet, q: np.ndarray, s_samples: np.ndarray,
+                         design_values: np.ndarray, T: float) -> dict[str, float]:
+    """Assemble every metric of a set from the quadratures, signal samples and design
+    values.
 
     Parameters
     ----------
-    q : ndarray, shape (len(RUNNING),)
+    ms : MetricSet
+        The model's metrics (:func:`metric_set`).
+    q : ndarray, shape (len(ms.quadrature),)
         Quadratures over ``[0, T]``.
-    s_samples : ndarray, shape (6, n)
-        :func:`sample_signals` at both one-sided limits of every node.
-    design_values : ndarray, shape (4,)
+    s_samples : ndarray, shape (rows, n)
+        :func:`sample_signals` at every sample.
+    design_values : ndarray, shape (len(DESIGN),)
         :func:`design_metrics` of the design.
     T : float
         Horizon (s).
     """
-    out = {name: float(np.sqrt(max(qi, 0.0) / T)) for name, qi in zip(RUNNING, q, strict=True)}
-    for name in PEAK:
-        out[name] = float(np.max(np.abs(s_samples[SIGNAL_ROWS[name]])))
-    for name in FLOOR:
-        out[name] = float(np.min(s_samples[SIGNAL_ROWS[name]]))
+    out = {name: ms.value(name, qi, T) for name, qi in zip(ms.quadrature, q, strict=True)}
+    for name in ms.peak:
+        out[name] = float(np.max(np.abs(s_samples[ms.signal_rows[name]])))
+    for name in ms.floor:
+        out[name] = float(np.min(s_samples[ms.signal_rows[name]]))
     out.update({n: float(x) for n, x in zip(DESIGN, design_values, strict=True)})
-    return out
+    for name in ms.ratio:
+        num, den = ms.info[name].of
+        out[name] = out[num] / out[den] if out[den] > 0 else float("nan")
+    return {k: out[k] for k in ms.names}
 
 
 def objective_coefficients(weights: dict[str, float], norm: dict[str, float]
@@ -186,7 +252,9 @@ def modal_analysis(model: HalfCarModel, p: np.ndarray) -> dict[str, dict[str, fl
     front or rear wheel hop). Overdamped (real) modes are reported with ``f = 0``.
     """
     v = model.vehicle
-    lam, vec = np.linalg.eig(model.state_matrix(p))
+    nm = model.n_mech  # the filters are driven by the body, not the reverse: their
+    # states leave the vehicle's modes alone
+    lam, vec = np.linalg.eig(model.state_matrix(p)[:nm, :nm])
     inertia = [v.mass, v.Iyy] + ([2 * v.muf, 2 * v.mur] if model.kind == "tyre" else [])
     names = ["bounce", "pitch", "wheel_hop_front", "wheel_hop_rear"]
     modes: dict[str, dict[str, float]] = {}

@@ -8,8 +8,8 @@ same way (docs/model.md, "Names in result files").
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, replace
+from typing import Any, ClassVar
 
 #: Per-corner design variables, in the order of the design vector ``p``.
 DESIGN_NAMES: tuple[str, ...] = ("Kf", "Kr", "Cf", "Cr")
@@ -35,10 +35,12 @@ class MetricInfo:
         SI unit of the value.
     description : str
         One line for tables and the README.
-    kind : {"rms", "peak", "floor", "design"}
+    kind : {"rms", "dose", "peak", "floor", "design", "ratio"}
         ``rms``: ``sqrt(1/T integral c dt)`` of the single term ``c`` (an RK4 quadrature);
+        ``dose``: ``(integral c dt)^(1/4)`` (the vibration dose value, ``c = a_w^4``);
         ``peak``: ``max |s|`` over every sample of every term ``s``; ``floor``: ``min s``
-        over them; ``design``: a function of the design alone (no simulation).
+        over them; ``design``: a function of the design alone (no simulation);
+        ``ratio``: the quotient of the two metrics ``of`` (reported, not optimised).
     terms : Terms, optional
         The integrand (``rms``) or the signals (``peak``, ``floor``).
     continuous : bool
@@ -48,6 +50,14 @@ class MetricInfo:
         Whether the metric may be minimised (it is a "smaller is better" quantity).
     label : str
         Short name for axis labels ("body acceleration RMS").
+    comfort : bool
+        Reads the ISO 2631-1 filters' outputs: the model must carry seats.
+    at_seat : bool
+        Has a variant ``<name>@<seat>`` at each seat (its terms read the seat's outputs
+        in place of ``zdd`` and ``a_wz``); a comfort metric without ``@`` is at the first
+        seat.
+    of : tuple of str
+        A ``ratio``'s numerator and denominator metrics.
     """
 
     unit: str
@@ -57,6 +67,9 @@ class MetricInfo:
     continuous: bool = False
     objective: bool = True
     label: str = ""
+    comfort: bool = False
+    at_seat: bool = False
+    of: tuple[str, str] = ("", "")
 
     def axis(self, name: str) -> str:
         """An axis label with name and unit: ``body acceleration RMS a_rms [m/s^2]``."""
@@ -71,7 +84,8 @@ def _load(y: Mapping[str, Any], W: tuple[float, float]) -> list:
 #: Every metric the package computes, by its result-file name; a new metric is one entry.
 METRICS: dict[str, MetricInfo] = {
     "a_rms": MetricInfo("m/s^2", "RMS body heave acceleration at the CG (comfort)", "rms",
-                        lambda y, W: [y["zdd"] ** 2], label="body acceleration RMS"),
+                        lambda y, W: [y["zdd"] ** 2], label="body acceleration RMS",
+                        at_seat=True),
     "l_rms": MetricInfo("-", "RMS dynamic tyre load / static load, mean of axles (handling)",
                         "rms", lambda y, W: [((y["T_f"] / W[0]) ** 2
                                               + (y["T_r"] / W[1]) ** 2) / 2],
@@ -85,7 +99,8 @@ METRICS: dict[str, MetricInfo] = {
                            lambda y, W: [(y["d_f"] ** 2 + y["d_r"] ** 2) / 2],
                            label="suspension deflection RMS"),
     "peak_zdd": MetricInfo("m/s^2", "peak |body heave acceleration|", "peak",
-                           lambda y, W: [y["zdd"]], label="peak body acceleration"),
+                           lambda y, W: [y["zdd"]], label="peak body acceleration",
+                           at_seat=True),
     "peak_thetadd": MetricInfo("rad/s^2", "peak |body pitch acceleration|", "peak",
                                lambda y, W: [y["thetadd"]], label="peak pitch acceleration"),
     "min_tyre_load": MetricInfo("N", "smallest total tyre load of an axle (< 0: lift-off)",
@@ -108,7 +123,97 @@ METRICS: dict[str, MetricInfo] = {
                            "design", objective=False, label="bounce frequency"),
     "f_pitch": MetricInfo("Hz", "body pitch natural frequency (undamped, ride rates)",
                           "design", objective=False, label="pitch frequency"),
+    # ISO 2631-1 comfort (docs/model.md): the filters' outputs, at the first seat
+    "a_wz": MetricInfo("m/s^2", "Wk-weighted RMS vertical acceleration at the seat "
+                       "(ISO 2631-1)", "rms", lambda y, W: [y["a_wz"] ** 2],
+                       label="Wk-weighted acceleration RMS", comfort=True, at_seat=True),
+    "a_wtheta": MetricInfo("rad/s^2", "We-weighted RMS pitch acceleration (ISO 2631-1)",
+                           "rms", lambda y, W: [y["a_wtheta"] ** 2],
+                           label="We-weighted pitch acceleration RMS", comfort=True),
+    "vdv": MetricInfo("m/s^1.75", "vibration dose value of the Wk-weighted vertical "
+                      "acceleration at the seat, (int a_w^4 dt)^(1/4) (ISO 2631-1)", "dose",
+                      lambda y, W: [y["a_wz"] ** 4], label="vibration dose value",
+                      comfort=True, at_seat=True),
+    "peak_awz": MetricInfo("m/s^2", "peak |Wk-weighted vertical acceleration| at the seat",
+                           "peak", lambda y, W: [y["a_wz"]], continuous=True,
+                           label="peak Wk-weighted acceleration", comfort=True,
+                           at_seat=True),
+    "crest": MetricInfo("-", "crest factor peak_awz / a_wz at the seat (ISO 2631-1: above "
+                        "9 the RMS understates shocks; judge by the VDV)", "ratio",
+                        objective=False, label="crest factor", comfort=True, at_seat=True,
+                        of=("peak_awz", "a_wz")),
 }
+
+
+class _SeatView(Mapping):
+    """The outputs ``y`` as a metric at seat ``seat`` reads them: ``zdd`` is the seat's
+    vertical acceleration ``a_z@seat`` and ``a_wz`` its weighted one ``a_wz@seat``."""
+
+    _AT: ClassVar[dict[str, str]] = {"zdd": "a_z", "a_wz": "a_wz"}
+
+    def __init__(self, y: Mapping[str, Any], seat: str) -> None:
+        self._y, self._seat = y, seat
+
+    def __getitem__(self, key: str) -> Any:
+        if key in self._AT:
+            return self._y[f"{self._AT[key]}@{self._seat}"]
+        return self._y[key]
+
+    def __iter__(self):
+        return iter(self._y)
+
+    def __len__(self) -> int:
+        return len(self._y)
+
+
+def metric_info(name: str, first_seat: str | None = None) -> MetricInfo:
+    """The registry entry of a metric name, seat variants ``<metric>@<seat>`` included.
+
+    Parameters
+    ----------
+    name : str
+        ``a_wz``, ``vdv@rear``, ``a_rms@driver``, ...
+    first_seat : str, optional
+        The seat a comfort metric without ``@`` is at: its terms then read that seat's
+        outputs (``None``: the entry as registered, for its unit and labels).
+
+    Raises
+    ------
+    KeyError
+        An unknown metric, or ``@`` on a metric without seat variants.
+    """
+    base, at, seat = name.partition("@")
+    info = METRICS[base]
+    if at and not (info.at_seat and seat):
+        raise KeyError(name)
+    if not at and info.comfort and info.at_seat and first_seat is not None:
+        seat = first_seat
+    if not seat:
+        return info
+    terms = info.terms
+
+    def seated(y: Mapping[str, Any], W: tuple[float, float]) -> list:
+        return terms(_SeatView(y, seat), W)
+
+    desc = info.description.replace(" at the CG", "").replace(" at the seat", "")
+    return replace(info, terms=None if terms is None else seated,
+                   of=tuple(f"{k}@{seat}" for k in info.of) if info.kind == "ratio" and at
+                   else info.of, description=f"{desc}, at seat {seat}" if at else
+                   info.description, comfort=info.comfort or bool(at),
+                   label=f"{info.label} ({seat})" if at else info.label)
+
+
+def seat_metric_names(seats: tuple[str, ...]) -> tuple[str, ...]:
+    """Every metric a model with these seats offers beyond the registry's plain names:
+    the comfort metrics at the first seat carry no suffix (docs/model.md), the others
+    ``<metric>@<seat>``; ``a_rms`` and ``peak_zdd`` at the CG, so every seat has them
+    with its suffix."""
+    out = []
+    for i, s in enumerate(seats):
+        for k, info in METRICS.items():
+            if info.at_seat and (i > 0 or not info.comfort):
+                out.append(f"{k}@{s}")
+    return tuple(out)
 
 
 def of_kind(kind: str) -> tuple[str, ...]:
@@ -119,8 +224,19 @@ def of_kind(kind: str) -> tuple[str, ...]:
 #: Metrics that are a maximum of |signal| over time (limited from above only) and the
 #: one that is a minimum (limited from below only).
 PEAK_METRICS: tuple[str, ...] = of_kind("peak")
+#: The metrics that need the comfort filters (a model with seats).
+COMFORT_METRICS: tuple[str, ...] = tuple(k for k, v in METRICS.items() if v.comfort)
 FLOOR_METRICS: tuple[str, ...] = of_kind("floor")
 
 #: The three metrics of docs/model.md's default objective, in order.
 DEFAULT_OBJECTIVES: tuple[str, ...] = ("a_rms", "l_rms", "d_max")
 OBJECTIVE_METRICS: tuple[str, ...] = tuple(k for k, v in METRICS.items() if v.objective)
+
+
+def is_metric(name: str) -> bool:
+    """Whether ``name`` is a metric (seat variants included)."""
+    try:
+        metric_info(name)
+    except KeyError:
+        return False
+    return True

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from .names import DESIGN_NAMES, DESIGN_UNITS, METRICS
+from .names import DESIGN_NAMES, DESIGN_UNITS, is_metric, metric_info
 
 Columns = dict[str, tuple[str, np.ndarray]]
 STYLE = {"baseline": {"color": "0.45", "lw": 1.2}, "optimum": {"color": "C3", "lw": 1.4}}
@@ -96,7 +96,7 @@ def design_label(design: dict[str, float]) -> str:
 
 def metric_axis(name: str) -> str:
     """Axis label of a metric: description, name and unit."""
-    return METRICS[name].axis(name) if name in METRICS else name
+    return metric_info(name).axis(name) if is_metric(name) else name
 
 
 def _figure(rows: int, title: str, subtitle: str = "", height: float = 2.4) -> tuple:
@@ -251,7 +251,7 @@ def _labels(names: Sequence[str], labels: Sequence[str] | None) -> list[str]:
 def aggregate_axis(name: str, aggregate: str) -> str:
     """Axis label of a metric's aggregate over load cases (dimensionless)."""
     how = "worst case" if aggregate == "worst_case" else "weighted mean"
-    return f"{METRICS[name].label} {name}, {how} over load cases [x vehicle's own]"
+    return f"{metric_info(name).label} {name}, {how} over load cases [x vehicle's own]"
 
 
 def pareto_pair(F_all: np.ndarray, F_front: np.ndarray, names: Sequence[str], i: int, j: int,
@@ -371,8 +371,8 @@ def scenario_bars(values: dict[str, dict[str, dict[str, float]]], names: Sequenc
                     ax.hlines(bound, i - 0.45, i + 0.45, label=None if drawn else "limit",
                               **LIMIT)
                     drawn = True
-        ax.set_ylabel(f"{n} [{METRICS[n].unit}]")
-        ax.set_title(METRICS[n].description, fontsize=8, loc="left")
+        ax.set_ylabel(f"{n} [{metric_info(n).unit}]")
+        ax.set_title(metric_info(n).description, fontsize=8, loc="left")
         ax.grid(alpha=0.3, axis="y")
         ax.legend(fontsize=7, loc="upper right")
     axes[-1].set_xticks(x, scen, rotation=15, fontsize=8)

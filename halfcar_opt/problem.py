@@ -40,18 +40,13 @@ import numpy as np
 from .integrate import INTERIOR, Grid, Trajectory, interior_signals, rk4_step
 from .interrupt import solver_output
 from .metrics import (
-    CONTINUOUS,
-    DESIGN,
-    FLOOR,
-    PEAK,
-    RUNNING,
-    SIGNAL_ROWS,
     aggregate,
     design_metrics,
+    metric_set,
     objective_coefficients,
     sample_signals,
 )
-from .names import DESIGN_NAMES, METRICS
+from .names import DESIGN_NAMES, metric_info
 from .vehicle import NU, NV, HalfCarModel
 
 #: Our IPOPT defaults. The variables are scaled to O(1) by construction, so IPOPT's own
@@ -210,12 +205,15 @@ class ShootingBlock:
                  rows_at: np.ndarray | None = None, name: str = "") -> None:
         self.model, self.grid, self.T, self.steps, self.name = model, grid, T, int(steps), name
         self.metrics = tuple(dict.fromkeys(metrics))
-        unknown = [m for m in self.metrics if m not in RUNNING + PEAK + FLOOR + DESIGN]
+        self.ms = ms = metric_set(model)
+        unknown = [m for m in self.metrics if m not in ms.quadrature + ms.peak + ms.floor
+                   + ms.design]
         if unknown:
-            raise ValueError(f"unknown metrics {unknown}")
-        self.peaks = [m for m in self.metrics if m in PEAK]
-        self.floors = [m for m in self.metrics if m in FLOOR]
-        self.q_idx = [RUNNING.index(m) for m in self.metrics if m in RUNNING]
+            raise ValueError(f"metrics {unknown} cannot be optimised or limited on this "
+                             f"model (offered: {', '.join(ms.names)})")
+        self.peaks = [m for m in self.metrics if m in ms.peak]
+        self.floors = [m for m in self.metrics if m in ms.floor]
+        self.q_idx = [ms.quadrature.index(m) for m in self.metrics if m in ms.quadrature]
         self.nx, self.nq, self.ns = model.nx, len(self.q_idx), len(self.peaks)
         self.layout = NodeLayout.of(self.nx, self.nq, len(DESIGN_NAMES), self.ns)
         self.nw = self.layout.size
@@ -225,16 +223,16 @@ class ShootingBlock:
         self.x_ref = _floor(np.max(np.abs(reference.x), axis=1), 1e-6)
         self.q_ref = _floor(reference.q[self.q_idx], 1e-12)
         self.p_ref = np.asarray(p_ref, dtype=float)
-        self.s_ref = np.array([_floor(np.max(np.abs(sig[SIGNAL_ROWS[m]])), 1e-9)
-                               for m in self.peaks])
-        self.f_ref = {m: _floor(np.max(np.abs(sig[SIGNAL_ROWS[m]])), 1e-9) for m in self.floors}
+        rows = ms.signal_rows
+        self.s_ref = np.array([_floor(np.max(np.abs(sig[rows[m]])), 1e-9) for m in self.peaks])
+        self.f_ref = {m: _floor(np.max(np.abs(sig[rows[m]])), 1e-9) for m in self.floors}
         self.w_scale = np.concatenate([self.x_ref, self.q_ref, self.p_ref, self.s_ref])
         self.reference = reference
         self.rows_at = self.screen(reference) if rows_at is None else np.asarray(rows_at, bool)
         self.full, self.bare = np.flatnonzero(self.rows_at), np.flatnonzero(~self.rows_at)
         self._build_interval()
         #: Metrics with a value (all but the floors, which are pointwise rows only).
-        self.valued = [m for m in self.metrics if m not in FLOOR]
+        self.valued = [m for m in self.metrics if m not in ms.floor]
         self.ng_int = self.nw + self._interval.size1_out(1)  # rows of an interval with rows
         self.n_int = self.ng_int * len(self.full) + self.nw * len(self.bare)
         self.n_var = self.nw * (self.K + 1)
@@ -249,9 +247,9 @@ class ShootingBlock:
         """Per shooting interval: the peak ``max |s|`` (peak metric) or the smallest value
         ``min s`` (floor metric) of ``name``'s signals over all the samples of its steps."""
         N, n_in = self.grid.N, len(INTERIOR)
-        sig = traj.s_samples[SIGNAL_ROWS[name]]
+        sig = traj.s_samples[self.ms.signal_rows[name]]
         start, end, mid = sig[:, :N], sig[:, N:2 * N], sig[:, 2 * N:].reshape(-1, N, n_in)
-        if name in PEAK:
+        if name in self.ms.peak:
             per_step = np.maximum(np.abs(start).max(0), np.abs(end).max(0))
             per_step = np.maximum(per_step, np.abs(mid).max(axis=(0, 2)))
         else:
@@ -259,7 +257,7 @@ class ShootingBlock:
         steps = per_step[self.k0:]
         pad = self.K * self.steps - len(steps)
         steps = np.concatenate([steps, np.full(pad, steps[-1])]).reshape(self.K, self.steps)
-        return steps.max(1) if name in PEAK else steps.min(1)
+        return steps.max(1) if name in self.ms.peak else steps.min(1)
 
     def screen(self, traj: Trajectory) -> np.ndarray:
         """The intervals where a run comes within :data:`SCREEN` of its peak (or its
@@ -364,13 +362,13 @@ class ShootingBlock:
         every = [*starts, *ends, *mids]
         path: list[ca.SX] = []
         for i, name in enumerate(self.peaks):
-            rows = SIGNAL_ROWS[name]
-            for smp in ([*ends, *mids] if name in CONTINUOUS else every):
+            rows = self.ms.signal_rows[name]
+            for smp in ([*ends, *mids] if name in self.ms.continuous else every):
                 # epigraph: -S <= signal <= S
                 path += [(s[i] - smp[rows]) / s_ref[i], (s[i] + smp[rows]) / s_ref[i]]
         floor_rows: dict[str, np.ndarray] = {}
         for name in self.floors:
-            rows = SIGNAL_ROWS[name]
+            rows = self.ms.signal_rows[name]
             first = self.nw + sum(int(r.numel()) for r in path)
             for smp in every:
                 path.append(smp[rows] / f_ref[name])
@@ -420,13 +418,16 @@ class ShootingBlock:
         _, _, p, _ = self._split(w0)
         dm = design_metrics(self.model)(ca.vertcat(p, vp))
         out = {}
+        ms = self.ms
         for name in self.valued:
-            if name in RUNNING:
-                out[name] = ca.sqrt(q[self.q_idx.index(RUNNING.index(name))] / self.T)
-            elif name in PEAK:
+            if name in ms.quadrature:
+                qi = q[self.q_idx.index(ms.quadrature.index(name))]
+                # the one value of docs/model.md's metric (MetricSet.value), symbolically
+                out[name] = qi ** 0.25 if ms.info[name].kind == "dose" else ca.sqrt(qi / self.T)
+            elif name in ms.peak:
                 out[name] = s[self.peaks.index(name)]
-            elif name in DESIGN:
-                out[name] = dm[DESIGN.index(name)]
+            elif name in ms.design:
+                out[name] = dm[ms.design.index(name)]
         return out
 
     def initial_guess(self, traj: Trajectory, p: np.ndarray) -> np.ndarray:
@@ -442,7 +443,7 @@ class ShootingBlock:
         q = np.hstack([np.zeros((self.nq, 1)), np.cumsum(dq, axis=1)])
         Wp[L.q] = q[:, self.nodes]
         Wp[L.p] = np.asarray(p, dtype=float)[:, None]
-        Wp[L.s] = np.array([np.max(np.abs(traj.s_samples[SIGNAL_ROWS[name]]))
+        Wp[L.s] = np.array([np.max(np.abs(traj.s_samples[self.ms.signal_rows[name]]))
                             for name in self.peaks])[:, None]
         return (Wp / self.w_scale[:, None]).ravel(order="F")
 
@@ -538,7 +539,7 @@ class DesignProblem:
         self.metrics, self.valued = b0.metrics, b0.valued
         #: The metrics that have an aggregate (those that can be objectives; a static sag
         #: or a frequency is limited per scenario only).
-        self.aggregated = [n for n in self.valued if METRICS[n].objective]
+        self.aggregated = [n for n in self.valued if metric_info(n).objective]
         #: Rows of the aggregate of each such metric (weighted sum of several scenarios).
         self._agg_rows = aggregate == "weighted_sum" and S > 1
         self._build_nlp()

@@ -13,6 +13,8 @@ import itertools
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from scipy.linalg import matrix_balance
+from scipy.signal import tf2ss
 
 from .config import Config, config_to_dict
 
@@ -42,6 +44,30 @@ def ramp_step(s, piece, Hs, ramp):
     if piece == 1:
         return Hs * s / ramp, Hs / ramp + 0.0 * s
     return Hs + 0.0 * s, 0.0 * s
+
+
+def iso_weighting(f1, f2, f3, f4, Q4, f5=None, Q5=None, f6=None, Q6=None):
+    """``(A, B, C, D)`` of an ISO 2631-1 weighting: the standard's product of transfer
+    functions multiplied out as polynomials, realised by scipy's ``tf2ss`` and balanced
+    (a realisation independent of the package's cascade of sections)."""
+    w1, w2, w3, w4 = (2 * np.pi * f for f in (f1, f2, f3, f4))
+    q1 = 1 / np.sqrt(2)
+    num = np.polymul([1.0, 0.0, 0.0], [w2**2])
+    den = np.polymul([1.0, w1 / q1, w1**2], [1.0, w2 / q1, w2**2])
+    num, den = np.polymul(num, [1 / w3, 1.0]), np.polymul(den, [1 / w4**2, 1 / (Q4 * w4), 1.0])
+    if f5 is not None:
+        w5, w6 = 2 * np.pi * f5, 2 * np.pi * f6
+        num = np.polymul(num, [1.0, w5 / Q5, w5**2])
+        den = np.polymul(den, [1.0, w6 / Q6, w6**2])
+    A, B, C, D = tf2ss(num, den)
+    _, (sc, _) = matrix_balance(A, permute=False, separate=True)
+    return A * (1 / sc)[:, None] * sc[None, :], B[:, 0] / sc, C[0] * sc, float(D[0, 0])
+
+
+#: The standard's constants (ISO 2631-1 Table A.2).
+WK_CONSTANTS = dict(f1=0.4, f2=100.0, f3=12.5, f4=12.5, Q4=0.63, f5=2.37, Q5=0.91, f6=3.35,
+                    Q6=0.91)
+WE_CONSTANTS = dict(f1=0.4, f2=100.0, f3=1.0, f4=1.0, Q4=0.63)
 
 
 class Reference:
@@ -76,6 +102,8 @@ class Reference:
         else:
             raise NotImplementedError(r["kind"])
         self.M0, self.tM = m["M0"], m["t_on"]
+        self.seats = [(st["name"], st["x"]) for st in cfg.get("seats") or ()]
+        self.wk, self.we = iso_weighting(**WK_CONSTANTS), iso_weighting(**WE_CONSTANTS)
         W = v["mass"] * G
         self.Wf, self.Wr = W * v["Lr"] / self.L, W * v["Lf"] / self.L
         u = unladen or v
@@ -129,6 +157,28 @@ class Reference:
         return dict(zdd=zdd, thdd=thdd, Ff=Ff, Fr=Fr, Tf=Tf, Tr=Tr, df=wf - zbf, dr=wr - zbr,
                     wdf=wdf, wdr=wdr)
 
+    @property
+    def nx(self) -> int:
+        """Mechanical states, then the seats' Wk filters and the We filter."""
+        nm = 4 if self.kind == "rigid" else 8
+        return nm + (len(self.seats) * len(self.wk[1]) + len(self.we[1]) if self.seats else 0)
+
+    def comfort(self, X, f):
+        """Per seat: its acceleration ``a_z``, weighted ``a_w`` and the filter's state
+        derivative; and the We-weighted pitch acceleration with its derivative."""
+        nm, nk = (4 if self.kind == "rigid" else 8), len(self.wk[1])
+        out, dots = [], []
+        A, B, C, D = self.wk
+        for i, (_, x) in enumerate(self.seats):
+            w = X[nm + i * nk:nm + (i + 1) * nk]
+            a = f["zdd"] - x * f["thdd"]
+            out.append((a, C @ w + D * a))
+            dots.append(A @ w + np.multiply.outer(B, a))
+        A, B, C, D = self.we
+        w = X[nm + len(self.seats) * nk:self.nx]
+        dots.append(A @ w + np.multiply.outer(B, f["thdd"]))
+        return out, C @ w + D * f["thdd"], dots
+
     def rhs(self, t, X, tref, p):
         f = self.forces(X, t, tref, p)
         d = [X[1], f["zdd"], X[3], f["thdd"]]
@@ -137,6 +187,10 @@ class Reference:
                   X[7], (f["Tr"] - f["Fr"]) / (2 * self.v["mur"])]
         q = [f["zdd"] ** 2, ((f["Tf"] / self.Tsf) ** 2 + (f["Tr"] / self.Tsr) ** 2) / 2,
              f["thdd"] ** 2, (f["df"] ** 2 + f["dr"] ** 2) / 2]
+        if self.seats:
+            seats, a_wth, dots = self.comfort(X, f)
+            d += [float(v) for dd in dots for v in dd]
+            q += [v for a, aw in seats for v in (a**2, aw**2, aw**4)] + [a_wth**2]
         return np.array(d + q)
 
     def design_metrics(self, p) -> dict[str, float]:
@@ -166,10 +220,11 @@ class Reference:
         tyre load over a dense output sampled at ``samples_per_s`` and at both one-sided
         limits of every kink.
         """
-        nx = 4 if self.kind == "rigid" else 8
-        X = np.zeros(nx + 4)
+        nx, ns = self.nx, len(self.seats)
+        X = np.zeros(nx + 4 + (3 * ns + 1 if ns else 0))
         edges = [0.0, *self.kinks(), self.T]
         d_max, peak_zdd, peak_thdd, min_load = 0.0, 0.0, 0.0, np.inf
+        peak_a, peak_aw = np.zeros(ns), np.zeros(ns)
         for a, b in itertools.pairwise(edges):
             tref = (a + b) / 2
             sol = solve_ivp(self.rhs, (a, b), X, method="DOP853", rtol=1e-11, atol=1e-13,
@@ -180,8 +235,24 @@ class Reference:
             peak_zdd = max(peak_zdd, np.abs(f["zdd"]).max())
             peak_thdd = max(peak_thdd, np.abs(f["thdd"]).max())
             min_load = min(min_load, (self.Tsf + f["Tf"]).min(), (self.Tsr + f["Tr"]).min())
+            if ns:
+                seats, _, _ = self.comfort(sol.sol(ts), f)
+                peak_a = np.maximum(peak_a, [np.abs(a).max() for a, _ in seats])
+                peak_aw = np.maximum(peak_aw, [np.abs(aw).max() for _, aw in seats])
             X = sol.y[:, -1]
         rms = {n: float(np.sqrt(X[nx + i] / self.T))
                for i, n in enumerate(("a_rms", "l_rms", "rms_thetadd", "rms_defl"))}
-        return {**rms, "d_max": d_max, "peak_zdd": peak_zdd, "peak_thetadd": peak_thdd,
-                "min_tyre_load": min_load, **self.design_metrics(p)}
+        out = {**rms, "d_max": d_max, "peak_zdd": peak_zdd, "peak_thetadd": peak_thdd,
+               "min_tyre_load": min_load, **self.design_metrics(p)}
+        for i, (name, _) in enumerate(self.seats):
+            q = X[nx + 4 + 3 * i:nx + 7 + 3 * i]
+            tag = "" if i == 0 else f"@{name}"
+            out[f"a_rms@{name}"] = float(np.sqrt(q[0] / self.T))
+            out[f"peak_zdd@{name}"] = float(peak_a[i])
+            out[f"a_wz{tag}"] = float(np.sqrt(q[1] / self.T))
+            out[f"vdv{tag}"] = float(q[2] ** 0.25)
+            out[f"peak_awz{tag}"] = float(peak_aw[i])
+            out[f"crest{tag}"] = float(peak_aw[i] / np.sqrt(q[1] / self.T))
+        if ns:
+            out["a_wtheta"] = float(np.sqrt(X[nx + 4 + 3 * ns] / self.T))
+        return out

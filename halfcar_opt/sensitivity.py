@@ -35,7 +35,7 @@ import numpy as np
 
 from .config import Config, scenario_configs
 from .integrate import moved_grid
-from .names import DESIGN_NAMES, DESIGN_UNITS, METRICS
+from .names import DESIGN_NAMES, DESIGN_UNITS, metric_info
 from .problem import DesignProblem, Solution
 from .road import road_input
 from .vehicle import vehicle_numbers
@@ -182,7 +182,7 @@ def _limit_rows(prob: DesignProblem, sol: Solution
             g = sol.bounds["g"][at + j]
             if (bound is not None and abs(lam) > ACTIVE_LAM
                     and abs(lam) > abs(g - bound)):
-                same = (tuple(b.model.numbers) if METRICS[n].kind == "design" else s)
+                same = (tuple(b.model.numbers) if metric_info(n).kind == "design" else s)
                 key = (n, float(bound), same)
                 groups.setdefault(key, [n, float(bound), [], []])
                 groups[key][2].append(b.name)
@@ -293,7 +293,7 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
     out_l = []
     for k, (_row, label, metric, bound, rows) in enumerate(limit_rows):
         per = 0.01 * abs(bound) if bound else 1.0
-        out_l.append({"name": label, "metric": metric, "unit": METRICS[metric].unit,
+        out_l.append({"name": label, "metric": metric, "unit": metric_info(metric).unit,
                       "value": bound, "per": per, "per_label": "per +1 % of the limit",
                       "design": {kk: float(dp[i, nth + k] * per)
                                  for i, kk in enumerate(DESIGN_NAMES)},

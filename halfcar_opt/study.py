@@ -19,9 +19,9 @@ from .checks import (
     check_step,
     largest_stable_step,
 )
-from .config import Config, validate
+from .config import Config, comfort_seats, validate
 from .integrate import Grid, Trajectory, make_grid
-from .metrics import metrics_from_samples, modal_analysis, objective_value, static_loads
+from .metrics import metric_set, metrics_from_samples, modal_analysis, objective_value, static_loads
 from .names import DESIGN_NAMES
 from .problem import DesignProblem, ShootingBlock, Solution
 from .road import RoadInput, road_input
@@ -141,7 +141,8 @@ class Study:
                  step: StepReport | None = None, model: HalfCarModel | None = None) -> None:
         cfg = validate(cfg)  # a Config made in Python is checked like a loaded file
         self.cfg, self.threads = cfg, threads
-        self.model: HalfCarModel = model or build_model(cfg.vehicle, cfg.model)
+        self.model: HalfCarModel = model or build_model(cfg.vehicle, cfg.model,
+                                                         comfort_seats(cfg))
         self.road: RoadInput = road_input(cfg)
         T, p0 = cfg.scenario.T, design_vector(cfg.vehicle.design)
         self.ladder = Ladder(self.model, self.road, T)
@@ -281,7 +282,8 @@ class Study:
         """Simulate a design and collect metrics, static quantities and modes."""
         p = design_vector(design)
         tr = self.simulator.run(p)
-        met = metrics_from_samples(tr.q, tr.s_samples, tr.design_values, self.cfg.scenario.T)
+        met = metrics_from_samples(metric_set(self.model), tr.q, tr.s_samples,
+                                   tr.design_values, self.cfg.scenario.T)
         return Evaluation(design=design_dict(p), metrics=met, static=static_loads(self.model),
                           modes=modal_analysis(self.model, p), trajectory=tr)
 

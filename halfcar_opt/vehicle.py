@@ -27,6 +27,7 @@ import casadi as ca
 import numpy as np
 
 from .config import VehicleConfig
+from .iso2631 import WE, WK
 from .names import N_DESIGN
 
 G = 9.81  # m/s^2, docs/model.md
@@ -98,6 +99,9 @@ class HalfCarModel:
     static_tyre_load: tuple[float, float]
     sprung_weight: tuple[float, float]
     unladen_weight: tuple[float, float]
+    #: The seats ``(name, x)`` whose ISO 2631-1 weighted accelerations the model carries
+    #: as filter states (``x`` ahead of the unladen CG, m); empty: no comfort filters.
+    seats: tuple[tuple[str, float], ...] = ()
     #: Functions built from this model (the NLP's interval functions), shared by every
     #: copy of it :meth:`with_vehicle` makes.
     cache: dict = dataclasses.field(default_factory=dict, compare=False, repr=False)
@@ -106,6 +110,11 @@ class HalfCarModel:
     def nx(self) -> int:
         """Number of states."""
         return len(self.state_names)
+
+    @property
+    def n_mech(self) -> int:
+        """Number of mechanical states (the comfort filters' states follow them)."""
+        return len(RIGID_STATES) if self.kind == "rigid" else len(TYRE_STATES)
 
     @property
     def n_par(self) -> int:
@@ -154,7 +163,25 @@ def sprung_axle_weights(v: VehicleConfig) -> tuple[float, float]:
     return v.mass * G * v.Lr / L, v.mass * G * v.Lf / L
 
 
-def build_model(v: VehicleConfig, kind: str) -> HalfCarModel:
+def comfort_names(seats: tuple[tuple[str, float], ...]
+                  ) -> tuple[tuple[tuple[str, str], ...], tuple[tuple[str, str], ...]]:
+    """The filter states and the outputs the comfort filters add for ``seats``.
+
+    Per seat ``s``: the states ``wk<i>@s`` of its Wk filter and the outputs ``a_z@s``
+    (vertical acceleration of the body at the seat) and ``a_wz@s`` (its Wk-weighted
+    value); once: the states ``we<i>`` of the We filter and the output ``a_wtheta`` (the
+    We-weighted pitch acceleration, the same at every seat of a rigid body).
+    """
+    if not seats:
+        return (), ()
+    states = tuple((f"wk{i}@{n}", "m/s^2") for n, _ in seats for i in range(WK.n_states))
+    states += tuple((f"we{i}", "rad/s^2") for i in range(WE.n_states))
+    outs = tuple(o for n, _ in seats for o in ((f"a_z@{n}", "m/s^2"), (f"a_wz@{n}", "m/s^2")))
+    return states, (*outs, ("a_wtheta", "rad/s^2"))
+
+
+def build_model(v: VehicleConfig, kind: str,
+                seats: tuple[tuple[str, float], ...] = ()) -> HalfCarModel:
     """Build the symbolic half-car model.
 
     Parameters
@@ -164,12 +191,21 @@ def build_model(v: VehicleConfig, kind: str) -> HalfCarModel:
     kind : {"rigid", "tyre"}
         ``rigid``: massless wheels, road enters at the spring base (2 DOF).
         ``tyre``: unsprung masses on tyre springs (4 DOF).
+    seats : tuple of (str, float)
+        Seats ``(name, x)``, ``x`` (m) ahead of the CG of ``v``: each adds the states of
+        an ISO 2631-1 Wk filter of its vertical acceleration ``zdd - x_s thetadd``
+        (docs/model.md: the seat moves as ``z - x_s theta``), and the model one We filter
+        of the pitch acceleration (:func:`comfort_names`). A payload moves the CG, and
+        the seat's lever ``x_s = x + Lf - Lf0`` follows it (``Lf0`` the CG position of
+        ``v``, ``Lf`` the symbolic one of the vehicle simulated).
 
     Returns
     -------
     HalfCarModel
     """
     states = {"rigid": RIGID_STATES, "tyre": TYRE_STATES}[kind]
+    extra_states, extra_outputs = comfort_names(tuple(seats))
+    states = (*states, *extra_states)
     x = ca.SX.sym("x", len(states))
     p = ca.SX.sym("p", N_DESIGN + NV)
     u = ca.SX.sym("u", NU)
@@ -201,7 +237,12 @@ def build_model(v: VehicleConfig, kind: str) -> HalfCarModel:
         xdot += [wd_f, (T_f - F_f) / (2 * muf), wd_r, (T_r - F_r) / (2 * mur)]
         static = (W_f + 2 * muf * G, W_r + 2 * mur * G)
 
-    y = ca.vertcat(zdd, thdd, F_f, F_r, T_f, T_r, w_f - z_bf, w_r - z_br)
+    y = [zdd, thdd, F_f, F_r, T_f, T_r, w_f - z_bf, w_r - z_br]
+    if seats:
+        xdot_f, y_f = _comfort(x[len(xdot):], zdd, thdd, Lf - v.Lf, tuple(seats))
+        xdot += xdot_f
+        y += y_f
+    y = ca.vertcat(*y)
     ode = ca.Function("halfcar_ode", [x, p, u], [ca.vertcat(*xdot)], ["x", "p", "u"], ["xdot"])
     outputs = ca.Function("halfcar_outputs", [x, p, u], [y], ["x", "p", "u"], ["y"])
     loads = ca.Function("static_load", [p], [ca.vertcat(*static)], ["p"], ["W"])
@@ -209,8 +250,32 @@ def build_model(v: VehicleConfig, kind: str) -> HalfCarModel:
         kind=kind, vehicle=v,
         state_names=tuple(n for n, _ in states), state_units=tuple(s for _, s in states),
         input_names=tuple(n for n, _ in INPUT_NAMES), input_units=tuple(u for _, u in INPUT_NAMES),
-        output_names=tuple(n for n, _ in OUTPUT_NAMES),
-        output_units=tuple(u for _, u in OUTPUT_NAMES),
+        output_names=tuple(n for n, _ in (*OUTPUT_NAMES, *extra_outputs)),
+        output_units=tuple(u for _, u in (*OUTPUT_NAMES, *extra_outputs)),
         ode=ode, outputs=outputs, static_load=loads,
         static_tyre_load=static_tyre_load(v, kind), sprung_weight=sprung_axle_weights(v),
-        unladen_weight=sprung_axle_weights(v))
+        unladen_weight=sprung_axle_weights(v), seats=tuple(seats))
+
+
+def _comfort(w: ca.SX, zdd: ca.SX, thdd: ca.SX, shift: ca.SX,
+             seats: tuple[tuple[str, float], ...]) -> tuple[list, list]:
+    """The comfort filters' state derivatives and outputs (:func:`comfort_names` order).
+
+    ``w`` the filter states, ``shift = Lf - Lf0`` how far the CG has moved back from where
+    the seats were measured. The filters are linear with constant matrices
+    (:meth:`~halfcar_opt.iso2631.Weighting.state_space`), so their derivatives are exact.
+    """
+    xdot, a_z, a_w = [], [], []
+    Ak, Bk, Ck = (ca.DM(m) for m in WK.state_space())
+    nk = WK.n_states
+    for i, (_, x_seat) in enumerate(seats):
+        a = zdd - (x_seat + shift) * thdd  # the seat moves as z - x_s theta
+        wi = w[i * nk:(i + 1) * nk]
+        xdot += ca.vertsplit(ca.mtimes(Ak, wi) + Bk * a)
+        a_z.append(a)
+        a_w.append(ca.dot(Ck, wi))
+    Ae, Be, Ce = (ca.DM(m) for m in WE.state_space())
+    we = w[len(seats) * nk:]
+    xdot += ca.vertsplit(ca.mtimes(Ae, we) + Be * thdd)
+    outs = [o for pair in zip(a_z, a_w, strict=True) for o in pair]
+    return xdot, [*outs, ca.dot(Ce, we)]

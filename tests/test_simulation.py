@@ -11,15 +11,15 @@ from scipy.linalg import expm
 from halfcar_opt.config import config_from_dict, load_config
 from halfcar_opt.integrate import Simulator, grid_times, make_grid
 from halfcar_opt.metrics import DESIGN, design_metrics, modal_analysis
-from halfcar_opt.names import METRICS
+from halfcar_opt.metrics import metric_names
 from halfcar_opt.reference import Reference
 from halfcar_opt.road import CircularHump, road_input
 from halfcar_opt.study import Study, design_vector
 from halfcar_opt.vehicle import build_model
 
 CASES = ["avalon_paper", "avalon", "sldemo"]
-#: Every metric the package reports (names.METRICS), each computed independently.
-COMPARED = list(METRICS)
+#: Every metric the package reports (a model without seats), each computed independently.
+COMPARED = list(metric_names(()))
 
 
 def _quiet(name, **scenario):

@@ -1,0 +1,165 @@
+"""ISO 2631-1 (Annex A) frequency weightings as cascades of second-order sections.
+
+The standard defines each weighting as the product of analogue transfer functions in
+``s = j 2 pi f`` (``w_i = 2 pi f_i``):
+
+* band limiting, a 2nd-order Butterworth high pass at ``f1`` and low pass at ``f2``
+  (``Q1 = 1/sqrt 2``): ``H_h = s^2 / (s^2 + w1 s/Q1 + w1^2)``,
+  ``H_l = w2^2 / (s^2 + w2 s/Q1 + w2^2)``;
+* the acceleration-velocity transition
+  ``H_t = (1 + s/w3) / (1 + s/(Q4 w4) + s^2/w4^2)``;
+* the upward step ``H_s = (s^2 + w5 s/Q5 + w5^2) / (s^2 + w6 s/Q6 + w6^2)``.
+
+:data:`WK` weights vertical acceleration at a seat, :data:`WE` rotational (pitch)
+acceleration; :data:`WD` (horizontal) shares We's structure and is kept because its
+table pins the same code with other constants.
+
+Each factor is one section ``(b2 s^2 + b1 s + b0) / (s^2 + w s/Q + w^2)``, realised with
+the states scaled to the input (``x1' = w x2``, ``x2' = w (u - x1 - x2/Q)``, so
+``X1/U`` has unit DC gain): the states of a 100 Hz low pass and a 0.4 Hz high pass are
+then of one size, which the NLP's scaling and IPOPT like. The strictly proper sections
+come first in the cascade, so the weighted signal is a linear function of the filter's
+states alone (no feedthrough of the input, which jumps at a kink of the road).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+Q1 = 1 / np.sqrt(2.0)
+
+
+@dataclass(frozen=True)
+class Section:
+    """``(b2 s^2 + b1 s + b0) / (s^2 + w s / Q + w^2)``; ``w`` in rad/s."""
+
+    w: float
+    Q: float
+    b2: float
+    b1: float
+    b0: float
+
+    def response(self, s: np.ndarray) -> np.ndarray:
+        """The section's transfer function at complex frequencies ``s`` (rad/s)."""
+        return (self.b2 * s**2 + self.b1 * s + self.b0) / (s**2 + self.w * s / self.Q
+                                                            + self.w**2)
+
+
+@dataclass(frozen=True)
+class Weighting:
+    """One ISO 2631-1 frequency weighting.
+
+    Attributes
+    ----------
+    name : str
+        ``"Wk"``, ``"We"``, ``"Wd"``.
+    f1, f2, f3, f4, Q4, f5, Q5, f6, Q6 : float
+        The standard's constants (Hz); ``f5 = None`` when the weighting has no upward
+        step.
+    """
+
+    name: str
+    f1: float
+    f2: float
+    f3: float
+    f4: float
+    Q4: float
+    f5: float | None = None
+    Q5: float | None = None
+    f6: float | None = None
+    Q6: float | None = None
+
+    def _w(self, f: float) -> float:
+        return 2 * np.pi * f
+
+    def analogue(self, f: np.ndarray) -> np.ndarray:
+        """The standard's formula evaluated directly at frequencies ``f`` (Hz): complex
+        ``H_h H_l H_t H_s`` (independent of :meth:`sections`, which the model uses)."""
+        s = 2j * np.pi * np.asarray(f, dtype=float)
+        w1, w2, w3, w4 = (self._w(x) for x in (self.f1, self.f2, self.f3, self.f4))
+        H = s**2 / (s**2 + w1 * s / Q1 + w1**2) * w2**2 / (s**2 + w2 * s / Q1 + w2**2)
+        H = H * (1 + s / w3) / (1 + s / (self.Q4 * w4) + s**2 / w4**2)
+        if self.f5 is not None:
+            w5, w6 = self._w(self.f5), self._w(self.f6)
+            H = H * (s**2 + w5 * s / self.Q5 + w5**2) / (s**2 + w6 * s / self.Q6 + w6**2)
+        return H
+
+    def sections(self) -> tuple[Section, ...]:
+        """The cascade, strictly proper sections first (low pass, transition), then the
+        high pass and the upward step."""
+        w1, w2, w3, w4 = (self._w(x) for x in (self.f1, self.f2, self.f3, self.f4))
+        out = [Section(w2, Q1, 0.0, 0.0, w2**2),
+               Section(w4, self.Q4, 0.0, w4**2 / w3, w4**2),
+               Section(w1, Q1, 1.0, 0.0, 0.0)]
+        if self.f5 is not None:
+            w5 = self._w(self.f5)
+            out.append(Section(self._w(self.f6), self.Q6, 1.0, w5 / self.Q5, w5**2))
+        return tuple(out)
+
+    def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(A, B, C)`` of the cascade: ``x' = A x + B u``, ``y = C x`` (no feedthrough).
+
+        Per section ``i`` with input ``u_i`` (the previous section's output):
+        ``x1' = w x2``, ``x2' = w (u_i - x1 - x2/Q)`` and
+        ``y_i = c1 x1 + c2 x2 + b2 u_i`` with ``c1 = b0/w^2 - b2``,
+        ``c2 = (b1 - b2 w/Q)/w``; the first section has ``b2 = 0``.
+        """
+        secs = self.sections()
+        n = 2 * len(secs)
+        A, B = np.zeros((n, n)), np.zeros(n)
+        # the input of section i as a row over the states (and a weight on u)
+        in_x, in_u = np.zeros(n), 1.0
+        for i, sc in enumerate(secs):
+            a, b = 2 * i, 2 * i + 1
+            A[a, b] = sc.w
+            A[b] += sc.w * in_x
+            B[b] += sc.w * in_u
+            A[b, a] -= sc.w
+            A[b, b] -= sc.w / sc.Q
+            out_x = sc.b2 * in_x
+            out_x[a] += sc.b0 / sc.w**2 - sc.b2
+            out_x[b] += (sc.b1 - sc.b2 * sc.w / sc.Q) / sc.w
+            in_x, in_u = out_x, sc.b2 * in_u
+        if in_u != 0.0:
+            raise AssertionError("the cascade must be strictly proper")
+        return A, B, in_x
+
+    def response(self, f: np.ndarray) -> np.ndarray:
+        """Frequency response of :meth:`state_space` at ``f`` (Hz): ``C (sI - A)^-1 B``."""
+        A, B, C = self.state_space()
+        f = np.atleast_1d(np.asarray(f, dtype=float))
+        eye = np.eye(len(B))
+        return np.array([C @ np.linalg.solve(2j * np.pi * fi * eye - A, B) for fi in f])
+
+    @property
+    def n_states(self) -> int:
+        """Number of filter states."""
+        return 2 * len(self.sections())
+
+
+#: Vertical acceleration at the seat (ISO 2631-1 Table A.2).
+WK = Weighting("Wk", f1=0.4, f2=100.0, f3=12.5, f4=12.5, Q4=0.63,
+               f5=2.37, Q5=0.91, f6=3.35, Q6=0.91)
+#: Rotational acceleration (pitch, roll, yaw).
+WE = Weighting("We", f1=0.4, f2=100.0, f3=1.0, f4=1.0, Q4=0.63)
+#: Horizontal acceleration (not used by the model; its table checks the same code).
+WD = Weighting("Wd", f1=0.4, f2=100.0, f3=2.0, f4=2.0, Q4=0.63)
+
+
+def rk4_stable_step(A: np.ndarray) -> float:
+    """The largest step ``h`` (s) for which RK4 is stable on ``x' = A x``: every
+    eigenvalue ``lambda`` has ``|R(h lambda)| <= 1``, ``R(z) = 1 + z + z^2/2 + z^3/6 +
+    z^4/24``. Found by bisection on each eigenvalue's ray."""
+    lam = np.linalg.eigvals(A)
+
+    def stable(h: float) -> bool:
+        z = h * lam
+        return bool(np.all(np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24) <= 1.0))
+
+    lo, hi = 0.0, 10.0 / np.max(np.abs(lam))
+    for _ in range(60):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+    return lo
