@@ -10,8 +10,7 @@ from scipy.linalg import expm
 
 from halfcar_opt.config import config_from_dict, load_config
 from halfcar_opt.integrate import Simulator, grid_times, make_grid
-from halfcar_opt.metrics import DESIGN, design_metrics, modal_analysis
-from halfcar_opt.metrics import metric_names
+from halfcar_opt.metrics import DESIGN, design_metrics, metric_names, modal_analysis
 from halfcar_opt.reference import Reference
 from halfcar_opt.road import CircularHump, road_input
 from halfcar_opt.study import Study, design_vector

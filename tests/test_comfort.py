@@ -1,0 +1,181 @@
+"""ISO 2631-1 comfort: the weightings against the standard, the seat metrics against an
+independent realisation integrated adaptively, sines against the closed form, and the
+config's seats."""
+
+import casadi as ca
+import numpy as np
+import pytest
+from conftest import config_dict
+
+from halfcar_opt.config import ConfigError, config_from_dict, scenario_configs
+from halfcar_opt.iso2631 import WD, WE, WK, rk4_stable_step
+from halfcar_opt.loadcase import LoadCaseStudy
+from halfcar_opt.metrics import metric_set
+from halfcar_opt.reference import WK_CONSTANTS, Reference, iso_weighting
+from halfcar_opt.study import Study, design_vector
+
+#: ISO 2631-1 Table 3, Wk (x 1000 in the standard), at the nominal one-third-octave
+#: frequencies 0.5-80 Hz.
+WK_TABLE = {0.5: 0.418, 0.63: 0.459, 0.8: 0.477, 1.0: 0.482, 1.25: 0.484, 1.6: 0.494,
+            2.0: 0.531, 2.5: 0.631, 3.15: 0.804, 4.0: 0.967, 5.0: 1.039, 6.3: 1.054,
+            8.0: 1.036, 10.0: 0.988, 12.5: 0.902, 16.0: 0.768, 20.0: 0.636, 25.0: 0.513,
+            31.5: 0.405, 40.0: 0.314, 50.0: 0.246, 63.0: 0.186, 80.0: 0.132}
+#: Wd of the same table, 0.5-8 Hz: the a-v transition and band limits of We's structure
+#: with other constants.
+WD_TABLE = {0.5: 0.853, 0.63: 0.944, 0.8: 0.992, 1.0: 1.011, 1.25: 1.008, 1.6: 0.968,
+            2.0: 0.890, 2.5: 0.776, 3.15: 0.642, 4.0: 0.512, 5.0: 0.409, 6.3: 0.323,
+            8.0: 0.253}
+#: The table rounds to three digits (0.1 % at 0.5): 0.3 % also covers the standard's
+#: computing its table at the nominal frequencies; ISO 8041 allows far more (+-1 dB).
+TABLE_RTOL = 3e-3
+
+SEATS = [{"name": "driver", "x": 0.35}, {"name": "rear", "x": -0.75}]
+
+
+@pytest.mark.parametrize(("w", "table"), [(WK, WK_TABLE), (WD, WD_TABLE)])
+def test_weighting_magnitudes_match_the_standards_table(w, table):
+    f = np.array(list(table))
+    assert np.abs(w.response(f)) == pytest.approx(np.array(list(table.values())),
+                                                  rel=TABLE_RTOL)
+
+
+def test_we_at_1_hz():
+    assert abs(WE.response(1.0)[0]) == pytest.approx(0.880, rel=TABLE_RTOL)
+
+
+@pytest.mark.parametrize("w", [WK, WE, WD])
+def test_realisation_has_the_analogue_filters_phase(w):
+    # the state space (cascade of scaled sections) against the standard's product of
+    # transfer functions evaluated directly: magnitude and phase, to rounding
+    f = np.logspace(-2, 3, 301)
+    assert np.allclose(w.response(f), w.analogue(f), rtol=1e-10, atol=0)
+
+
+def test_independent_realisation_agrees():
+    # the reference simulator's tf2ss realisation is a different route to the same filter
+    A, B, C, D = iso_weighting(**WK_CONSTANTS)
+    f = np.logspace(-1, 2.5, 50)
+    H = np.array([C @ np.linalg.solve(2j * np.pi * fi * np.eye(len(B)) - A, B) + D for fi in f])
+    assert np.allclose(H, WK.analogue(f), rtol=1e-8)
+
+
+def test_filter_poles_bound_the_rk4_step():
+    # the 100 Hz band limit: |lambda| = 2 pi 100 s^-1, RK4's stability boundary on the
+    # 135 degree ray is |z| = 2.70
+    assert rk4_stable_step(WK.state_space()[0]) == pytest.approx(2.704 / (200 * np.pi),
+                                                                 rel=2e-3)
+
+
+@pytest.mark.parametrize("f", [1.0, 4.0, 8.0, 16.0])
+def test_weighted_rms_and_vdv_of_a_sine(f):
+    # a sine of amplitude a from its periodic steady state over whole periods:
+    # a_w = |W| a / sqrt 2, VDV = |W| a (3 T / 8)^(1/4)
+    a, periods, n = 2.0, 8, 4000
+    A, B, C = WK.state_space()
+    w = 2 * np.pi * f
+    X = np.linalg.solve(1j * w * np.eye(len(B)) - A, B) * a  # steady state of a e^{jwt}
+    x0 = np.concatenate([X.imag, [0.0, 0.0]])  # sin = Im e^{jwt}; then the quadratures
+    xs, t = ca.SX.sym("x", len(B) + 2), ca.SX.sym("t")
+    y = ca.dot(ca.DM(C), xs[:-2])
+    rhs = ca.vertcat(ca.mtimes(ca.DM(A), xs[:-2]) + ca.DM(B) * a * ca.sin(w * t), y**2, y**4)
+    ode = ca.Function("f", [xs, t], [rhs])
+    h = periods / f / n
+    k1 = ode(xs, t)
+    k2 = ode(xs + h / 2 * k1, t + h / 2)
+    k3 = ode(xs + h / 2 * k2, t + h / 2)
+    k4 = ode(xs + h * k3, t + h)
+    step = ca.Function("s", [xs, t], [xs + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    x = ca.DM(x0)
+    for i in range(n):
+        x = step(x, i * h)
+    T = periods / f
+    q = np.array(x).ravel()[-2:]
+    gain = abs(WK.response(f)[0])
+    assert np.sqrt(q[0] / T) == pytest.approx(gain * a / np.sqrt(2), rel=1e-9)
+    assert q[1] ** 0.25 == pytest.approx(gain * a * (3 * T / 8) ** 0.25, rel=1e-9)
+
+
+def _seated(model="tyre", **extra):
+    d = config_dict("avalon")
+    d.pop("pareto")
+    d["model"] = model
+    d["seats"] = SEATS
+    d["scenario"]["dt"] = 0.001
+    d.update(extra)
+    return config_from_dict(d)
+
+
+@pytest.mark.parametrize("model", ["rigid", "tyre"])
+def test_seat_metrics_agree_with_adaptive_reference(model):
+    # docs/model.md's seat kinematics and ISO 2631-1's filters, ours (cascade, RK4 on the
+    # kink-aligned 1 ms grid) against the reference (tf2ss, DOP853 at 1e-11): the
+    # quadratures to 1e-6, the sampled peaks to 1e-4 (their samples differ); issue 10
+    # asks for 0.1 %
+    cfg = _seated(model)
+    p = design_vector(cfg.vehicle.design)
+    ours, ref = Study(cfg).metrics(p), Reference(cfg).metrics(p)
+    comfort = [k for k in ours if k in ref and ("@" in k or metric_set(
+        Study(cfg).model).info[k].comfort)]
+    assert {"a_wz", "vdv", "a_wtheta", "crest", "a_rms@rear", "vdv@rear"} <= set(comfort)
+    for k in comfort:
+        rel = 1e-4 if k.startswith(("peak", "crest")) else 1e-6
+        assert ours[k] == pytest.approx(ref[k], rel=rel), k
+    # a seat off the CG moves with the pitch too: its own value, not the CG's
+    assert ours["a_rms@rear"] != pytest.approx(ours["a_rms"], rel=1e-2)
+
+
+def test_a_payload_moves_the_seats_lever():
+    # seats stay put on the body; a payload moves the CG, so the lever from the laden CG
+    # is x - x_c. The load-case study's shared model (symbolic lever) against the
+    # reference of the laden vehicle with the lever moved by hand
+    d = config_dict("avalon")
+    d.pop("pareto")
+    d["seats"] = SEATS
+    d["scenario"]["dt"] = 0.001
+    d["payloads"] = {"boot": [{"mass": 150.0, "x": -2.2, "name": "luggage"}]}
+    d["scenarios"] = [{"name": "laden", "payload": "boot"}]
+    cfg = config_from_dict(d)
+    (_, sub), = scenario_configs(cfg)
+    xc = cfg.vehicle.Lf - sub.vehicle.Lf
+    assert xc < 0 and sub.seats[0].x == pytest.approx(SEATS[0]["x"] - xc)
+    p = design_vector(cfg.vehicle.design)
+    ours = LoadCaseStudy(cfg).scenario_metrics(p)["laden"]
+    ref = Reference(sub).metrics(p)
+    for k in ("a_rms@driver", "a_wz", "vdv@rear"):
+        assert ours[k] == pytest.approx(ref[k], rel=1e-6), k
+
+
+def test_no_seats_no_filters_and_a_comfort_metric_at_the_cg():
+    plain = config_from_dict({**config_dict("avalon"), "pareto": None})
+    assert Study(plain).model.nx == 8  # a study without comfort metrics pays nothing
+    d = config_dict("avalon")
+    d.pop("pareto")
+    d["optimize"]["weights"] = {"a_wz": 1.0}
+    st = Study(config_from_dict(d))
+    assert st.model.seats == (("cg", 0.0),)
+    m = st.metrics(design_vector(st.cfg.vehicle.design))
+    assert m["a_rms@cg"] == pytest.approx(m["a_rms"], rel=1e-12)
+
+
+@pytest.mark.parametrize(("change", "path"), [
+    ({"seats": [{"name": "a", "x": 0.1}, {"name": "a", "x": 0.2}]}, "seats[1].name"),
+    ({"seats": [{"name": "a b", "x": 0.1}]}, "seats[0].name"),
+    ({"seats": [{"name": "roof", "x": 4.0}]}, "seats[0].x"),
+    ({"seats": []}, "seats"),
+    ({"seats": [{"name": "a"}]}, "seats[0].x"),
+    ({"optimize": {"weights": {"vdv@nobody": 1.0}}}, "optimize.weights"),
+    ({"optimize": {"constraints": {"crest": {"max": 9.0}}}}, "optimize.constraints.crest"),
+    ({"optimize": {"constraints": {"vdv": {"min": 1.0}}}}, None),
+])
+def test_bad_seats_and_seat_metrics_are_refused_with_their_path(change, path):
+    d = config_dict("avalon")
+    d.pop("pareto")
+    d["seats"] = SEATS
+    for k, v in change.items():
+        d[k] = v
+    if path is None:  # a lower limit on a dose is legal (it is not a peak)
+        config_from_dict(d)
+        return
+    with pytest.raises(ConfigError) as exc:
+        config_from_dict(d)
+    assert exc.value.path == path
