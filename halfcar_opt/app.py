@@ -90,7 +90,8 @@ def write_evaluation(folder: Path, sim: api.Simulation, meta: dict, csv_every: i
         "units": {"design": DESIGN_UNITS, "metrics": {k: metric_info(k).unit for k in ev.metrics}},
         "grid": {"intervals": study.grid.N, "dt": study.dt,
                  "dt_longest": float(study.grid.h.max())},
-        "accuracy": sim.accuracy, "warnings": sim.warnings, **meta})
+        "accuracy": sim.accuracy, **statistics_section(study, {label: ev}),
+        "warnings": sim.warnings, **meta})
     title = f"{study.cfg.name}, {label}: {plots.design_label(ev.design)}"
     runs = {label: cols}
     static = study.model.static_tyre_load
@@ -168,6 +169,25 @@ def _pct(before: dict[str, float], after: dict[str, float]) -> dict[str, float |
     return {k: (100 * (after[k] - v) / abs(v) if v else None) for k, v in before.items()}
 
 
+def statistics_section(study: Study, evs: dict) -> dict:
+    """With exact stationary statistics: how the RMS metrics were computed and, per run,
+    the time-domain estimates beside the exact values (their relative difference is the
+    realisation's statistical error plus its fade-in)."""
+    st = study.stationary
+    if st is None:
+        return {}
+    runs = {}
+    for label, ev in evs.items():
+        runs[label] = {k: {"exact": ev.metrics[k], "time_domain": t,
+                           "difference": (t - ev.metrics[k]) / ev.metrics[k]
+                           if ev.metrics[k] else None} for k, t in ev.time_domain.items()}
+    return {"statistics": {
+        "method": "exact stationary (frequency response x ISO 8608 PSD over the band)",
+        "metrics": list(st.names), "band_cycles_per_m": list(st.road.band),
+        "frequency_nodes": len(st.n), "panels_per_decade": st.per_decade,
+        "runs": runs}}
+
+
 def optimization_summary(o: api.Optimization, meta: dict) -> dict:
     """``summary.json``: baseline and optimum (or last iterate), solver, active limits."""
     study, sol = o.baseline.study, o.solution
@@ -186,6 +206,7 @@ def optimization_summary(o: api.Optimization, meta: dict) -> dict:
                    "steps_per_interval": prob.steps, "dt": study.dt,
                    "dt_longest": float(study.grid.h.max())},
         "accuracy": o.optimum.accuracy,
+        **statistics_section(study, {"baseline": base.evaluation, key: opt.evaluation}),
         "active": o.active,
         "violated": o.violated,
         "sensitivity": o.sensitivity,

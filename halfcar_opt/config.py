@@ -32,7 +32,8 @@ ROAD_KINDS = ("circular_hump", "cosine_hump", "step", "table", "iso8608")
 ISO8608_CLASSES: dict[str, float] = {c: 16e-6 * 4.0**i for i, c in enumerate("ABCDEFGH")}
 #: Keys of a random road and their defaults.
 ISO8608_DEFAULTS: dict[str, Any] = {"waviness": 2.0, "band": (0.011, 2.83), "seed": 0,
-                                    "components": 1000, "fade": 10.0}
+                                    "components": 1000, "fade": 10.0, "statistics": "exact"}
+STATISTICS = ("exact", "time")
 PARETO_METHODS = ("epsilon", "weighted_sum")
 AGGREGATES = ("weighted_sum", "worst_case")
 _f = meta_field
@@ -88,6 +89,11 @@ class RoadConfig:
                                 "over the band (iso8608; 1000)", check=">0")
     fade: float | None = _f(None, unit="m", doc="fade-in length from a flat start, so the "
                             "car starts at rest (iso8608; 10)", check=">0")
+    statistics: str | None = _f(None, doc="iso8608: how the RMS metrics are computed: "
+                                "exact (default; the stationary values from the frequency "
+                                "response over the band, no sampling noise) or time (the "
+                                "RK4 run over the realisation); peaks and VDV are always "
+                                "from the run")
 
 
 @dataclass(frozen=True)
@@ -287,6 +293,7 @@ def _validate_iso8608(r: RoadConfig, at: str) -> RoadConfig:
         raise ConfigError(f"{at}.iso_class", f"unknown {r.iso_class!r}, expected one of "
                           f"{', '.join(ISO8608_CLASSES)}")
     r = replace(r, **{k: v for k, v in ISO8608_DEFAULTS.items() if getattr(r, k) is None})
+    _choice(r.statistics, STATISTICS, f"{at}.statistics")
     lo, hi = r.band
     if not lo < hi:
         raise ConfigError(f"{at}.band", f"need lower < upper, got [{lo:g}, {hi:g}]")
@@ -401,6 +408,27 @@ def laden(v: VehicleConfig, items: tuple[PayloadItem, ...]) -> VehicleConfig:
     xc = sum(it.mass * it.x for it in items) / M
     Iyy = v.Iyy + v.mass * xc**2 + sum(it.mass * (it.x - xc) ** 2 for it in items)
     return replace(v, mass=M, Iyy=Iyy, Lf=v.Lf - xc, Lr=v.Lr + xc)
+
+
+def _class_alias(data: dict) -> dict:
+    """docs/model.md names the ISO 8608 class ``road.class``; ``class`` is a Python
+    keyword, so the field is ``iso_class``: accept either spelling (not both)."""
+
+    def fix(road: Any, at: str) -> Any:
+        if not isinstance(road, dict) or "class" not in road:
+            return road
+        if "iso_class" in road:
+            raise ConfigError(f"{at}.class", "give class or iso_class, not both")
+        road = dict(road)
+        road["iso_class"] = road.pop("class")
+        return road
+
+    out = {**data, "road": fix(data.get("road"), "road")} if "road" in data else dict(data)
+    if isinstance(data.get("scenarios"), list):
+        out["scenarios"] = [{**sc, "road": fix(sc["road"], f"scenarios[{i}].road")}
+                            if isinstance(sc, dict) and "road" in sc else sc
+                            for i, sc in enumerate(data["scenarios"])]
+    return out
 
 
 def _resolve_scenarios(data: dict) -> dict:
@@ -587,7 +615,7 @@ def config_from_dict(data: Any, base: Path | None = None, name: str = "study",
     if isinstance(data, dict) and "name" not in data:
         data = {**data, "name": name}
     if isinstance(data, dict):
-        data = _resolve_scenarios(data)
+        data = _resolve_scenarios(_class_alias(data))
     cfg: Config = build(Config, data, "")
     _choice(cfg.model, MODEL_KINDS, "model")
     if not re.fullmatch(r"[A-Za-z0-9_.-]+", cfg.name):

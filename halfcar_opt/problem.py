@@ -37,6 +37,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .config import VehicleConfig
 from .integrate import INTERIOR, Grid, Trajectory, interior_signals, rk4_step
 from .interrupt import solver_output
 from .metrics import (
@@ -47,7 +48,8 @@ from .metrics import (
     sample_signals,
 )
 from .names import DESIGN_NAMES, metric_info
-from .vehicle import NU, NV, HalfCarModel
+from .stationary import Stationary
+from .vehicle import NU, NV, HalfCarModel, vehicle_numbers
 
 #: Our IPOPT defaults. The variables are scaled to O(1) by construction, so IPOPT's own
 #: gradient scaling is off; bounds are not relaxed, so a returned design meets its
@@ -198,13 +200,24 @@ class ShootingBlock:
         rebuild with more rows.
     name : str
         The scenario's name (for messages).
+    stationary : Stationary, optional
+        The exact stationary statistics of a random road: its RMS metrics are taken from
+        it (functions of the design, the vehicle and the speed) instead of the
+        time-domain quadratures, which the block then does not carry.
+    speed : float, optional
+        The road's speed (m/s), with ``stationary``: a number of the block's data.
     """
 
     def __init__(self, model: HalfCarModel, grid: Grid, T: float, metrics: tuple[str, ...],
                  reference: Trajectory, p_ref: np.ndarray, steps: int = 1,
-                 rows_at: np.ndarray | None = None, name: str = "") -> None:
+                 rows_at: np.ndarray | None = None, name: str = "",
+                 stationary: Stationary | None = None, speed: float | None = None) -> None:
         self.model, self.grid, self.T, self.steps, self.name = model, grid, T, int(steps), name
         self.metrics = tuple(dict.fromkeys(metrics))
+        self.stationary, self.speed = stationary, speed
+        #: The metrics of the stationary statistics (exact), in its order.
+        self.exact = tuple(k for k in (stationary.names if stationary else ())
+                           if k in self.metrics)
         self.ms = ms = metric_set(model)
         unknown = [m for m in self.metrics if m not in ms.quadrature + ms.peak + ms.floor
                    + ms.design]
@@ -213,7 +226,11 @@ class ShootingBlock:
                              f"model (offered: {', '.join(ms.names)})")
         self.peaks = [m for m in self.metrics if m in ms.peak]
         self.floors = [m for m in self.metrics if m in ms.floor]
-        self.q_idx = [ms.quadrature.index(m) for m in self.metrics if m in ms.quadrature]
+        self.q_idx = [ms.quadrature.index(m) for m in self.metrics
+                      if m in ms.quadrature and m not in self.exact]
+        #: Whether any metric needs the run (a quadrature, a peak, a floor): a block of
+        #: exact stationary and design metrics alone has no shooting intervals at all.
+        self.timed = bool(self.q_idx or self.peaks or self.floors)
         self.nx, self.nq, self.ns = model.nx, len(self.q_idx), len(self.peaks)
         self.layout = NodeLayout.of(self.nx, self.nq, len(DESIGN_NAMES), self.ns)
         self.nw = self.layout.size
@@ -230,17 +247,23 @@ class ShootingBlock:
         self.reference = reference
         self.rows_at = self.screen(reference) if rows_at is None else np.asarray(rows_at, bool)
         self.full, self.bare = np.flatnonzero(self.rows_at), np.flatnonzero(~self.rows_at)
-        self._build_interval()
+        if self.timed:
+            self._build_interval()
+        else:
+            self._interval = self._gaps_only = None
+            self._floor_rows, self._scales = {}, self.w_scale
         #: Metrics with a value (all but the floors, which are pointwise rows only).
         self.valued = [m for m in self.metrics if m not in ms.floor]
-        self.ng_int = self.nw + self._interval.size1_out(1)  # rows of an interval with rows
+        # rows of an interval with rows
+        self.ng_int = self.nw + (self._interval.size1_out(1) if self.timed else 0)
         self.n_int = self.ng_int * len(self.full) + self.nw * len(self.bare)
         self.n_var = self.nw * (self.K + 1)
 
     def rebuilt(self, rows_at: np.ndarray) -> ShootingBlock:
         """The same block with rows on the intervals ``rows_at``."""
         return ShootingBlock(self.model, self.grid, self.T, self.metrics, self.reference,
-                             self.p_ref, self.steps, rows_at, self.name)
+                             self.p_ref, self.steps, rows_at, self.name, self.stationary,
+                             self.speed)
 
     # ------------------------------------------------------------------ screening
     def interval_values(self, traj: Trajectory, name: str) -> np.ndarray:
@@ -299,6 +322,8 @@ class ShootingBlock:
         live = np.flatnonzero(np.any(g.U != 0.0, axis=0))
         k0 = int(live[0]) if len(live) and not self.floors else 0
         self.k0, self.K = k0, -(-(g.N - k0) // M)
+        if not self.timed:  # one node (the design); no interval to shoot
+            self.k0, self.K = 0, 0
         self.U_chunks, self.H_chunks = self.chunks(g)
         self.nodes = np.minimum(k0 + M * np.arange(self.K + 1), g.N)  # grid index of each node
 
@@ -306,8 +331,10 @@ class ShootingBlock:
         """A grid's stage inputs and steps by shooting interval (this block's layout):
         ``U`` (column k: the inputs of the steps of interval k), ``H`` (their lengths)."""
         M, k0 = self.steps, self.k0
-        pad = self.K * M - (g.N - k0)
         UV = np.vstack([g.U, g.V])  # per step: RK4 stage inputs, then interior-sample inputs
+        if self.K == 0:
+            return np.zeros((M * UV.shape[0], 0)), np.zeros((M, 0))
+        pad = self.K * M - (g.N - k0)
         U = np.hstack([UV[:, k0:], np.repeat(UV[:, -1:], pad, axis=1)])
         H = np.concatenate([g.h[k0:], np.zeros(pad)])
         return U.T.reshape(self.K, M * U.shape[0]).T, H.reshape(self.K, M).T
@@ -386,7 +413,15 @@ class ShootingBlock:
 
     def data(self) -> tuple[ca.DM, ca.DM, ca.DM]:
         """The block's fixed data: stage inputs ``U``, steps ``H``, vehicle numbers ``v``."""
-        return ca.DM(self.U_chunks), ca.DM(self.H_chunks), ca.DM(self.model.numbers)
+        return (ca.DM(self.U_chunks), ca.DM(self.H_chunks),
+                ca.DM(self.numbers(self.model.vehicle, self.speed)))
+
+    def numbers(self, vehicle: VehicleConfig, speed: float | None) -> np.ndarray:
+        """The block's numbers in its data: the vehicle's :data:`~halfcar_opt.vehicle.
+        VEHICLE_PARAMS`, then (with stationary statistics) the speed, which they depend on
+        outside the grid."""
+        v = vehicle_numbers(vehicle)
+        return np.append(v, speed) if self.stationary is not None else v
 
     def rows(self, W: ca.MX, threads: int, data: tuple | None = None
              ) -> tuple[ca.MX, dict[str, ca.MX]]:
@@ -402,25 +437,30 @@ class ShootingBlock:
             n, i = len(idx), idx.tolist()
             fm = fun.map(n, "thread", threads) if threads > 1 else fun.map(n)
             return fm.call([W[:, i], W[:, [k + 1 for k in i]], U[:, i], H[:, i],
-                            ca.repmat(vp, 1, n), ca.repmat(ca.DM(self._scales), 1, n)])
+                            ca.repmat(vp[:NV], 1, n), ca.repmat(ca.DM(self._scales), 1, n)])
 
         out = []
         if len(self.full):  # gaps and path rows of an interval together (close in the KKT)
             out.append(ca.vec(ca.vertcat(*mapped(self._interval, self.full))))
         if len(self.bare):
             out.append(ca.vec(mapped(self._gaps_only, self.bare)[0]))
-        return ca.vertcat(*out), self._metric_exprs(W[:, 0], W[:, self.K], vp)
+        rows = ca.vertcat(*out) if out else ca.MX(0, 1)
+        return rows, self._metric_exprs(W[:, 0], W[:, self.K], vp)
 
     def _metric_exprs(self, w0: ca.MX, wN: ca.MX, vp: ca.MX) -> dict[str, ca.MX]:
         """Each metric with a value (:attr:`valued`) as a function of the first and last
         node."""
         _, q, _, s = self._split(wN)
         _, _, p, _ = self._split(w0)
-        dm = design_metrics(self.model)(ca.vertcat(p, vp))
+        dm = design_metrics(self.model)(ca.vertcat(p, vp[:NV]))
+        st = (self.stationary.function(ca.vertcat(p, vp[:NV]), vp[NV]) if self.exact
+              else None)
         out = {}
         ms = self.ms
         for name in self.valued:
-            if name in ms.quadrature:
+            if name in self.exact:
+                out[name] = st[self.stationary.names.index(name)]
+            elif name in ms.quadrature:
                 qi = q[self.q_idx.index(ms.quadrature.index(name))]
                 # the one value of docs/model.md's metric (MetricSet.value), symbolically
                 out[name] = qi ** 0.25 if ms.info[name].kind == "dose" else ca.sqrt(qi / self.T)

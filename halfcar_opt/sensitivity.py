@@ -38,7 +38,6 @@ from .integrate import moved_grid
 from .names import DESIGN_NAMES, DESIGN_UNITS, metric_info
 from .problem import DesignProblem, Solution
 from .road import road_input
-from .vehicle import vehicle_numbers
 
 #: A limit row is taken as active where its multiplier exceeds this (the NLP is scaled to
 #: O(1)) and its slack; an interior point method leaves ``lam * slack ~ mu`` on every row,
@@ -131,7 +130,7 @@ def _block_data(prob: DesignProblem, cfgs: list[Config], base: list[Config]) -> 
         T = c0.scenario.T
         g = moved_grid(b.grid, road_input(c), road_input(c0).kinks(T), T)
         U, H = b.chunks(g)
-        out.append((U, H, vehicle_numbers(c.vehicle)))
+        out.append((U, H, b.numbers(c.vehicle, c.road.speed)))
     return out
 
 

@@ -7,7 +7,7 @@ Everything here is data in, data out; writing files and drawing figures happen l
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -20,11 +20,12 @@ from .checks import (
     largest_stable_step,
 )
 from .config import Config, comfort_seats, validate
-from .integrate import Grid, Trajectory, make_grid
+from .integrate import Grid, Trajectory
 from .metrics import metric_set, metrics_from_samples, modal_analysis, objective_value, static_loads
 from .names import DESIGN_NAMES
 from .problem import DesignProblem, ShootingBlock, Solution
 from .road import RoadInput, road_input
+from .stationary import Stationary
 from .vehicle import HalfCarModel, build_model
 
 #: Rebuilds of the NLP with more peak rows that one solve may take.
@@ -57,6 +58,9 @@ class Evaluation:
         Damped modes of the linearised model: ``{name: {f_Hz, zeta}}``.
     trajectory : Trajectory
         The time histories.
+    time_domain : dict
+        With exact stationary statistics: the time-domain estimates of the metrics taken
+        from them (the run over the realisation), to compare.
     """
 
     design: dict[str, float]
@@ -64,6 +68,7 @@ class Evaluation:
     static: dict[str, float]
     modes: dict[str, dict[str, float]]
     trajectory: Trajectory
+    time_domain: dict[str, float] = field(default_factory=dict)
 
 
 #: How far inside a static-deflection limit :func:`static_start` puts a spring.
@@ -144,6 +149,11 @@ class Study:
         self.model: HalfCarModel = model or build_model(cfg.vehicle, cfg.model,
                                                          comfort_seats(cfg))
         self.road: RoadInput = road_input(cfg)
+        #: The exact stationary statistics of a random road (``statistics: exact``): the
+        #: RMS metrics come from them, the peaks and the VDV from the run.
+        self.stationary: Stationary | None = (
+            Stationary(self.model, cfg.road) if cfg.road.kind == "iso8608"
+            and cfg.road.statistics == "exact" else None)
         T, p0 = cfg.scenario.T, design_vector(cfg.vehicle.design)
         self.ladder = Ladder(self.model, self.road, T)
         #: Physics warnings about the scenario (coarse step, unsettled horizon), one line each.
@@ -154,7 +164,8 @@ class Study:
             corners = box_corners(cfg.optimize.bounds, DESIGN_NAMES)
             h_stable, _ = largest_stable_step(self.model, [*corners, p0])
             start = design_vector(cfg.optimize.start or cfg.vehicle.design)
-            step = choose_step(self.ladder, start, self.used_metrics, cfg.scenario.tol,
+            step = choose_step(self.ladder, start, self._timed(self.used_metrics),
+                               cfg.scenario.tol,
                                h_stable / LONGEST_STEP, self.road.max_step)
             dt = step.dt
         elif dt is None:
@@ -162,7 +173,8 @@ class Study:
         #: How the step was chosen and the estimated error of every metric on it.
         self.step: StepReport = step or StepReport(dt=dt, auto=auto, tol=cfg.scenario.tol)
         self.dt = float(dt)
-        self.grid: Grid = make_grid(self.road, T, self.dt)
+        self.simulator = self.ladder.simulator(self.dt)  # the ladder's grid, not a new one
+        self.grid: Grid = self.simulator.grid
         if not auto:  # an explicit step: refuse what RK4 cannot take, warn when coarse
             self.warnings += check_step(self.model, self.dt, float(self.grid.h.max()),
                                         [p0], "the vehicle's design")
@@ -170,7 +182,6 @@ class Study:
                 self.warnings.append(
                     f"scenario.dt: {self.dt:g} s does not resolve the road's highest "
                     f"frequency (8 steps a period need dt <= {self.road.max_step:.3g} s)")
-        self.simulator = self.ladder.simulator(self.dt)
         self._problem: DesignProblem | None = None
         self._box_checked = auto  # an automatic step is stable over the whole box
 
@@ -181,10 +192,23 @@ class Study:
     def check(self, design: dict[str, float], label: str) -> StepReport:
         """Estimate the discretisation error of every metric at ``design`` (a run at half
         the step) and record it in :attr:`step` as checked at ``label``."""
-        self.step.errors = self.ladder.errors(self.dt, design_vector(design),
-                                              self.used_metrics)
+        p = design_vector(design)
+        self.step.errors = self.ladder.errors(self.dt, p, self._timed(self.used_metrics))
+        if self.stationary is not None:  # the frequency rule's error, not the step's
+            err = self.stationary.error(p)
+            self.step.errors.update({k: err[k] for k in self.used_metrics if k in err})
         self.step.checked_at = label
         return self.step
+
+    @property
+    def exact(self) -> tuple[str, ...]:
+        """The metrics taken from the exact stationary statistics (none without them)."""
+        return self.stationary.names if self.stationary is not None else ()
+
+    def _timed(self, names: tuple[str, ...]) -> tuple[str, ...]:
+        """The metrics of ``names`` that the time-domain run computes (whose error is the
+        step's)."""
+        return tuple(k for k in names if k not in self.exact)
 
     @property
     def used_metrics(self) -> tuple[str, ...]:
@@ -206,7 +230,8 @@ class Study:
             self._box_checked = True
         p0 = design_vector(self.cfg.vehicle.design)
         return ShootingBlock(self.model, self.grid, self.cfg.scenario.T, metrics,
-                             self.simulator.run(p0), p0, self.cfg.optimize.shooting_steps)
+                             self.simulator.run(p0), p0, self.cfg.optimize.shooting_steps,
+                             stationary=self.stationary, speed=self.cfg.road.speed)
 
     def problem(self, extra_metrics: tuple[str, ...] = ()) -> DesignProblem:
         """The design NLP, built on first use and then reused.
@@ -275,8 +300,12 @@ class Study:
         return objective_value(metrics, weights, baseline)
 
     def metrics(self, p: np.ndarray) -> dict[str, float]:
-        """All metrics of design ``p`` by forward simulation (cheap: no modal analysis)."""
-        return self.ladder.metrics(self.dt, p)
+        """All metrics of design ``p`` by forward simulation (cheap: no modal analysis);
+        with exact statistics, the RMS metrics are the stationary ones."""
+        out = self.ladder.metrics(self.dt, p)
+        if self.stationary is not None:
+            out.update(self.stationary.metrics(p))
+        return out
 
     def evaluate(self, design: dict[str, float]) -> Evaluation:
         """Simulate a design and collect metrics, static quantities and modes."""
@@ -284,8 +313,14 @@ class Study:
         tr = self.simulator.run(p)
         met = metrics_from_samples(metric_set(self.model), tr.q, tr.s_samples,
                                    tr.design_values, self.cfg.scenario.T)
+        timed = {}
+        if self.stationary is not None:
+            exact = self.stationary.metrics(p)
+            timed = {k: met[k] for k in exact}
+            met.update(exact)
         return Evaluation(design=design_dict(p), metrics=met, static=static_loads(self.model),
-                          modes=modal_analysis(self.model, p), trajectory=tr)
+                          modes=modal_analysis(self.model, p), trajectory=tr,
+                          time_domain=timed)
 
     def timeseries(self, ev: Evaluation, every: int = 1) -> dict[str, tuple[str, np.ndarray]]:
         """Columns for ``timeseries.csv`` and the figures: ``{name: (unit, values)}``.

@@ -1,0 +1,184 @@
+"""Exact stationary statistics of the linear half-car on an ISO 8608 road.
+
+On a random road the RMS metrics are statistics of a stationary process. For a linear
+model they follow from the frequency response without any sampling noise:
+
+* the front wheel sees ``h(t)`` with the one-sided temporal PSD
+  ``G(f) = Gd(f / v) / v`` over the road's band ``[v n1, v n2]`` (so ``G(f) df =
+  Gd(n) dn``: the rule runs over spatial frequency); the rear wheel sees the same road a
+  wheelbase later, ``h(t - tau)``, ``tau = L / v`` (exactly, no Pade);
+* per unit ``h`` the input is ``U(jw) = [1, jw, e^{-jw tau}, jw e^{-jw tau}, 0]``
+  (:data:`~halfcar_opt.vehicle.INPUT_NAMES`), the outputs ``Y = (C (jw I - A)^-1 B + D) U``;
+* the covariance of the outputs is ``S = int Re(Y Y^H) G(f) df``, and the mean of a
+  metric's integrand ``c(y)`` (a quadratic form, :data:`~halfcar_opt.names.METRICS`) is
+  ``E c = tr(H_c S) / 2`` with ``H_c`` its Hessian: the RMS is ``sqrt(E c)``.
+
+Everything is CasADi SX of the parameters ``p`` (design and vehicle) and the speed, so
+IPOPT gets exact derivatives. The mechanical block (4 or 8 states) is solved
+symbolically at each frequency; a weighted output (``a_wz``, ``a_wtheta``) is the
+ISO 2631-1 weighting's response times the signal it weights, which is what the filter
+states do in the time domain. The integral over frequency is a composite Gauss-Legendre
+rule on panels evenly spaced in ``log n``; the same rule on half the panels estimates
+its error.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import casadi as ca
+import numpy as np
+
+from .config import ISO8608_CLASSES, RoadConfig
+from .iso2631 import WE, WK, Weighting
+from .metrics import metric_set
+from .names import N_DESIGN
+from .road import iso8608_psd
+from .vehicle import NU, VEHICLE_PARAMS, HalfCarModel
+
+#: Panels per decade of frequency and Gauss-Legendre nodes per panel: a resonance of
+#: damping ratio 0.05 (half-power width 10 % of its frequency) spans two panels and
+#: twelve nodes.
+PANELS_PER_DECADE = 24
+NODES = 6
+#: The widest panel as a fraction of the wheelbase delay's period ``1/L`` in ``n``.
+DELAY_PANELS = 1 / 3
+
+
+def frequency_rule(n_lo: float, n_hi: float, per_decade: int = PANELS_PER_DECADE,
+                   widest: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes ``n`` and weights ``w`` of ``int_{n_lo}^{n_hi} g(n) dn ~ sum w g(n)``:
+    Gauss-Legendre on panels evenly spaced in ``log n`` (for the resonances, whose width
+    grows with their frequency), each panel wider than ``widest`` split evenly (for the
+    wheelbase delay's ``cos(2 pi n L)``, whose period ``1/L`` is the same at every
+    frequency)."""
+    decades = np.log10(n_hi / n_lo)
+    edges = np.geomspace(n_lo, n_hi, max(1, int(np.ceil(per_decade * decades))) + 1)
+    parts = [np.linspace(a, b, int(np.ceil((b - a) / widest)) + 1)[:-1]
+             for a, b in itertools.pairwise(edges)]
+    edges = np.append(np.concatenate(parts), n_hi)
+    x, wx = np.polynomial.legendre.leggauss(NODES)
+    mid, half = (edges[1:] + edges[:-1]) / 2, (edges[1:] - edges[:-1]) / 2
+    return ((mid[:, None] + half[:, None] * x[None, :]).ravel(),
+            (half[:, None] * wx[None, :]).ravel())
+
+
+def _weighting(w: ca.SX, weighting: Weighting) -> tuple[ca.SX, ca.SX]:
+    """Real and imaginary part of a weighting at ``j w`` (``w`` symbolic, rad/s): the
+    product of its sections, each ``(b0 - b2 w^2 + j b1 w) / (w_i^2 - w^2 + j w w_i/Q)``."""
+    re, im = ca.SX(1.0), ca.SX(0.0)
+    for sc in weighting.sections():
+        nr, ni = sc.b0 - sc.b2 * w**2, sc.b1 * w
+        dr, di = sc.w**2 - w**2, w * sc.w / sc.Q
+        den = dr**2 + di**2
+        hr, hi = (nr * dr + ni * di) / den, (ni * dr - nr * di) / den
+        re, im = re * hr - im * hi, re * hi + im * hr
+    return re, im
+
+
+class Stationary:
+    """The exact stationary RMS metrics of one model on one ISO 8608 road.
+
+    Parameters
+    ----------
+    model : HalfCarModel
+        The model (seats included: their weighted RMS values are exact too).
+    road : RoadConfig
+        A validated ``iso8608`` road: its PSD level, waviness and band. The speed is an
+        input of :attr:`function` (the rule runs over spatial frequency ``n``, ``f = v
+        n``, ``G(f) df = Gd(n) dn``), so a speed's sensitivity is exact too.
+    per_decade : int
+        Panels per decade of the frequency rule.
+
+    Attributes
+    ----------
+    names : tuple of str
+        The metrics computed (the model's ``rms`` metrics; a VDV or a peak is not a
+        stationary moment and stays with the time-domain run).
+    function : casadi.Function
+        ``(p, v) -> values`` in :attr:`names` order; ``p`` the model's parameters, ``v``
+        the speed (m/s).
+    """
+
+    def __init__(self, model: HalfCarModel, road: RoadConfig,
+                 per_decade: int = PANELS_PER_DECADE) -> None:
+        ms = metric_set(model)
+        self.model, self.road, self.per_decade = model, road, per_decade
+        self.names = tuple(k for k in ms.quadrature if ms.info[k].kind == "rms")
+        # a third of the delay's period per panel (for the wheelbase the model was built
+        # for; a payload moves it little)
+        L = model.vehicle.Lf + model.vehicle.Lr
+        n, w = frequency_rule(road.band[0], road.band[1], per_decade,
+                              DELAY_PANELS * PANELS_PER_DECADE / (per_decade * L))
+        Gd0 = road.Gd0 if road.Gd0 is not None else ISO8608_CLASSES[road.iso_class]
+        self.n = n
+        key = ("stationary", per_decade, tuple(n), Gd0, road.waviness)
+        if key not in model.cache:  # one build serves every scenario on this road
+            model.cache[key] = self._build(ms, n, w * iso8608_psd(n, Gd0, road.waviness))
+        self.function = model.cache[key]
+
+    def _build(self, ms, n: np.ndarray, g: np.ndarray) -> ca.Function:
+        m = self.model
+        nx, nm, ny = m.nx, m.n_mech, len(m.output_names)
+        p, x, u = ca.SX.sym("p", m.n_par), ca.SX.sym("x", nx), ca.SX.sym("u", NU)
+        xdot, y = m.ode(x, p, u), m.outputs(x, p, u)
+        at0 = ca.DM(np.zeros(nx + NU))
+        A, B, C, D = (ca.substitute(ca.jacobian(e, s), ca.vertcat(x, u), at0)
+                      for e, s in ((xdot, x), (xdot, u), (y, x), (y, u)))
+        lv = dict(zip(VEHICLE_PARAMS, ca.vertsplit(p[N_DESIGN:]), strict=True))
+        nk, gk, v = ca.SX.sym("n"), ca.SX.sym("g"), ca.SX.sym("v")
+        wk = 2 * np.pi * v * nk
+        tau = (lv["Lf"] + lv["Lr"]) / v  # the rear wheel's delay, exactly
+        cr, sn = ca.cos(wk * tau), ca.sin(wk * tau)
+        Ur = ca.vertcat(1, 0, cr, wk * sn, 0)
+        Ui = ca.vertcat(0, wk, -sn, wk * cr, 0)
+        Amm, Bm = A[:nm, :nm], B[:nm, :]
+        eye = ca.SX.eye(nm)
+        M = ca.blockcat([[-Amm, -wk * eye], [wk * eye, -Amm]])
+        X = ca.solve(M, ca.vertcat(ca.mtimes(Bm, Ur), ca.mtimes(Bm, Ui)))
+        # the mechanical outputs; a seat's acceleration a_z is one of them
+        Yr = ca.mtimes(C[:, :nm], X[:nm]) + ca.mtimes(D, Ur)
+        Yi = ca.mtimes(C[:, :nm], X[nm:]) + ca.mtimes(D, Ui)
+        # the weighted outputs: the weighting's response times the signal it weights
+        # (what the filter states do in the time domain)
+        names = list(m.output_names)
+        rows_r, rows_i = ca.vertsplit(Yr), ca.vertsplit(Yi)
+        for i, k in enumerate(names):
+            source = {"a_wtheta": ("thetadd", WE)}.get(k)
+            if k.startswith("a_wz@"):
+                source = ("a_z@" + k.split("@", 1)[1], WK)
+            if source is not None:
+                j = names.index(source[0])
+                hr, hi = _weighting(wk, source[1])
+                rows_r[i] = hr * Yr[j] - hi * Yi[j]
+                rows_i[i] = hr * Yi[j] + hi * Yr[j]
+        Yr, Yi = ca.vertcat(*rows_r), ca.vertcat(*rows_i)
+        S = gk * (ca.mtimes(Yr, Yr.T) + ca.mtimes(Yi, Yi.T))  # Re(Y Y^H) Gd dn
+        per = ca.Function("psd_term", [p, v, nk, gk], [ca.vec(ca.cse(S))])
+        P, V = ca.MX.sym("p", m.n_par), ca.MX.sym("v")
+        k = len(n)
+        Svec = ca.sum2(per.map(k, "thread", 2)(ca.repmat(P, 1, k), ca.repmat(V, 1, k),
+                                               ca.DM(n).T, ca.DM(g).T))
+        # each metric: E c = tr(H_c S) / 2 of its (quadratic) integrand
+        ys, W = ca.SX.sym("y", ny), m.static_load(p)
+        named = {name: ys[i] for i, name in enumerate(names)}
+        rows = [ca.vec(ca.hessian(ms.info[name].terms(named, (W[0], W[1]))[0], ys)[0]).T / 2
+                for name in self.names]
+        Hf = ca.Function("H", [p], [ca.vertcat(*rows)])
+        vals = ca.sqrt(ca.fmax(ca.mtimes(Hf(P), Svec), 0))
+        return ca.Function("stationary", [P, V], [vals], ["p", "v"], ["rms"])
+
+    def metrics(self, design: np.ndarray, speed: float | None = None) -> dict[str, float]:
+        """The exact stationary RMS metrics of a design ``[Kf, Kr, Cf, Cr]`` (at the
+        road's speed unless ``speed`` is given, m/s)."""
+        v = self.road.speed if speed is None else speed
+        vals = np.array(self.function(self.model.params(design), v)).ravel()
+        return dict(zip(self.names, (float(x) for x in vals), strict=True))
+
+    def error(self, design: np.ndarray) -> dict[str, float]:
+        """Estimated relative error of the frequency rule per metric: the difference to
+        the rule on half the panels, twice as wide (far less accurate than this one, so
+        the estimate bounds the error in practice)."""
+        coarse = Stationary(self.model, self.road, self.per_decade // 2).metrics(design)
+        fine = self.metrics(design)
+        return {k: abs(fine[k] - coarse[k]) / max(abs(fine[k]), 1e-300) for k in fine}
