@@ -36,6 +36,15 @@ from .study import Study
 
 REPORTED = ("a_rms", "l_rms", "d_max", "peak_zdd", "peak_thetadd", "min_tyre_load",
             "static_defl_f", "static_defl_r", "f_bounce", "f_pitch")
+
+
+def reported(cfg: Config) -> tuple[str, ...]:
+    """The metrics a terminal table shows: :data:`REPORTED`, then those the config's
+    objective uses (say the ISO 2631-1 ones)."""
+    used = [k for k, w in cfg.optimize.weights.items() if w > 0]
+    return tuple(dict.fromkeys((*REPORTED, *used)))
+
+
 #: Bundle folder of each command, after the study name.
 SUFFIX = {"run": "", "simulate": "-simulate", "pareto": "-pareto"}
 
@@ -100,6 +109,9 @@ def write_evaluation(folder: Path, sim: api.Simulation, meta: dict, csv_every: i
                 (plots.body_rates, (runs, title), folder / "body_rates.png"),
                 (plots.deflections, (runs, _d_limit(study), title), folder / "deflections.png"),
                 (plots.body_acceleration, (runs, title), folder / "body_acceleration.png")]
+    for seat in study.model.filtered[:1]:  # the first seat: the one the metrics name
+        figures.append((plots.seat_acceleration, (runs, seat, title),
+                        folder / "seat_acceleration.png"))
     win = hump_window(study)
     if win is not None:
         figures.append((plots.zoomed, (plots.wheel_forces, *win, runs, static, title),
@@ -147,7 +159,7 @@ def simulate(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int 
              f"model, {sim.study.grid.N} RK4 steps")
         _say(quiet, accuracy_line(sim.accuracy))
         _say(quiet, metric_table({"baseline": {**sim.design, **sim.metrics}},
-                                 DESIGN_NAMES + REPORTED))
+                                 DESIGN_NAMES + reported(cfg)))
     _say(quiet, f"wrote {dest}")
     return 0
 
@@ -248,6 +260,9 @@ def compare_figures(folder: Path, study: Study, base: api.Simulation, opt: api.S
         (plots.body_acceleration, (runs, title), folder / "compare_body_acceleration.png"),
         (plots.wheel_forces, (runs, static, title), folder / "compare_wheel_forces.png"),
         (plots.deflections, (runs, d_lim, title), folder / "compare_deflections.png")]
+    for seat in study.model.filtered[:1]:
+        figures.append((plots.seat_acceleration, (runs, seat, title),
+                        folder / "compare_seat_acceleration.png"))
     win = hump_window(study)
     if win is not None:
         figures += [(plots.zoomed, (plots.body_acceleration, *win, runs, title),
@@ -336,7 +351,7 @@ def run(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
     label = "optimum" if o.success else "last iterate"
     cols = {"baseline": {**o.baseline.design, **o.baseline.metrics, "J": o.J_baseline},
             label: {**o.optimum.design, **o.optimum.metrics, "J": o.J}}
-    _say(quiet, metric_table(cols, (*DESIGN_NAMES, *REPORTED, "J"), change=True))
+    _say(quiet, metric_table(cols, (*DESIGN_NAMES, *reported(cfg), "J"), change=True))
     sol = o.solution
     _say(quiet, f"IPOPT: {sol.status}, {sol.iterations} iterations, build {sol.build_s:.1f} s, "
          f"solve {sol.solve_s:.1f} s; active: {', '.join(sol.active) or 'none'}")

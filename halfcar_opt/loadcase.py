@@ -224,13 +224,15 @@ class LoadCaseStudy:
     def initial_guess(self, prob: DesignProblem, design: dict[str, float]) -> np.ndarray:
         """Lifted variables of ``prob`` from simulations of ``design`` in every scenario."""
         p = design_vector(design)
-        return prob.initial_guess([st.simulator.run(p) for st in self.studies.values()], p)
+        return prob.initial_guess([st.nlp_simulator.run(p) for st in self.studies.values()],
+                                  p)
 
     def solve(self, prob: DesignProblem, **kw) -> Solution:
         """``prob.solve`` with every scenario's own limits, screened as
         :meth:`Study.solve` is."""
         kw = {**kw, "scenario_limits": self.scenario_limits}
-        prob, sol = screened_solve(prob, [st.simulator for st in self.studies.values()], kw)
+        prob, sol = screened_solve(prob, [st.nlp_simulator for st in self.studies.values()],
+                                   kw)
         self._problem = prob
         return sol
 

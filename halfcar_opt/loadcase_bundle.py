@@ -23,7 +23,6 @@ from pathlib import Path
 
 from . import api, plots
 from .app import (
-    REPORTED,
     _meta,
     _say,
     _say_front,
@@ -33,6 +32,8 @@ from .app import (
     compare_figures,
     destination,
     metric_table,
+    reported,
+    statistics_section,
     write_sensitivity,
 )
 from .config import Config
@@ -75,14 +76,16 @@ def summary(o: api.LoadCaseOptimization, meta: dict) -> dict:
                 spec.name)]), "vehicle": {k: getattr(st.cfg.vehicle, k)
                                           for k in ("mass", "Iyy", "Lf", "Lr")},
             "road": {"kind": spec.road.kind, "speed": spec.road.speed,
-                     "height": spec.road.height}, "moment": {"M0": spec.moment.M0,
-                                                             "t_on": spec.moment.t_on},
+                     "height": spec.road.height, "class": spec.road.iso_class},
+            "moment": {"M0": spec.moment.M0, "t_on": spec.moment.t_on},
             "T": spec.T, "limits": st.limits,
             "baseline": {"metrics": o.baseline[spec.name].metrics,
                          "static": o.baseline[spec.name].static,
                          "J": J_base[spec.name]},
             key: {"metrics": o.optimum[spec.name].metrics, "J": J_opt[spec.name]},
             "accuracy": o.optimum[spec.name].accuracy,
+            **statistics_section(st, {"baseline": o.baseline[spec.name].evaluation,
+                                      key: o.optimum[spec.name].evaluation}),
             "grid": {"rk4_steps": st.grid.N, "dt": st.dt, "shooting_intervals": b.K,
                      "intervals_with_peak_rows": len(b.full)}}
     return {
@@ -117,7 +120,9 @@ def write(folder: Path, o: api.LoadCaseOptimization, meta: dict, csv_every: int,
     values = {d: {n: sims[n].metrics for n in study.names}
               for d, sims in (("baseline", o.baseline), ("optimum", o.optimum))}
     limits = {n: st.limits for n, st in study.studies.items()}
-    figures.append((plots.scenario_bars, (values, DRAWN, limits, name),
+    used = tuple(k for k, w in study.cfg.optimize.weights.items() if w > 0)
+    drawn = tuple(dict.fromkeys((*used, *DRAWN)))
+    figures.append((plots.scenario_bars, (values, drawn, limits, name),
                     folder / "scenarios.png"))
     write_sensitivity(folder, o.sensitivity, f"{name}: optimum {plots.design_label(o.design)}",
                       figures)
@@ -156,7 +161,7 @@ def run(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
         cols = {"baseline": {**o.design_baseline, **o.baseline[n].metrics},
                 label: {**o.design, **o.optimum[n].metrics}}
         _say(quiet, f"--- load case {n}")
-        _say(quiet, metric_table(cols, (*DESIGN_NAMES, *REPORTED), change=True))
+        _say(quiet, metric_table(cols, (*DESIGN_NAMES, *reported(study.cfg)), change=True))
         _say(quiet, accuracy_line(o.optimum[n].accuracy))
     sol = o.solution
     _say(quiet, f"J ({cfg.optimize.aggregate}): {o.J_baseline:.6g} -> {o.J:.6g}")

@@ -88,7 +88,18 @@ def metric_set(model: HalfCarModel) -> MetricSet:
     if key not in model.cache:
         seats = tuple(n for n, _ in model.seats)
         first = seats[0] if seats else None
-        info = {k: metric_info(k, first) for k in metric_names(seats)}
+        info = {}
+        present = dict.fromkeys(model.output_names, 0.0)
+        for k in metric_names(seats):
+            m = metric_info(k, first)
+            try:  # a metric of a filter this model does not carry is not offered
+                if m.terms is not None:
+                    m.terms(present, (1.0, 1.0))
+            except KeyError:
+                continue
+            if m.kind == "ratio" and not set(m.of) <= set(info):
+                continue
+            info[k] = m
 
         def kind(*ks: str) -> tuple[str, ...]:
             return tuple(k for k, m in info.items() if m.kind in ks)
@@ -101,6 +112,33 @@ def metric_set(model: HalfCarModel) -> MetricSet:
         model.cache[key] = MetricSet(kind("rms", "dose"), kind("peak"), kind("floor"),
                                      kind("design"), kind("ratio"), info, rows)
     return model.cache[key]
+
+
+class _Reads(dict):
+    """Outputs as zeros, remembering which ones a metric's terms read."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.read: set[str] = set()
+
+    def __getitem__(self, key: str) -> float:
+        self.read.add(key)
+        return 0.0
+
+
+def needed_filters(model: HalfCarModel, names: tuple[str, ...]
+                   ) -> tuple[tuple[str, ...], bool]:
+    """The seats whose Wk filter, and whether the We filter, the metrics ``names`` of
+    ``model`` read (the seats' unweighted accelerations need none)."""
+    ms = metric_set(model)
+    rec = _Reads()
+    todo = [k for k in names if k in ms.info]
+    todo += [o for k in todo if ms.info[k].kind == "ratio" for o in ms.info[k].of]
+    for k in todo:
+        if ms.info[k].terms is not None:
+            ms.info[k].terms(rec, (1.0, 1.0))
+    filtered = tuple(n for n, _ in model.seats if f"a_wz@{n}" in rec.read)
+    return filtered, "a_wtheta" in rec.read
 
 
 def _named(y: ca.SX, model: HalfCarModel) -> dict[str, ca.SX]:

@@ -215,6 +215,16 @@ def body_acceleration(runs: dict[str, Columns], title: str = "") -> Figure:
     return fig
 
 
+def seat_acceleration(runs: dict[str, Columns], seat: str, title: str = "") -> Figure:
+    """Vertical acceleration at a seat: as the body moves there, and ISO 2631-1's
+    Wk-weighted value (what the comfort metrics a_wz and vdv integrate)."""
+    fig, axes = _figure(2, f"Vertical acceleration at the {seat} seat (ISO 2631-1)", title)
+    _series(axes[0], runs, f"a_z@{seat}")
+    _series(axes[1], runs, f"a_wz@{seat}")
+    _finish(axes, (f"a_z@{seat} [m/s^2]", f"Wk-weighted a_wz@{seat} [m/s^2]"))
+    return fig
+
+
 def zoom(fig: Figure, t0: float, t1: float) -> Figure:
     """Limit every axis of a time-history figure to ``[t0, t1]`` s, rescaling y to the
     data in view (the limit lines keep their place)."""

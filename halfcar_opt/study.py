@@ -20,13 +20,20 @@ from .checks import (
     largest_stable_step,
 )
 from .config import Config, comfort_seats, validate
-from .integrate import Grid, Trajectory
-from .metrics import metric_set, metrics_from_samples, modal_analysis, objective_value, static_loads
+from .integrate import Grid, Simulator, Trajectory
+from .metrics import (
+    metric_set,
+    metrics_from_samples,
+    modal_analysis,
+    needed_filters,
+    objective_value,
+    static_loads,
+)
 from .names import DESIGN_NAMES
 from .problem import DesignProblem, ShootingBlock, Solution
 from .road import RoadInput, road_input
 from .stationary import Stationary
-from .vehicle import HalfCarModel, build_model
+from .vehicle import HalfCarModel, build_model, lean_model
 
 #: Rebuilds of the NLP with more peak rows that one solve may take.
 MAX_SCREEN_ROUNDS = 3
@@ -183,6 +190,8 @@ class Study:
                     f"scenario.dt: {self.dt:g} s does not resolve the road's highest "
                     f"frequency (8 steps a period need dt <= {self.road.max_step:.3g} s)")
         self._problem: DesignProblem | None = None
+        self._nlp_sims: dict = {}
+        self._nlp_sim: Simulator = self.simulator
         self._box_checked = auto  # an automatic step is stable over the whole box
 
     def warn(self, message: str) -> None:
@@ -219,9 +228,26 @@ class Study:
             names += list(self.cfg.pareto.objectives)
         return tuple(dict.fromkeys(names))
 
+    def nlp_model(self, metrics: tuple[str, ...]) -> tuple[HalfCarModel, Simulator]:
+        """The model an NLP over ``metrics`` needs and its simulator on this grid: the
+        study's model with only the comfort filters those metrics read (a filter the
+        report alone needs is 8 states at every node of the NLP for nothing)."""
+        m = lean_model(self.model, *needed_filters(self.model, metrics))
+        if m is self.model:
+            return m, self.simulator
+        key = (m.filtered, m.pitch_filter)
+        if key not in self._nlp_sims:
+            self._nlp_sims[key] = Simulator(m, self.grid)
+        return m, self._nlp_sims[key]
+
+    @property
+    def nlp_simulator(self) -> Simulator:
+        """The simulator of the model of the last block built (:meth:`block`)."""
+        return self._nlp_sim
+
     def block(self, metrics: tuple[str, ...]) -> ShootingBlock:
         """This scenario's shooting block for ``metrics`` (scaled by a simulation of the
-        vehicle's own design)."""
+        vehicle's own design), on :meth:`nlp_model`."""
         if not self._box_checked:  # the optimiser may visit the whole box (start included)
             self.warnings += check_step(
                 self.model, self.dt, float(self.grid.h.max()),
@@ -229,9 +255,12 @@ class Study:
                 "the design box (optimize.bounds)")
             self._box_checked = True
         p0 = design_vector(self.cfg.vehicle.design)
-        return ShootingBlock(self.model, self.grid, self.cfg.scenario.T, metrics,
-                             self.simulator.run(p0), p0, self.cfg.optimize.shooting_steps,
-                             stationary=self.stationary, speed=self.cfg.road.speed)
+        model, self._nlp_sim = self.nlp_model(metrics)
+        st = (None if self.stationary is None else self.stationary if model is self.model
+              else Stationary(model, self.cfg.road))
+        return ShootingBlock(model, self.grid, self.cfg.scenario.T, metrics,
+                             self._nlp_sim.run(p0), p0, self.cfg.optimize.shooting_steps,
+                             stationary=st, speed=self.cfg.road.speed)
 
     def problem(self, extra_metrics: tuple[str, ...] = ()) -> DesignProblem:
         """The design NLP, built on first use and then reused.
@@ -249,7 +278,7 @@ class Study:
     def initial_guess(self, prob: DesignProblem, design: dict[str, float]) -> np.ndarray:
         """Lifted variables of ``prob`` from a simulation of ``design``."""
         p = design_vector(design)
-        return prob.initial_guess(self.simulator.run(p), p)
+        return prob.initial_guess(self.nlp_simulator.run(p), p)
 
     @property
     def limits(self) -> dict[str, tuple[float | None, float | None]]:
@@ -277,7 +306,7 @@ class Study:
             (self.model.sprung_weight, limits)], o.bounds)
         prob = self.problem(tuple(weights) + tuple(limits))
         p = design_vector(start)
-        w0 = prob.initial_guess(self.simulator.run(p), p)
+        w0 = prob.initial_guess(self.nlp_simulator.run(p), p)
         return self.solve(prob, weights=weights, f_norm=baseline.metrics, limits=limits,
                           bounds=o.bounds, w0=w0)
 
@@ -289,7 +318,7 @@ class Study:
         The returned solution meets every limit on every sample of the simulator, as the
         full NLP's would; ``Solution.screen_rounds`` counts the rebuilds.
         """
-        prob, sol = screened_solve(prob, [self.simulator], kw)
+        prob, sol = screened_solve(prob, [self.nlp_simulator], kw)
         self._problem = prob
         return sol
 

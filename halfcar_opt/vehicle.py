@@ -102,6 +102,13 @@ class HalfCarModel:
     #: The seats ``(name, x)`` whose ISO 2631-1 weighted accelerations the model carries
     #: as filter states (``x`` ahead of the unladen CG, m); empty: no comfort filters.
     seats: tuple[tuple[str, float], ...] = ()
+    #: The seats with a Wk filter (the others have their unweighted acceleration only),
+    #: and whether the We filter of the pitch acceleration is there.
+    filtered: tuple[str, ...] = ()
+    pitch_filter: bool = False
+    #: The vehicle the model was built for (the seats' positions are measured from its
+    #: CG), kept by :meth:`with_vehicle`.
+    base_vehicle: VehicleConfig | None = None
     #: Functions built from this model (the NLP's interval functions), shared by every
     #: copy of it :meth:`with_vehicle` makes.
     cache: dict = dataclasses.field(default_factory=dict, compare=False, repr=False)
@@ -163,25 +170,29 @@ def sprung_axle_weights(v: VehicleConfig) -> tuple[float, float]:
     return v.mass * G * v.Lr / L, v.mass * G * v.Lf / L
 
 
-def comfort_names(seats: tuple[tuple[str, float], ...]
+def comfort_names(seats: tuple[tuple[str, float], ...], filtered: tuple[str, ...],
+                  pitch: bool
                   ) -> tuple[tuple[tuple[str, str], ...], tuple[tuple[str, str], ...]]:
     """The filter states and the outputs the comfort filters add for ``seats``.
 
-    Per seat ``s``: the states ``wk<i>@s`` of its Wk filter and the outputs ``a_z@s``
-    (vertical acceleration of the body at the seat) and ``a_wz@s`` (its Wk-weighted
-    value); once: the states ``we<i>`` of the We filter and the output ``a_wtheta`` (the
-    We-weighted pitch acceleration, the same at every seat of a rigid body).
+    Per seat ``s``: the output ``a_z@s`` (vertical acceleration of the body at the seat);
+    if ``s`` is ``filtered``, the states ``wk<i>@s`` of its Wk filter and the output
+    ``a_wz@s`` (its Wk-weighted value). With ``pitch``: the states ``we<i>`` of the We
+    filter and the output ``a_wtheta`` (the We-weighted pitch acceleration, the same at
+    every seat of a rigid body).
     """
-    if not seats:
-        return (), ()
-    states = tuple((f"wk{i}@{n}", "m/s^2") for n, _ in seats for i in range(WK.n_states))
-    states += tuple((f"we{i}", "rad/s^2") for i in range(WE.n_states))
-    outs = tuple(o for n, _ in seats for o in ((f"a_z@{n}", "m/s^2"), (f"a_wz@{n}", "m/s^2")))
-    return states, (*outs, ("a_wtheta", "rad/s^2"))
+    states = tuple((f"wk{i}@{n}", "m/s^2") for n, _ in seats if n in filtered
+                   for i in range(WK.n_states))
+    states += tuple((f"we{i}", "rad/s^2") for i in range(WE.n_states)) if pitch else ()
+    outs = tuple(o for n, _ in seats for o in ((f"a_z@{n}", "m/s^2"),
+                                               *(((f"a_wz@{n}", "m/s^2"),)
+                                                 if n in filtered else ())))
+    return states, (*outs, *((("a_wtheta", "rad/s^2"),) if pitch else ()))
 
 
-def build_model(v: VehicleConfig, kind: str,
-                seats: tuple[tuple[str, float], ...] = ()) -> HalfCarModel:
+def build_model(v: VehicleConfig, kind: str, seats: tuple[tuple[str, float], ...] = (),
+                filtered: tuple[str, ...] | None = None, pitch_filter: bool | None = None
+                ) -> HalfCarModel:
     """Build the symbolic half-car model.
 
     Parameters
@@ -198,13 +209,22 @@ def build_model(v: VehicleConfig, kind: str,
         of the pitch acceleration (:func:`comfort_names`). A payload moves the CG, and
         the seat's lever ``x_s = x + Lf - Lf0`` follows it (``Lf0`` the CG position of
         ``v``, ``Lf`` the symbolic one of the vehicle simulated).
+    filtered : tuple of str, optional
+        The seats that get a Wk filter (default: all). An NLP carries only the filters
+        its metrics read (:func:`halfcar_opt.metrics.needed_filters`): each costs 8
+        states at every node.
+    pitch_filter : bool, optional
+        Whether the We filter is built (default: when there are seats).
 
     Returns
     -------
     HalfCarModel
     """
     states = {"rigid": RIGID_STATES, "tyre": TYRE_STATES}[kind]
-    extra_states, extra_outputs = comfort_names(tuple(seats))
+    seats = tuple(seats)
+    filtered = tuple(n for n, _ in seats) if filtered is None else tuple(filtered)
+    pitch_filter = bool(seats) if pitch_filter is None else pitch_filter
+    extra_states, extra_outputs = comfort_names(seats, filtered, pitch_filter)
     states = (*states, *extra_states)
     x = ca.SX.sym("x", len(states))
     p = ca.SX.sym("p", N_DESIGN + NV)
@@ -239,7 +259,8 @@ def build_model(v: VehicleConfig, kind: str,
 
     y = [zdd, thdd, F_f, F_r, T_f, T_r, w_f - z_bf, w_r - z_br]
     if seats:
-        xdot_f, y_f = _comfort(x[len(xdot):], zdd, thdd, Lf - v.Lf, tuple(seats))
+        xdot_f, y_f = _comfort(x[len(xdot):], zdd, thdd, Lf - v.Lf, seats, filtered,
+                               pitch_filter)
         xdot += xdot_f
         y += y_f
     y = ca.vertcat(*y)
@@ -254,28 +275,47 @@ def build_model(v: VehicleConfig, kind: str,
         output_units=tuple(u for _, u in (*OUTPUT_NAMES, *extra_outputs)),
         ode=ode, outputs=outputs, static_load=loads,
         static_tyre_load=static_tyre_load(v, kind), sprung_weight=sprung_axle_weights(v),
-        unladen_weight=sprung_axle_weights(v), seats=tuple(seats))
+        unladen_weight=sprung_axle_weights(v), seats=seats, filtered=filtered,
+        pitch_filter=pitch_filter, base_vehicle=v)
 
 
 def _comfort(w: ca.SX, zdd: ca.SX, thdd: ca.SX, shift: ca.SX,
-             seats: tuple[tuple[str, float], ...]) -> tuple[list, list]:
+             seats: tuple[tuple[str, float], ...], filtered: tuple[str, ...],
+             pitch: bool) -> tuple[list, list]:
     """The comfort filters' state derivatives and outputs (:func:`comfort_names` order).
 
     ``w`` the filter states, ``shift = Lf - Lf0`` how far the CG has moved back from where
     the seats were measured. The filters are linear with constant matrices
     (:meth:`~halfcar_opt.iso2631.Weighting.state_space`), so their derivatives are exact.
     """
-    xdot, a_z, a_w = [], [], []
+    xdot, outs = [], []
     Ak, Bk, Ck = (ca.DM(m) for m in WK.state_space())
-    nk = WK.n_states
-    for i, (_, x_seat) in enumerate(seats):
+    nk, at = WK.n_states, 0
+    for name, x_seat in seats:
         a = zdd - (x_seat + shift) * thdd  # the seat moves as z - x_s theta
-        wi = w[i * nk:(i + 1) * nk]
-        xdot += ca.vertsplit(ca.mtimes(Ak, wi) + Bk * a)
-        a_z.append(a)
-        a_w.append(ca.dot(Ck, wi))
-    Ae, Be, Ce = (ca.DM(m) for m in WE.state_space())
-    we = w[len(seats) * nk:]
-    xdot += ca.vertsplit(ca.mtimes(Ae, we) + Be * thdd)
-    outs = [o for pair in zip(a_z, a_w, strict=True) for o in pair]
-    return xdot, [*outs, ca.dot(Ce, we)]
+        outs.append(a)
+        if name in filtered:
+            wi = w[at:at + nk]
+            at += nk
+            xdot += ca.vertsplit(ca.mtimes(Ak, wi) + Bk * a)
+            outs.append(ca.dot(Ck, wi))
+    if pitch:
+        Ae, Be, Ce = (ca.DM(m) for m in WE.state_space())
+        we = w[at:at + WE.n_states]
+        xdot += ca.vertsplit(ca.mtimes(Ae, we) + Be * thdd)
+        outs.append(ca.dot(Ce, we))
+    return xdot, outs
+
+
+def lean_model(model: HalfCarModel, filtered: tuple[str, ...], pitch: bool
+               ) -> HalfCarModel:
+    """``model`` with only the comfort filters ``filtered`` (and We if ``pitch``), for
+    the vehicle it is now on; built once per model family (the shared cache) and
+    ``model`` itself when it has no others."""
+    if set(filtered) == set(model.filtered) and pitch == model.pitch_filter:
+        return model
+    key = ("lean", tuple(filtered), pitch)
+    if key not in model.cache:
+        model.cache[key] = build_model(model.base_vehicle, model.kind, model.seats,
+                                       filtered, pitch)
+    return model.cache[key].with_vehicle(model.vehicle)

@@ -10,7 +10,7 @@ from conftest import config_dict
 from halfcar_opt.config import ConfigError, config_from_dict, scenario_configs
 from halfcar_opt.iso2631 import WD, WE, WK, rk4_stable_step
 from halfcar_opt.loadcase import LoadCaseStudy
-from halfcar_opt.metrics import metric_set
+from halfcar_opt.metrics import metric_set, metrics_from_samples
 from halfcar_opt.reference import WK_CONSTANTS, Reference, iso_weighting
 from halfcar_opt.study import Study, design_vector
 
@@ -179,3 +179,22 @@ def test_bad_seats_and_seat_metrics_are_refused_with_their_path(change, path):
     with pytest.raises(ConfigError) as exc:
         config_from_dict(d)
     assert exc.value.path == path
+
+
+def test_the_nlp_carries_only_the_filters_its_metrics_read():
+    # each Wk filter is 8 states at every node: an NLP over the driver's VDV needs the
+    # driver's filter alone, and its metrics are the full model's to rounding
+    st = Study(_seated())
+    assert st.model.nx == 8 + 2 * 8 + 6
+    lean, sim = st.nlp_model(("vdv", "l_rms", "d_max", "a_rms@rear"))
+    assert lean.nx == 8 + 8 and lean.filtered == ("driver",) and not lean.pitch_filter
+    assert st.nlp_model(("a_rms", "d_max"))[0].nx == 8
+    assert st.nlp_model(("a_wtheta",))[0].nx == 8 + 6
+    p = design_vector(st.cfg.vehicle.design)
+    tr = sim.run(p)
+    lm = metrics_from_samples(metric_set(lean), tr.q, tr.s_samples, tr.design_values,
+                              st.cfg.scenario.T)
+    full = st.metrics(p)
+    for k in ("vdv", "a_wz", "peak_awz", "crest", "a_rms@rear", "d_max", "l_rms"):
+        assert lm[k] == pytest.approx(full[k], rel=1e-12), k
+    assert "vdv@rear" not in lm

@@ -41,14 +41,15 @@ def test_no_shipped_text_points_outside_the_repository():
         assert "../" + "shared" not in body and "MODEL" + ".md" not in body, path
 
 
-def test_shipped_load_case_bundle_is_whole_and_made_from_its_config():
-    folder = REPO / "results" / "avalon_loadcases"
+@pytest.mark.parametrize("name", ["avalon_loadcases", "avalon_ride", "avalon_ride_cg"])
+def test_shipped_load_case_bundle_is_whole_and_made_from_its_config(name):
+    folder = REPO / "results" / name
     man = json.loads((folder / "manifest.json").read_text())
     assert man["tool"] == "halfcar-opt" and man["command"] == "run"
     listed = {p.relative_to(folder).as_posix() for p in folder.rglob("*")} - {"manifest.json"}
     assert set(man["files"]) == listed
     summary = json.loads((folder / "summary.json").read_text())
-    cfg = load_config(CONFIGS / "avalon_loadcases.yaml")
+    cfg = load_config(CONFIGS / f"{name}.yaml")
     assert summary["config"] == json.loads(json.dumps(config_to_dict(cfg)))
     assert summary["result"] == "optimal"
     assert set(summary["scenarios"]) == {sc.name for sc in cfg.scenarios}
@@ -59,3 +60,10 @@ def test_shipped_load_case_bundle_is_whole_and_made_from_its_config():
     with open(folder / "scenarios.csv", newline="") as fh:
         assert sum(1 for _ in csv.DictReader(fh)) == 2 * len(cfg.scenarios)
     assert summary["sensitivity"]["kkt"]["relative_residual"] < 1e-8
+    for sc in cfg.scenarios:  # a random road's exact RMS values, and the run's beside them
+        got = summary["scenarios"][sc.name].get("statistics")
+        assert (got is not None) == (sc.road.kind == "iso8608"), sc.name
+        for run in (got or {}).get("runs", {}).values():
+            for k, v in run.items():
+                assert abs(v["difference"]) < 0.05, (sc.name, k)
+    assert (folder / "pareto").is_dir() == (cfg.pareto is not None)

@@ -212,3 +212,31 @@ def test_bad_statistics_keys_name_their_path(road, path):
     with pytest.raises(ConfigError) as exc:
         config_from_dict(d)
     assert exc.value.path == path
+
+
+@pytest.mark.slow
+def test_time_domain_optimiser_finds_the_optimal_damper_within_its_statistical_error():
+    # the same quarter cars on the time-domain road (statistics: time), three seeds: each
+    # run's RMS is an estimate from a 100 m record, so its optimal damper scatters about
+    # c* = k sqrt((ms+mu)/kt); the seeds' mean must lie within three standard errors of
+    # their scatter (and every seed within 10 %: the optimum of a/c + b c is flat, a 1 %
+    # error of the estimate moves it by several)
+    d = {"weights": {"a_rms@front": 0.5, "a_rms@rear": 0.5},
+         "constraints": {"d_max": None, "static_defl_f": None, "static_defl_r": None},
+         "bounds": {"Kf": [30000.0, 80000.0], "Kr": [25000.0, 80000.0],
+                    "Cf": [500.0, 8000.0], "Cr": [500.0, 8000.0]}}
+    ratios = []
+    for seed in (0, 1, 2):
+        cfg = _decoupled(optimize=d)
+        road = dataclasses.replace(cfg.road, statistics="time", seed=seed, components=5000)
+        cfg = dataclasses.replace(cfg, road=road,
+                                  scenario=dataclasses.replace(cfg.scenario, T=20.0))
+        o = api.optimize(cfg, sensitivity=False)
+        assert o.success
+        des = o.optimum.design
+        for axle, k, key in (("front", 30000.0, "Cf"), ("rear", 25000.0, "Cr")):
+            ms, mu, kt, _ = _quarter(5.0, axle)
+            ratios.append(des[key] / (k * np.sqrt((ms + mu) / kt)))
+    r = np.array(ratios)
+    assert np.all(np.abs(r - 1) < 0.10), r
+    assert abs(r.mean() - 1) <= 3 * r.std(ddof=1) / np.sqrt(len(r)) + 1e-3, r

@@ -1,0 +1,75 @@
+# The cases of configs/avalon_ride.yaml with comfort judged the old way: the plain RMS
+# body acceleration at the CG (docs/model.md's default objective a_rms, l_rms, d_max),
+# not ISO 2631-1 at the driver's seat. Its optimum against avalon_ride's shows what the
+# standards change (README). The seats stay, so the report has the ISO 2631-1 metrics.
+name: avalon_ride_cg
+model: tyre
+
+vehicle:                  # curb vehicle (sprung body without occupants)
+  mass: 1570.0            # kg
+  Iyy: 2730.0             # kg m^2
+  Lf: 1.23                # m, CG to front axle
+  Lr: 1.65                # m, CG to rear axle (wheelbase 2.88 m)
+  Kf: 36400.0             # N/m per corner
+  Kr: 27300.0
+  Cf: 3250.0              # N s/m per corner
+  Cr: 2600.0
+  muf: 45.0               # kg per corner, ASSUMED
+  mur: 40.0
+  kt: 200000.0            # N/m per tyre, ASSUMED
+  ct: 0.0
+
+# Seats, x ahead of the curb CG (ASSUMED, as configs/avalon_loadcases.yaml: front hip
+# points 1.35 m behind the front axle, the rear bench 2.25 m). The first seat's metrics
+# are a_wz, vdv, ...; the rear passenger's a_wz@rear, vdv@rear, ...
+seats:
+  - {name: driver, x: -0.12}
+  - {name: rear, x: -1.02}
+
+payloads:
+  driver:
+    - {name: driver, mass: 75.0, x: -0.12}
+
+road:                     # the hump of the single-event study
+  kind: circular_hump
+  length: 0.9             # m chord
+  height: 0.1             # m
+  speed: 4.166666666666667   # 15 km/h
+  t_start: 6.0            # s
+
+moment:                   # pulling away (the hump case); none on the open road
+  M0: 133.0
+  t_on: 3.0
+
+scenario:
+  T: 10.0
+  dt: auto
+  tol: 1.0e-4
+
+scenarios:
+  - name: hump_15kmh          # a shock: crest factor > 9, judged by the VDV
+    payload: driver
+  - name: B_100kmh            # motorway, ISO 8608 class B ("good")
+    payload: driver
+    road: {kind: iso8608, class: B, speed: 27.77777777777778, seed: 1}
+    moment: {M0: 0.0}
+    T: 8.0
+  - name: C_60kmh             # country road, class C ("average")
+    payload: driver
+    road: {kind: iso8608, class: C, speed: 16.666666666666668, seed: 2}
+    moment: {M0: 0.0}
+    T: 8.0
+
+# docs/model.md's default objective over the three cases.
+optimize:
+  aggregate: weighted_sum
+  weights: {a_rms: 0.3333333333333333, l_rms: 0.3333333333333333, d_max: 0.3333333333333333}
+  bounds:
+    Kf: [15000.0, 80000.0]
+    Kr: [15000.0, 80000.0]
+    Cf: [500.0, 8000.0]
+    Cr: [500.0, 8000.0]
+  constraints:
+    d_max: {max: 0.10}
+    static_defl_f: {max: 0.15}
+    static_defl_r: {max: 0.15}
