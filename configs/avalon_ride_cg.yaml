@@ -46,19 +46,22 @@ scenario:
   dt: auto
   tol: 1.0e-4
 
+# On the random roads the fade-in from a flat start lasts two periods of the body's
+# bounce (a quicker one is a ramp onto the road's long waves, whose transient biases the
+# run's peaks and VDV; the exact RMS values are not affected).
 scenarios:
   - name: hump_15kmh          # a shock: crest factor > 9, judged by the VDV
     payload: driver
   - name: B_100kmh            # motorway, ISO 8608 class B ("good")
     payload: driver
-    road: {kind: iso8608, class: B, speed: 27.77777777777778, seed: 1}
+    road: {kind: iso8608, class: B, speed: 27.77777777777778, seed: 1, fade: 50.0}
     moment: {M0: 0.0}
-    T: 8.0
+    T: 10.0
   - name: C_60kmh             # country road, class C ("average")
     payload: driver
-    road: {kind: iso8608, class: C, speed: 16.666666666666668, seed: 2}
+    road: {kind: iso8608, class: C, speed: 16.666666666666668, seed: 2, fade: 30.0}
     moment: {M0: 0.0}
-    T: 8.0
+    T: 10.0
 
 # docs/model.md's default objective over the three cases.
 optimize:

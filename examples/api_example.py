@@ -58,3 +58,18 @@ for name, sim in both.optimum.items():
     print(f"  {name}: a_rms {sim.metrics['a_rms']:.4f} m/s^2, d_max {sim.metrics['d_max']:.4f} m")
 top = max(both.sensitivity["parameters"], key=lambda e: abs(e["design"]["Cr"]))
 print(f"  Cr moves most with {top['name']}: {top['design']['Cr']:+.1f} N s/m {top['per_label']}")
+
+# 6. Ride comfort by ISO 2631-1 at a seat, and a random road of ISO 8608 with its exact
+#    stationary statistics (the RMS values from the frequency response, no sampling)
+# (the filters' 100 Hz band limit needs steps below 4.3 ms: dt auto chooses one)
+seat = dataclasses.replace(cfg, seats=(hc.SeatConfig(name="driver", x=-0.12),),
+                           scenario=dataclasses.replace(cfg.scenario, dt="auto"))
+ride = hc.simulate(seat)
+print(f"driver's seat over the hump: a_wz {ride.metrics['a_wz']:.3f} m/s^2, VDV "
+      f"{ride.metrics['vdv']:.3f} m/s^1.75, crest factor {ride.metrics['crest']:.1f}")
+rough = dataclasses.replace(seat, moment=dataclasses.replace(cfg.moment, M0=0.0),
+                            road=hc.RoadConfig(kind="iso8608", iso_class="C", speed=20.0),
+                            scenario=dataclasses.replace(seat.scenario, T=6.0))
+on_c = hc.simulate(rough)
+print(f"class C at 72 km/h: a_wz {on_c.metrics['a_wz']:.3f} m/s^2 exact, "
+      f"{on_c.evaluation.time_domain['a_wz']:.3f} from the 6 s run")

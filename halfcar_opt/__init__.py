@@ -8,10 +8,12 @@ The Python API (:mod:`halfcar_opt.api`)::
     opt = hc.optimize(cfg)        # Optimization: baseline, optimum, J, IPOPT status
     front = hc.pareto(cfg)        # ParetoRun: X, F, hypervolume, knee
     cases = hc.optimize("configs/avalon_loadcases.yaml")  # LoadCaseOptimization
+    ride = hc.optimize("configs/avalon_ride.yaml")  # ISO 2631-1 seats, ISO 8608 roads
 
 The package is a pipeline with one module per stage::
 
-    config -> vehicle + road -> integrate -> metrics -> problem -> study / loadcase
+    config -> vehicle (+ iso2631 filters) + road -> integrate -> metrics
+           -> stationary (exact statistics) -> problem -> study / loadcase
            -> sensitivity, sweep -> api -> app, loadcase_bundle
 
 and a thin command line (:mod:`halfcar_opt.cli`). Figures (matplotlib) load only when
@@ -35,9 +37,17 @@ from .api import (
     pareto,
     simulate,
 )
-from .config import Config, PayloadItem, ScenarioSpec, load_config, validate
+from .config import (
+    Config,
+    PayloadItem,
+    RoadConfig,
+    ScenarioSpec,
+    SeatConfig,
+    load_config,
+    validate,
+)
 from .schema import ConfigError
 
 __all__ = ["Config", "ConfigError", "LoadCaseOptimization", "Optimization", "ParetoRun",
-           "PayloadItem", "ScenarioSpec", "Simulation", "__version__", "load_config",
-           "optimize", "pareto", "simulate", "validate"]
+           "PayloadItem", "RoadConfig", "ScenarioSpec", "SeatConfig", "Simulation",
+           "__version__", "load_config", "optimize", "pareto", "simulate", "validate"]

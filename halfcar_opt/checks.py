@@ -15,6 +15,8 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from .config import RoadConfig
+from .metrics import modal_analysis
 from .road import RoadInput
 from .schema import ConfigError
 from .vehicle import HalfCarModel
@@ -104,6 +106,11 @@ def check_step(model: HalfCarModel, dt: float, longest: float,
     h_max, lam = largest_stable_step(model, designs)
     mode = (f"{abs(lam.imag) / (2 * np.pi):.3g} Hz, |lambda| {abs(lam):.4g} 1/s"
             if abs(lam.imag) > 1e-9 * abs(lam) else f"overdamped, decay rate {-lam.real:.4g} 1/s")
+    if model.nx > model.n_mech:  # the comfort filters: is the fastest mode theirs?
+        A = model.state_matrix(designs[0])
+        filt = np.linalg.eigvals(A[model.n_mech:, model.n_mech:])
+        if np.min(np.abs(filt - lam)) <= 1e-9 * abs(lam):
+            mode += ", the ISO 2631-1 filters' 100 Hz band limit"
     if longest > h_max:
         raise ConfigError("scenario.dt", f"{dt:g} s is beyond RK4's stability limit for "
                           f"{what}: its fastest mode ({mode}) needs steps <= {h_max:.3g} s; "
@@ -150,4 +157,24 @@ def check_horizon(model: HalfCarModel, road: RoadInput, T: float, p: np.ndarray)
         return [f"scenario.T: {T:g} s leaves {T - end:.3g} s after the last input event, "
                 f"less than the {settle:.3g} s the slowest mode ({f:.3g} Hz) of the "
                 "vehicle's design takes to settle; RMS metrics miss part of the response"]
+    return []
+
+
+#: A random road's fade-in should last this many periods of the slowest body mode.
+FADE_PERIODS = 2.0
+
+
+def check_fade(model: HalfCarModel, road: RoadConfig, p: np.ndarray) -> list[str]:
+    """Warn when a random road fades in faster than the body can follow: the fade is then
+    a ramp onto the road's long waves, and its transient biases the run's values (on the
+    quarter-car test a 1 m fade at 5 m/s put the RMS 3-6 % high)."""
+    if road.kind != "iso8608":
+        return []
+    f = min(m["f_Hz"] for m in modal_analysis(model, p).values() if m["f_Hz"] > 0)
+    need = FADE_PERIODS * road.speed / f
+    if road.fade < need:
+        return [f"road.fade: {road.fade:g} m fades in within {road.fade / road.speed:.2g} s, "
+                f"under {FADE_PERIODS:g} periods of the {f:.2g} Hz body mode: its transient "
+                f"biases the run's values (the exact statistics are not affected); use fade "
+                f">= {need:.3g} m"]
     return []

@@ -125,6 +125,11 @@ class Stationary:
         at0 = ca.DM(np.zeros(nx + NU))
         A, B, C, D = (ca.substitute(ca.jacobian(e, s), ca.vertcat(x, u), at0)
                       for e, s in ((xdot, x), (xdot, u), (y, x), (y, u)))
+        rows = list(range(0, nm, 2))
+        top = ca.horzcat(A[rows, :], B[rows, :])  # must be x_pos' = x_vel, no input
+        want = np.hstack([np.eye(nx)[[i + 1 for i in rows]], np.zeros((len(rows), NU))])
+        if ca.depends_on(top, p) or not np.allclose(np.array(ca.evalf(top)), want):
+            raise AssertionError("the states must be (position, velocity) pairs")
         lv = dict(zip(VEHICLE_PARAMS, ca.vertsplit(p[N_DESIGN:]), strict=True))
         nk, gk, v = ca.SX.sym("n"), ca.SX.sym("g"), ca.SX.sym("v")
         wk = 2 * np.pi * v * nk
@@ -132,13 +137,24 @@ class Stationary:
         cr, sn = ca.cos(wk * tau), ca.sin(wk * tau)
         Ur = ca.vertcat(1, 0, cr, wk * sn, 0)
         Ui = ca.vertcat(0, wk, -sn, wk * cr, 0)
-        Amm, Bm = A[:nm, :nm], B[:nm, :]
-        eye = ca.SX.eye(nm)
-        M = ca.blockcat([[-Amm, -wk * eye], [wk * eye, -Amm]])
-        X = ca.solve(M, ca.vertcat(ca.mtimes(Bm, Ur), ca.mtimes(Bm, Ui)))
+        # second-order form: the states are (position, velocity) pairs, x_pos' = x_vel and
+        # the inputs act on the accelerations, so (K~ - w^2 I + j w C~) q = B~ U with
+        # K~ = -A[vel, pos], C~ = -A[vel, vel]: half the size of (j w I - A), an eighth
+        # of the work per frequency (and of its derivatives)
+        pos, vel = list(range(0, nm, 2)), list(range(1, nm, 2))
+        nd = len(pos)
+        Kt, Ct, Bv = -A[vel, pos], -A[vel, vel], B[vel, :]
+        eye = ca.SX.eye(nd)
+        Zr, Zi = Kt - wk**2 * eye, wk * Ct
+        Z = ca.blockcat([[Zr, -Zi], [Zi, Zr]])
+        q = ca.solve(Z, ca.vertcat(ca.mtimes(Bv, Ur), ca.mtimes(Bv, Ui)))
+        qr, qi = q[:nd], q[nd:]
+        Xr, Xi = ca.SX(nm, 1), ca.SX(nm, 1)
+        Xr[pos], Xi[pos] = qr, qi
+        Xr[vel], Xi[vel] = -wk * qi, wk * qr  # x_vel = j w x_pos
         # the mechanical outputs; a seat's acceleration a_z is one of them
-        Yr = ca.mtimes(C[:, :nm], X[:nm]) + ca.mtimes(D, Ur)
-        Yi = ca.mtimes(C[:, :nm], X[nm:]) + ca.mtimes(D, Ui)
+        Yr = ca.mtimes(C[:, :nm], Xr) + ca.mtimes(D, Ur)
+        Yi = ca.mtimes(C[:, :nm], Xi) + ca.mtimes(D, Ui)
         # the weighted outputs: the weighting's response times the signal it weights
         # (what the filter states do in the time domain)
         names = list(m.output_names)
@@ -153,19 +169,20 @@ class Stationary:
                 rows_r[i] = hr * Yr[j] - hi * Yi[j]
                 rows_i[i] = hr * Yi[j] + hi * Yr[j]
         Yr, Yi = ca.vertcat(*rows_r), ca.vertcat(*rows_i)
-        S = gk * (ca.mtimes(Yr, Yr.T) + ca.mtimes(Yi, Yi.T))  # Re(Y Y^H) Gd dn
-        per = ca.Function("psd_term", [p, v, nk, gk], [ca.vec(ca.cse(S))])
-        P, V = ca.MX.sym("p", m.n_par), ca.MX.sym("v")
-        k = len(n)
-        Svec = ca.sum2(per.map(k, "thread", 2)(ca.repmat(P, 1, k), ca.repmat(V, 1, k),
-                                               ca.DM(n).T, ca.DM(g).T))
-        # each metric: E c = tr(H_c S) / 2 of its (quadratic) integrand
+        # each metric's mean integrand: E c = tr(H_c S) / 2 with S = int Re(Y Y^H) Gd dn
+        # and H_c the Hessian of its (quadratic) integrand; per frequency only these
+        # few numbers, not the whole covariance (the derivatives cost as many outputs)
         ys, W = ca.SX.sym("y", ny), m.static_load(p)
         named = {name: ys[i] for i, name in enumerate(names)}
-        rows = [ca.vec(ca.hessian(ms.info[name].terms(named, (W[0], W[1]))[0], ys)[0]).T / 2
-                for name in self.names]
-        Hf = ca.Function("H", [p], [ca.vertcat(*rows)])
-        vals = ca.sqrt(ca.fmax(ca.mtimes(Hf(P), Svec), 0))
+        Hs = [ca.hessian(ms.info[name].terms(named, (W[0], W[1]))[0], ys)[0]
+              for name in self.names]
+        per_metric = [gk * (ca.bilin(H, Yr, Yr) + ca.bilin(H, Yi, Yi)) / 2 for H in Hs]
+        per = ca.Function("psd_term", [p, v, nk, gk], [ca.cse(ca.vertcat(*per_metric))])
+        P, V = ca.MX.sym("p", m.n_par), ca.MX.sym("v")
+        k = len(n)
+        mean = ca.sum2(per.map(k, "thread", 2)(ca.repmat(P, 1, k), ca.repmat(V, 1, k),
+                                               ca.DM(n).T, ca.DM(g).T))
+        vals = ca.sqrt(ca.fmax(mean, 0))
         return ca.Function("stationary", [P, V], [vals], ["p", "v"], ["rms"])
 
     def metrics(self, design: np.ndarray, speed: float | None = None) -> dict[str, float]:

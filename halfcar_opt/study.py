@@ -15,6 +15,7 @@ from .accuracy import Ladder, StepReport, choose_step
 from .checks import (
     LONGEST_STEP,
     box_corners,
+    check_fade,
     check_horizon,
     check_step,
     largest_stable_step,
@@ -165,6 +166,7 @@ class Study:
         self.ladder = Ladder(self.model, self.road, T)
         #: Physics warnings about the scenario (coarse step, unsettled horizon), one line each.
         self.warnings: list[str] = check_horizon(self.model, self.road, T, p0)
+        self.warnings += check_fade(self.model, cfg.road, p0)
         auto = cfg.scenario.dt == "auto"
         if dt is None and auto:
             # stable for every design the optimiser may visit, then as coarse as tol allows

@@ -217,7 +217,7 @@ def test_bad_statistics_keys_name_their_path(road, path):
 @pytest.mark.slow
 def test_time_domain_optimiser_finds_the_optimal_damper_within_its_statistical_error():
     # the same quarter cars on the time-domain road (statistics: time), three seeds: each
-    # run's RMS is an estimate from a 100 m record, so its optimal damper scatters about
+    # run's RMS is an estimate from a 120 m record, so its optimal damper scatters about
     # c* = k sqrt((ms+mu)/kt); the seeds' mean must lie within three standard errors of
     # their scatter (and every seed within 10 %: the optimum of a/c + b c is flat, a 1 %
     # error of the estimate moves it by several)
@@ -228,9 +228,12 @@ def test_time_domain_optimiser_finds_the_optimal_damper_within_its_statistical_e
     ratios = []
     for seed in (0, 1, 2):
         cfg = _decoupled(optimize=d)
-        road = dataclasses.replace(cfg.road, statistics="time", seed=seed, components=5000)
+        # the default 10 m fade-in: a 1 m one is a ramp onto the road's long waves whose
+        # transient biases the record's RMS by +3-6 % (measured), towards more damping
+        road = dataclasses.replace(cfg.road, statistics="time", seed=seed, components=5000,
+                                   fade=10.0)
         cfg = dataclasses.replace(cfg, road=road,
-                                  scenario=dataclasses.replace(cfg.scenario, T=20.0))
+                                  scenario=dataclasses.replace(cfg.scenario, T=24.0))
         o = api.optimize(cfg, sensitivity=False)
         assert o.success
         des = o.optimum.design
