@@ -64,6 +64,9 @@ def test_shipped_load_case_bundle_is_whole_and_made_from_its_config(name):
         got = summary["scenarios"][sc.name].get("statistics")
         assert (got is not None) == (sc.road.kind == "iso8608"), sc.name
         for run in (got or {}).get("runs", {}).values():
+            # the fade-in holds back ~ (5/8) fade / (v T) of the mean square (6 % of the
+            # RMS here) and a 10 s record is a small sample: a loose bound, but a wrong
+            # PSD level or band would be off by a factor
             for k, v in run.items():
-                assert abs(v["difference"]) < 0.05, (sc.name, k)
+                assert -0.15 < v["difference"] < 0.05, (sc.name, k)
     assert (folder / "pareto").is_dir() == (cfg.pareto is not None)
