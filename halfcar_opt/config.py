@@ -473,16 +473,10 @@ def _validate_scenarios(cfg: Config, base: Path | None, cons: dict[str, Limit]
     if not cfg.scenarios:
         raise ConfigError("scenarios", "an empty list; give at least one scenario or "
                           "leave the key out")
-    seen: set[str] = set()
+    _check_names([sc.name for sc in cfg.scenarios], "scenarios")
     out = []
     for i, sc in enumerate(cfg.scenarios):
         at = f"scenarios[{i}]"
-        if not re.fullmatch(r"[A-Za-z0-9_.-]+", sc.name):
-            raise ConfigError(f"{at}.name", f"use letters, digits, '_', '-', '.' only, got "
-                              f"{sc.name!r}")
-        if sc.name in seen:
-            raise ConfigError(f"{at}.name", f"{sc.name!r} is used twice")
-        seen.add(sc.name)
         if sc.payload is not None and sc.payload not in cfg.payloads:
             raise ConfigError(f"{at}.payload", f"unknown {sc.payload!r}, expected one of "
                               f"{', '.join(cfg.payloads) or '(no payloads defined)'}")
@@ -527,20 +521,26 @@ def _objectives(legal: tuple[str, ...]) -> tuple[str, ...]:
     return tuple(k for k in legal if metric_info(k).objective)
 
 
+def _check_names(names: list[str], at: str) -> None:
+    """Names of a list (``at[i].name``): legal characters, each used once."""
+    seen: set[str] = set()
+    for i, name in enumerate(names):
+        if not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
+            raise ConfigError(f"{at}[{i}].name", f"use letters, digits, '_', '-', '.' only, "
+                              f"got {name!r}")
+        if name in seen:
+            raise ConfigError(f"{at}[{i}].name", f"{name!r} is used twice")
+        seen.add(name)
+
+
 def _validate_seats(cfg: Config) -> None:
     if cfg.seats is None:
         return
     if not cfg.seats:
         raise ConfigError("seats", "an empty list; give at least one seat or leave the key out")
-    seen: set[str] = set()
+    _check_names([st.name for st in cfg.seats], "seats")
     v = cfg.vehicle
     for i, st in enumerate(cfg.seats):
-        if not re.fullmatch(r"[A-Za-z0-9_.-]+", st.name):
-            raise ConfigError(f"seats[{i}].name", f"use letters, digits, '_', '-', '.' only, "
-                              f"got {st.name!r}")
-        if st.name in seen:
-            raise ConfigError(f"seats[{i}].name", f"{st.name!r} is used twice")
-        seen.add(st.name)
         if not -(v.Lr + 1.5) <= st.x <= v.Lf + 1.5:
             raise ConfigError(f"seats[{i}].x", f"{st.x:g} m is off the body (the axles are "
                               f"at {v.Lf:g} and {-v.Lr:g} m; overhangs up to 1.5 m)")
