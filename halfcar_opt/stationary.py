@@ -31,7 +31,7 @@ import numpy as np
 
 from .config import ISO8608_CLASSES, RoadConfig
 from .iso2631 import WE, WK, Weighting
-from .metrics import metric_set
+from .metrics import MetricSet, metric_set
 from .names import N_DESIGN
 from .road import iso8608_psd
 from .vehicle import NU, VEHICLE_PARAMS, HalfCarModel
@@ -105,8 +105,8 @@ class Stationary:
         ms = metric_set(model)
         self.model, self.road, self.per_decade = model, road, per_decade
         self.names = tuple(k for k in ms.quadrature if ms.info[k].kind == "rms")
-        # a third of the delay's period per panel (for the wheelbase the model was built
-        # for; a payload moves it little)
+        # a third of the delay's period per panel (a payload moves the CG, not the
+        # wheelbase)
         L = model.vehicle.Lf + model.vehicle.Lr
         n, w = frequency_rule(road.band[0], road.band[1], per_decade,
                               DELAY_PANELS * PANELS_PER_DECADE / (per_decade * L))
@@ -117,7 +117,8 @@ class Stationary:
             model.cache[key] = self._build(ms, n, w * iso8608_psd(n, Gd0, road.waviness))
         self.function = model.cache[key]
 
-    def _build(self, ms, n: np.ndarray, g: np.ndarray) -> ca.Function:
+    def _build(self, ms: MetricSet, n: np.ndarray, g: np.ndarray) -> ca.Function:
+        """``(p, v) -> rms`` over the nodes ``n`` with weights ``g`` (rule x PSD)."""
         m = self.model
         nx, nm, ny = m.nx, m.n_mech, len(m.output_names)
         p, x, u = ca.SX.sym("p", m.n_par), ca.SX.sym("x", nx), ca.SX.sym("u", NU)
