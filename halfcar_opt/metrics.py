@@ -25,11 +25,8 @@ import numpy as np
 from .names import METRICS, N_DESIGN, MetricInfo, metric_info, of_kind, seat_metric_names
 from .vehicle import VEHICLE_PARAMS, G, HalfCarModel
 
-#: The registry's metrics of each kind that every model has (no comfort filters), in
-#: registry order. A model's own set, seats included, is :func:`metric_set`.
-RUNNING: tuple[str, ...] = tuple(k for k in of_kind("rms") if not METRICS[k].comfort)
-PEAK: tuple[str, ...] = tuple(k for k in of_kind("peak") if not METRICS[k].comfort)
-FLOOR: tuple[str, ...] = of_kind("floor")
+#: The design metrics (functions of the design alone), in registry order: the rows of
+#: :func:`design_metrics`. A model's whole set, seats included, is :func:`metric_set`.
 DESIGN: tuple[str, ...] = of_kind("design")
 
 

@@ -221,16 +221,11 @@ def of_kind(kind: str) -> tuple[str, ...]:
     return tuple(k for k, m in METRICS.items() if m.kind == kind)
 
 
-#: Metrics that are a maximum of |signal| over time (limited from above only) and the
-#: one that is a minimum (limited from below only).
-PEAK_METRICS: tuple[str, ...] = of_kind("peak")
 #: The metrics that need the comfort filters (a model with seats).
 COMFORT_METRICS: tuple[str, ...] = tuple(k for k, v in METRICS.items() if v.comfort)
-FLOOR_METRICS: tuple[str, ...] = of_kind("floor")
 
 #: The three metrics of docs/model.md's default objective, in order.
 DEFAULT_OBJECTIVES: tuple[str, ...] = ("a_rms", "l_rms", "d_max")
-OBJECTIVE_METRICS: tuple[str, ...] = tuple(k for k, v in METRICS.items() if v.objective)
 
 
 def is_metric(name: str) -> bool:

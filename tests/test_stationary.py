@@ -85,7 +85,8 @@ def test_optimiser_finds_the_comfort_optimal_damper_per_axle():
         ms, mu, kt, _ = _quarter(5.0, axle)
         assert des[key] == pytest.approx(k * np.sqrt((ms + mu) / kt), rel=1e-4), key
     # a block of exact metrics alone needs no shooting: the NLP is the design itself
-    assert o.solution.stats["iterations"] < 20
+    block = o.baseline.study.problem().blocks[0]
+    assert block.K == 0 and not block.timed and block.exact
 
 
 def _independent(cfg, p, speed, weights=True):
