@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from halfcar_opt.config import Config
-from halfcar_opt.integrate import make_grid
-from halfcar_opt.road import road_input
-from halfcar_opt.vehicle import NU
+from halfcar_opt.config.config import Config
+from halfcar_opt.model.road import road_input
+from halfcar_opt.model.vehicle import NU
+from halfcar_opt.numerics.integrate import make_grid
 
 G = 9.81
 

@@ -23,8 +23,8 @@ from pathlib import Path
 
 import yaml
 
-from halfcar_opt.config import config_from_dict
-from halfcar_opt.loadcase import LoadCaseStudy
+from halfcar_opt.config.config import config_from_dict
+from halfcar_opt.study.loadcase import LoadCaseStudy
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The whole single-event rigid study as issue 8 measured it cold (s): the target that an

@@ -13,7 +13,7 @@ what a practitioner would write instead, all in one run.
 (c) ours, as ``halfcar-opt`` runs it: ``dt: auto`` (the step chosen for tol 1e-4), build
     + solve, the optimum checked on half the step.
 
-Every optimum is re-scored by the independent adaptive reference (halfcar_opt.reference:
+Every optimum is re-scored by the independent adaptive reference (reference:
 DOP853, rtol 1e-11). Prints medians, ratios, where our time goes, our time per step per
 IPOPT iteration on four grids, and a cold run (a fresh process: there is no compile
 cache, ours builds its functions in every process) against warm runs.
@@ -34,14 +34,16 @@ from pathlib import Path
 import numpy as np
 import yaml
 from affine import AffineRK4
+from reference import Reference
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
-from halfcar_opt import api, app, plots
-from halfcar_opt.config import Config, ConfigError, load_config
-from halfcar_opt.reference import Reference
-from halfcar_opt.results import provenance
-from halfcar_opt.study import Study, design_vector
+from halfcar_opt import api
+from halfcar_opt import commands as app
+from halfcar_opt.config.config import Config, ConfigError, load_config
+from halfcar_opt.output import plots
+from halfcar_opt.output.bundle import provenance
+from halfcar_opt.study.scenario import Study, design_vector
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = {"rigid": REPO / "configs" / "avalon_paper.yaml", "tyre": REPO / "configs" / "avalon.yaml"}
@@ -278,7 +280,7 @@ def whole_process(model: str) -> float:
 
 def cold_ours(model: str) -> float:
     """Build + solve of ours in a fresh process: everything built from nothing."""
-    code = ("import time, halfcar_opt as hc; from halfcar_opt.study import Study; "
+    code = ("import time, halfcar_opt as hc; from halfcar_opt.study.scenario import Study; "
             f"cfg = hc.load_config({str(CONFIG[model])!r}); t = time.perf_counter(); "
             "st = Study(cfg); b = st.evaluate(cfg.vehicle.design); s = st.optimize(b); "
             "print(time.perf_counter() - t)")

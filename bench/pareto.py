@@ -29,10 +29,10 @@ from pathlib import Path
 import numpy as np
 from affine import AffineRK4
 
-from halfcar_opt.config import load_config
+from halfcar_opt.config.config import load_config
 from halfcar_opt.names import DESIGN_NAMES
-from halfcar_opt.pareto import hypervolume, non_dominated
-from halfcar_opt.study import Study, design_vector
+from halfcar_opt.study.pareto import hypervolume, non_dominated
+from halfcar_opt.study.scenario import Study, design_vector
 
 REPO = Path(__file__).resolve().parents[1]
 OBJ = ("a_rms", "l_rms", "d_max")

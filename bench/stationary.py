@@ -7,9 +7,9 @@ The problem: the Avalon (4-DOF) at 100 km/h on a class B road, minimise
 ``x = -0.12 m`` and the RMS dynamic tyre load, both exact stationary values over the
 ISO 8608 band) in the default box under the static-deflection limits.
 
-* ours: ``halfcar_opt.study.Study`` with ``statistics: exact``; the block of stationary
+* ours: ``halfcar_opt.study.scenario.Study`` with ``statistics: exact``; the block of stationary
   metrics has no shooting, IPOPT works on the design alone with exact derivatives of the
-  frequency integral (:mod:`halfcar_opt.stationary`). Timed as the NLP's build plus the
+  frequency integral (:mod:`halfcar_opt.numerics.stationary`). Timed as the NLP's build plus the
   solve from the vehicle's design.
 * numpy + SLSQP: what a skilled practitioner writes: the mass, damping and stiffness
   matrices in numpy, the frequency response of every frequency in one batched
@@ -32,10 +32,10 @@ import numpy as np
 import yaml
 from scipy.optimize import minimize
 
-from halfcar_opt.config import config_from_dict
-from halfcar_opt.iso2631 import WK
-from halfcar_opt.stationary import DELAY_PANELS, PANELS_PER_DECADE, frequency_rule
-from halfcar_opt.study import Study, design_vector
+from halfcar_opt.config.config import config_from_dict
+from halfcar_opt.model.iso2631 import WK
+from halfcar_opt.numerics.stationary import DELAY_PANELS, PANELS_PER_DECADE, frequency_rule
+from halfcar_opt.study.scenario import Study, design_vector
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -10,44 +10,48 @@ The Python API (:mod:`halfcar_opt.api`)::
     cases = hc.optimize("configs/avalon_loadcases.yaml")  # LoadCaseOptimization
     ride = hc.optimize("configs/avalon_ride.yaml")  # ISO 2631-1 seats, ISO 8608 roads
 
-The package is a pipeline with one module per stage::
+The package is layered; each layer imports only those below it::
 
-    config -> vehicle (+ iso2631 filters) + road -> integrate -> metrics
-           -> stationary (exact statistics) -> problem -> study / loadcase
-           -> sensitivity, sweep -> api -> app, loadcase_bundle
+    names, errors, interrupt      the vocabulary: design and metric names, units, errors
+    config/                       YAML -> frozen, validated dataclasses
+    model/                        vehicle, road, seats and ISO 2631-1 weightings, metrics
+    numerics/                     grid and RK4, exact stationary statistics, step control
+    nlp/                          shooting blocks, the NLP and its row layout, sensitivities
+    study/                        scenarios, the one study over 1..S of them, Pareto sweeps
+    output/                       bundles, figures, terminal tables (from result data)
+    api -> commands -> cli        the Python API, the CLI's commands, argument parsing
 
-and a thin command line (:mod:`halfcar_opt.cli`). Figures (matplotlib) load only when
-a bundle is written.
+The API's names load on first use (:pep:`562`), so ``import halfcar_opt.cli`` parses its
+arguments before CasADi is imported. Figures (matplotlib) load only when a bundle is
+written.
 """
 
-from importlib.metadata import PackageNotFoundError, version
+from halfcar_opt._version import __version__
 
-try:
-    __version__ = version("halfcar-opt")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0+unknown"
+#: Public name -> the module that defines it (imported on first access).
+_EXPORTS = {
+    "Optimization": "halfcar_opt.api", "ParetoRun": "halfcar_opt.api",
+    "Simulation": "halfcar_opt.api", "LoadCaseOptimization": "halfcar_opt.api",
+    "optimize": "halfcar_opt.api", "pareto": "halfcar_opt.api", "simulate": "halfcar_opt.api",
+    "Config": "halfcar_opt.config.config", "PayloadItem": "halfcar_opt.config.config",
+    "RoadConfig": "halfcar_opt.config.config", "ScenarioSpec": "halfcar_opt.config.config",
+    "SeatConfig": "halfcar_opt.config.config", "load_config": "halfcar_opt.config.config",
+    "validate": "halfcar_opt.config.config", "ConfigError": "halfcar_opt.config.schema",
+}
 
-# bound after the submodules load: the function pareto, not the module of that name
-from .api import (
-    LoadCaseOptimization,
-    Optimization,
-    ParetoRun,
-    Simulation,
-    optimize,
-    pareto,
-    simulate,
-)
-from .config import (
-    Config,
-    PayloadItem,
-    RoadConfig,
-    ScenarioSpec,
-    SeatConfig,
-    load_config,
-    validate,
-)
-from .schema import ConfigError
+__all__ = ["__version__", *_EXPORTS]
 
-__all__ = ["Config", "ConfigError", "LoadCaseOptimization", "Optimization", "ParetoRun",
-           "PayloadItem", "RoadConfig", "ScenarioSpec", "SeatConfig", "Simulation",
-           "__version__", "load_config", "optimize", "pareto", "simulate", "validate"]
+
+def __getattr__(name: str):
+    """Load a public name's module on first access (keeps ``import halfcar_opt`` light)."""
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'halfcar_opt' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(_EXPORTS[name]), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

@@ -10,7 +10,7 @@
 
 Every function validates its config exactly as the command line does (a config made with
 ``dataclasses.replace`` included) and raises :class:`ConfigError` naming the key path. The
-command line (:mod:`halfcar_opt.app`) writes its bundles from these same objects.
+command line (:mod:`halfcar_opt.commands`) writes its bundles from these same objects.
 """
 
 from __future__ import annotations
@@ -23,13 +23,13 @@ from typing import Any
 
 import numpy as np
 
-from .config import Config, ConfigError, ParetoConfig, load_config, validate
-from .loadcase import LoadCaseEvaluation, LoadCaseStudy, make_study
-from .names import DESIGN_NAMES, DESIGN_UNITS, metric_info
-from .pareto import ParetoFront, make_front
-from .problem import Solution
-from .sensitivity import sensitivities
-from .study import Evaluation, Study
+from halfcar_opt.config.config import Config, ConfigError, ParetoConfig, load_config, validate
+from halfcar_opt.names import DESIGN_NAMES, DESIGN_UNITS, metric_info
+from halfcar_opt.nlp.problem import Solution
+from halfcar_opt.nlp.sensitivity import sensitivities
+from halfcar_opt.study.loadcase import LoadCaseEvaluation, LoadCaseStudy, make_study
+from halfcar_opt.study.pareto import ParetoFront, make_front
+from halfcar_opt.study.scenario import Evaluation, Study
 
 __all__ = ["ConfigError", "LoadCaseOptimization", "Optimization", "ParetoRun", "Simulation",
            "load_config", "optimize", "pareto", "simulate"]
@@ -57,7 +57,7 @@ class Simulation:
         Physics warnings about the scenario (coarse step, unsettled horizon).
     accuracy : dict
         The step and how it was chosen, and the estimated relative discretisation error
-        of every metric in use (:meth:`halfcar_opt.accuracy.StepReport.as_dict`).
+        of every metric in use (:meth:`halfcar_opt.numerics.accuracy.StepReport.as_dict`).
     """
 
     design: dict[str, float]
@@ -145,7 +145,7 @@ class LoadCaseOptimization:
     sensitivity : dict
         The derivatives of the optimal design and of ``J`` with respect to the vehicle's
         and the scenarios' numbers and the active limits
-        (:func:`halfcar_opt.sensitivity.sensitivities`); ``None`` after a failed solve.
+        (:func:`halfcar_opt.nlp.sensitivity.sensitivities`); ``None`` after a failed solve.
     study : LoadCaseStudy
         The study (its scenarios' studies, the NLP).
     """
@@ -399,7 +399,7 @@ def pareto(cfg: Config | str | Path, journal: str | Path | None = None, *, worke
     import contextlib
     import tempfile
 
-    from .sweep import SweepContext, run_sweep
+    from halfcar_opt.study.sweep import SweepContext, run_sweep
 
     cfg = with_default_sweep(_as_config(cfg))
     if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:

@@ -10,9 +10,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from . import __version__
-from .config import ConfigError, load_config
-from .errors import SweepError
+from halfcar_opt._version import __version__
+from halfcar_opt.config.config import ConfigError, load_config
+from halfcar_opt.errors import SweepError
 
 EPILOG = """\
 exit codes: 0 success; 1 IPOPT did not succeed (the bundle is still written and says
@@ -88,13 +88,15 @@ def main(argv: list[str] | None = None) -> int:
     if argv and argv[0] not in COMMANDS and not argv[0].startswith("-"):
         argv = ["run", *argv]
     args = vars(_parser().parse_args(argv))
-    from . import interrupt
+    from halfcar_opt import interrupt
 
     command, path = args.pop("command"), args.pop("config")
     with interrupt.installed():  # SIGINT and SIGTERM: one KeyboardInterrupt, exit 130
         try:
             cfg = load_config(path)
-            from . import app  # heavy imports (CasADi) only after the config is good
+            from halfcar_opt import (
+                commands as app,  # heavy imports (CasADi) only after the config is good
+            )
 
             commands = {"run": app.run, "simulate": app.simulate, "pareto": app.pareto}
             return commands[command](cfg, args.pop("out"), **args)

@@ -1,4 +1,4 @@
-"""Errors that end a run, besides :class:`halfcar_opt.schema.ConfigError` (bad input).
+"""Errors that end a run, besides :class:`halfcar_opt.config.schema.ConfigError` (bad input).
 
 Kept in a module that imports nothing, so the command line can name them before it
 imports the heavy stages.

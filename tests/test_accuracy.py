@@ -7,13 +7,13 @@ import dataclasses
 import numpy as np
 import pytest
 from conftest import CONFIGS
+from reference import Reference
 
 import halfcar_opt as hc
-from halfcar_opt.accuracy import StepReport
-from halfcar_opt.config import load_config
-from halfcar_opt.problem import DesignProblem
-from halfcar_opt.reference import Reference
-from halfcar_opt.study import Study, design_vector
+from halfcar_opt.config.config import load_config
+from halfcar_opt.nlp.problem import DesignProblem
+from halfcar_opt.numerics.accuracy import StepReport
+from halfcar_opt.study.scenario import Study, design_vector
 
 USED = ("a_rms", "l_rms", "d_max")
 PEAKS = ("d_max", "peak_zdd", "peak_thetadd", "min_tyre_load")

@@ -12,7 +12,7 @@ from conftest import CONFIGS, REPO
 
 import halfcar_opt as hc
 from halfcar_opt.cli import main
-from halfcar_opt.metrics import metric_names
+from halfcar_opt.model.metrics import metric_names
 
 
 @pytest.fixture(scope="module")

@@ -7,12 +7,12 @@ import pytest
 from conftest import CONFIGS, config_dict
 
 from halfcar_opt import ConfigError, load_config
-from halfcar_opt.checks import largest_stable_step, rk4_stable_radius, settling_time
-from halfcar_opt.config import config_from_dict
-from halfcar_opt.integrate import Simulator, make_grid
-from halfcar_opt.road import road_input
-from halfcar_opt.study import Study, design_vector
-from halfcar_opt.vehicle import build_model
+from halfcar_opt.config.config import config_from_dict
+from halfcar_opt.model.road import road_input
+from halfcar_opt.model.vehicle import build_model
+from halfcar_opt.numerics.checks import largest_stable_step, rk4_stable_radius, settling_time
+from halfcar_opt.numerics.integrate import Simulator, make_grid
+from halfcar_opt.study.scenario import Study, design_vector
 
 
 def test_rk4_stability_region_meets_its_textbook_extent():

@@ -12,9 +12,9 @@ import yaml
 from conftest import CONFIGS, config_dict
 
 from halfcar_opt.cli import main
-from halfcar_opt.config import config_from_dict
-from halfcar_opt.results import MANIFEST, bundle, read_timeseries
-from halfcar_opt.study import Study, design_vector
+from halfcar_opt.config.config import config_from_dict
+from halfcar_opt.output.bundle import MANIFEST, bundle, read_timeseries
+from halfcar_opt.study.scenario import Study, design_vector
 
 FIGURES = {"inputs.png", "wheel_forces.png", "body_rates.png", "deflections.png",
            "body_acceleration.png", "wheel_forces_zoom.png"}
@@ -228,8 +228,8 @@ def test_empty_config_says_the_file_is_empty(tmp_path):
 
 
 def test_importing_the_package_and_its_plots_leaves_matplotlib_alone():
-    code = ("import matplotlib; b = matplotlib.get_backend(); import halfcar_opt.plots, "
-            "halfcar_opt.app; assert matplotlib.get_backend() == b, b; "
+    code = ("import matplotlib; b = matplotlib.get_backend(); import halfcar_opt.output.plots, "
+            "halfcar_opt.commands; assert matplotlib.get_backend() == b, b; "
             "import sys; assert 'matplotlib.pyplot' not in sys.modules")
     env = {**os.environ, "MPLBACKEND": "svg"}
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)

@@ -6,13 +6,13 @@ import casadi as ca
 import numpy as np
 import pytest
 from conftest import config_dict
+from reference import WK_CONSTANTS, Reference, iso_weighting
 
-from halfcar_opt.config import ConfigError, config_from_dict, scenario_configs
-from halfcar_opt.iso2631 import WD, WE, WK, rk4_stable_step
-from halfcar_opt.loadcase import LoadCaseStudy
-from halfcar_opt.metrics import metric_set, metrics_from_samples
-from halfcar_opt.reference import WK_CONSTANTS, Reference, iso_weighting
-from halfcar_opt.study import Study, design_vector
+from halfcar_opt.config.config import ConfigError, config_from_dict, scenario_configs
+from halfcar_opt.model.iso2631 import WD, WE, WK, rk4_stable_step
+from halfcar_opt.model.metrics import metric_set, metrics_from_samples
+from halfcar_opt.study.loadcase import LoadCaseStudy
+from halfcar_opt.study.scenario import Study, design_vector
 
 #: ISO 2631-1 Table 3, Wk (x 1000 in the standard), at the nominal one-third-octave
 #: frequencies 0.5-80 Hz.

@@ -8,7 +8,7 @@ import yaml
 from conftest import CONFIGS, config_dict
 
 from halfcar_opt.cli import main
-from halfcar_opt.config import ConfigError, config_from_dict, load_config
+from halfcar_opt.config.config import ConfigError, config_from_dict, load_config
 
 
 @pytest.mark.parametrize("name", ["avalon", "avalon_paper", "sldemo"])

@@ -7,7 +7,7 @@ from conftest import CONFIGS
 
 import halfcar_opt as hc
 import halfcar_opt.cli
-from halfcar_opt import plots
+from halfcar_opt.output import plots
 
 
 def _legend(ax):

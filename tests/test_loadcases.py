@@ -11,10 +11,10 @@ import pytest
 import yaml
 
 from halfcar_opt import api, cli
-from halfcar_opt.config import ConfigError, config_from_dict, laden
-from halfcar_opt.loadcase import LoadCaseStudy
-from halfcar_opt.study import Study, design_vector
-from halfcar_opt.vehicle import G
+from halfcar_opt.config.config import ConfigError, config_from_dict, laden
+from halfcar_opt.model.vehicle import G
+from halfcar_opt.study.loadcase import LoadCaseStudy
+from halfcar_opt.study.scenario import Study, design_vector
 
 BASE = {
     "model": "rigid",

@@ -15,9 +15,9 @@ import yaml
 from conftest import CONFIGS, config_dict
 
 from halfcar_opt.cli import main
-from halfcar_opt.config import load_config
+from halfcar_opt.config.config import load_config
 from halfcar_opt.names import DESIGN_NAMES
-from halfcar_opt.study import Study, design_vector
+from halfcar_opt.study.scenario import Study, design_vector
 
 STARTS = [(0.1, 0.1, 0.1, 0.1), (0.9, 0.9, 0.9, 0.9), (0.1, 0.9, 0.9, 0.1),
           (0.9, 0.1, 0.1, 0.9), (0.5, 0.5, 0.5, 0.5), (0.3, 0.7, 0.2, 0.8)]

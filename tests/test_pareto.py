@@ -14,10 +14,10 @@ import pytest
 import yaml
 from conftest import CONFIGS, config_dict
 
-from halfcar_opt.config import ConfigError, config_from_dict, config_to_dict, load_config
-from halfcar_opt.pareto import AUGMENT, hypervolume, knee, non_dominated
-from halfcar_opt.study import Study, design_vector
-from halfcar_opt.sweep import run_sweep
+from halfcar_opt.config.config import ConfigError, config_from_dict, config_to_dict, load_config
+from halfcar_opt.study.pareto import AUGMENT, hypervolume, knee, non_dominated
+from halfcar_opt.study.scenario import Study, design_vector
+from halfcar_opt.study.sweep import run_sweep
 
 RNG = np.random.default_rng(7)
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from scipy.signal import welch
 
-from halfcar_opt.config import ISO8608_CLASSES, ConfigError, config_from_dict
-from halfcar_opt.road import iso8608_psd, make_profile, road_input
-from halfcar_opt.study import Study
+from halfcar_opt.config.config import ISO8608_CLASSES, ConfigError, config_from_dict
+from halfcar_opt.model.road import iso8608_psd, make_profile, road_input
+from halfcar_opt.study.scenario import Study
 from tests.test_loadcases import BASE
 
 ROAD = {"kind": "iso8608", "iso_class": "C", "speed": 20.0}

@@ -14,11 +14,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from halfcar_opt.config import config_from_dict
-from halfcar_opt.loadcase import LoadCaseStudy
+from halfcar_opt.config.config import config_from_dict
 from halfcar_opt.names import DESIGN_NAMES
-from halfcar_opt.sensitivity import parameters, perturbed, sensitivities
-from halfcar_opt.study import Study
+from halfcar_opt.nlp.sensitivity import parameters, perturbed, sensitivities
+from halfcar_opt.study.loadcase import LoadCaseStudy
+from halfcar_opt.study.scenario import Study
 from tests.test_loadcases import BASE, FULL
 
 REL = 0.01  # the acceptance: 1 %

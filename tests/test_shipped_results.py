@@ -6,8 +6,8 @@ import json
 import pytest
 from conftest import CONFIGS, REPO
 
-from halfcar_opt.config import config_to_dict, load_config
-from halfcar_opt.study import Study
+from halfcar_opt.config.config import config_to_dict, load_config
+from halfcar_opt.study.scenario import Study
 
 SHIPPED = ["avalon", "avalon_paper", "sldemo"]
 

@@ -6,15 +6,15 @@ import casadi as ca
 import numpy as np
 import pytest
 from conftest import CONFIGS, config_dict
+from reference import Reference
 from scipy.linalg import expm
 
-from halfcar_opt.config import config_from_dict, load_config
-from halfcar_opt.integrate import Simulator, grid_times, make_grid
-from halfcar_opt.metrics import DESIGN, design_metrics, metric_names, modal_analysis
-from halfcar_opt.reference import Reference
-from halfcar_opt.road import CircularHump, road_input
-from halfcar_opt.study import Study, design_vector
-from halfcar_opt.vehicle import build_model
+from halfcar_opt.config.config import config_from_dict, load_config
+from halfcar_opt.model.metrics import DESIGN, design_metrics, metric_names, modal_analysis
+from halfcar_opt.model.road import CircularHump, road_input
+from halfcar_opt.model.vehicle import build_model
+from halfcar_opt.numerics.integrate import Simulator, grid_times, make_grid
+from halfcar_opt.study.scenario import Study, design_vector
 
 CASES = ["avalon_paper", "avalon", "sldemo"]
 #: Every metric the package reports (a model without seats), each computed independently.

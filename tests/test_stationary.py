@@ -9,14 +9,14 @@ import casadi as ca
 import numpy as np
 import pytest
 from conftest import config_dict
+from reference import WE_CONSTANTS, WK_CONSTANTS, iso_weighting
 from scipy.integrate import quad
 
 from halfcar_opt import api
-from halfcar_opt.config import ConfigError, config_from_dict
-from halfcar_opt.reference import WE_CONSTANTS, WK_CONSTANTS, iso_weighting
-from halfcar_opt.stationary import Stationary
-from halfcar_opt.study import Study
-from halfcar_opt.vehicle import build_model
+from halfcar_opt.config.config import ConfigError, config_from_dict
+from halfcar_opt.model.vehicle import build_model
+from halfcar_opt.numerics.stationary import Stationary
+from halfcar_opt.study.scenario import Study
 
 M, LF, LR = 1570.0, 1.23, 1.65
 L = LF + LR

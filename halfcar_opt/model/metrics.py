@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .names import METRICS, N_DESIGN, MetricInfo, metric_info, of_kind, seat_metric_names
-from .vehicle import VEHICLE_PARAMS, G, HalfCarModel
+from halfcar_opt.model.vehicle import VEHICLE_PARAMS, G, HalfCarModel
+from halfcar_opt.names import METRICS, N_DESIGN, MetricInfo, metric_info, of_kind, seat_metric_names
 
 #: The design metrics (functions of the design alone), in registry order: the rows of
 #: :func:`design_metrics`. A model's whole set, seats included, is :func:`metric_set`.
@@ -258,7 +258,7 @@ def aggregate(values: list[dict[str, float]], norms: list[dict[str, float]],
     """The aggregate over load cases of each metric of ``names`` (docs/model.md, "Load
     cases"): ``n_i^s = f_i^s / norm_i^s``, then ``sum_s w_s n_i^s`` (``weighted_sum``,
     ``w`` summing to 1) or ``max_s n_i^s`` (``worst_case``). The one formula of the
-    aggregate: the NLP's rows build the same sum (:class:`~halfcar_opt.problem.DesignProblem`).
+    aggregate: the NLP's rows build the same sum (:class:`~halfcar_opt.nlp.problem.DesignProblem`).
     A zero normaliser gives NaN (the metric cannot be normalised in that case)."""
     out = {}
     for k in names:

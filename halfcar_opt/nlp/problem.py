@@ -37,19 +37,19 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .config import VehicleConfig
-from .integrate import INTERIOR, Grid, Trajectory, interior_signals, rk4_step
-from .interrupt import solver_output
-from .metrics import (
+from halfcar_opt.config.config import VehicleConfig
+from halfcar_opt.interrupt import solver_output
+from halfcar_opt.model.metrics import (
     aggregate,
     design_metrics,
     metric_set,
     objective_coefficients,
     sample_signals,
 )
-from .names import DESIGN_NAMES, metric_info
-from .stationary import Stationary
-from .vehicle import NU, NV, HalfCarModel, vehicle_numbers
+from halfcar_opt.model.vehicle import NU, NV, HalfCarModel, vehicle_numbers
+from halfcar_opt.names import DESIGN_NAMES, metric_info
+from halfcar_opt.numerics.integrate import INTERIOR, Grid, Trajectory, interior_signals, rk4_step
+from halfcar_opt.numerics.stationary import Stationary
 
 #: Our IPOPT defaults. The variables are scaled to O(1) by construction, so IPOPT's own
 #: gradient scaling is off; bounds are not relaxed, so a returned design meets its
@@ -417,7 +417,7 @@ class ShootingBlock:
                 ca.DM(self.numbers(self.model.vehicle, self.speed)))
 
     def numbers(self, vehicle: VehicleConfig, speed: float | None) -> np.ndarray:
-        """The block's numbers in its data: the vehicle's :data:`~halfcar_opt.vehicle.
+        """The block's numbers in its data: the vehicle's :data:`~halfcar_opt.model.vehicle.
         VEHICLE_PARAMS`, then (with stationary statistics) the speed, which they depend on
         outside the grid."""
         v = vehicle_numbers(vehicle)

@@ -21,8 +21,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from . import api, plots
-from .app import (
+from halfcar_opt import api
+from halfcar_opt.commands import (
     _meta,
     _say,
     _say_front,
@@ -36,10 +36,11 @@ from .app import (
     statistics_section,
     write_sensitivity,
 )
-from .config import Config
-from .loadcase import LoadCaseStudy
-from .names import DESIGN_NAMES
-from .results import write_json, write_table, write_timeseries, write_yaml
+from halfcar_opt.config.config import Config
+from halfcar_opt.names import DESIGN_NAMES
+from halfcar_opt.output import plots
+from halfcar_opt.output.bundle import write_json, write_table, write_timeseries, write_yaml
+from halfcar_opt.study.loadcase import LoadCaseStudy
 
 #: The metrics drawn per scenario (the default objective, the travel and the tyre's floor).
 DRAWN = ("a_rms", "l_rms", "d_max", "min_tyre_load")

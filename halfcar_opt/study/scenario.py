@@ -1,7 +1,7 @@
 """A study's set-up and forward evaluations: config -> model, road, grid, simulator.
 
 Everything here is data in, data out; writing files and drawing figures happen later
-(:mod:`halfcar_opt.results`, :mod:`halfcar_opt.plots`).
+(:mod:`halfcar_opt.output.bundle`, :mod:`halfcar_opt.output.plots`).
 """
 
 from __future__ import annotations
@@ -11,18 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .accuracy import Ladder, StepReport, choose_step
-from .checks import (
-    LONGEST_STEP,
-    box_corners,
-    check_fade,
-    check_horizon,
-    check_step,
-    largest_stable_step,
-)
-from .config import Config, comfort_seats, validate
-from .integrate import Grid, Simulator, Trajectory
-from .metrics import (
+from halfcar_opt.config.config import Config, comfort_seats, validate
+from halfcar_opt.model.metrics import (
     metric_set,
     metrics_from_samples,
     modal_analysis,
@@ -30,11 +20,21 @@ from .metrics import (
     objective_value,
     static_loads,
 )
-from .names import DESIGN_NAMES
-from .problem import DesignProblem, ShootingBlock, Solution
-from .road import RoadInput, road_input
-from .stationary import Stationary
-from .vehicle import HalfCarModel, build_model, lean_model
+from halfcar_opt.model.road import RoadInput, road_input
+from halfcar_opt.model.vehicle import HalfCarModel, build_model, lean_model
+from halfcar_opt.names import DESIGN_NAMES
+from halfcar_opt.nlp.problem import DesignProblem, ShootingBlock, Solution
+from halfcar_opt.numerics.accuracy import Ladder, StepReport, choose_step
+from halfcar_opt.numerics.checks import (
+    LONGEST_STEP,
+    box_corners,
+    check_fade,
+    check_horizon,
+    check_step,
+    largest_stable_step,
+)
+from halfcar_opt.numerics.integrate import Grid, Simulator, Trajectory
+from halfcar_opt.numerics.stationary import Stationary
 
 #: Rebuilds of the NLP with more peak rows that one solve may take.
 MAX_SCREEN_ROUNDS = 3

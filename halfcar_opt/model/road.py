@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import ISO8608_CLASSES, Config, ConfigError, MomentConfig, RoadConfig
+from halfcar_opt.config.config import ISO8608_CLASSES, Config, ConfigError, MomentConfig, RoadConfig
 
 
 @dataclass(frozen=True)

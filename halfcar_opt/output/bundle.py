@@ -22,9 +22,9 @@ import casadi as ca
 import numpy as np
 import yaml
 
-from . import __version__
-from .config import Config, config_to_dict
-from .schema import ConfigError
+from halfcar_opt._version import __version__
+from halfcar_opt.config.config import Config, config_to_dict
+from halfcar_opt.config.schema import ConfigError
 
 
 def provenance(cfg: Config) -> dict[str, Any]:

@@ -15,11 +15,11 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from .config import RoadConfig
-from .metrics import modal_analysis
-from .road import RoadInput
-from .schema import ConfigError
-from .vehicle import HalfCarModel
+from halfcar_opt.config.config import RoadConfig
+from halfcar_opt.config.schema import ConfigError
+from halfcar_opt.model.metrics import modal_analysis
+from halfcar_opt.model.road import RoadInput
+from halfcar_opt.model.vehicle import HalfCarModel
 
 #: RK4's amplification factor over one step, ``R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24``.
 _RK4 = np.polynomial.Polynomial([1.0, 1.0, 1 / 2, 1 / 6, 1 / 24])

@@ -26,9 +26,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .config import VehicleConfig
-from .iso2631 import WE, WK
-from .names import N_DESIGN
+from halfcar_opt.config.config import VehicleConfig
+from halfcar_opt.model.iso2631 import WE, WK
+from halfcar_opt.names import N_DESIGN
 
 G = 9.81  # m/s^2, docs/model.md
 
@@ -211,7 +211,7 @@ def build_model(v: VehicleConfig, kind: str, seats: tuple[tuple[str, float], ...
         ``v``, ``Lf`` the symbolic one of the vehicle simulated).
     filtered : tuple of str, optional
         The seats that get a Wk filter (default: all). An NLP carries only the filters
-        its metrics read (:func:`halfcar_opt.metrics.needed_filters`): each costs 8
+        its metrics read (:func:`halfcar_opt.model.metrics.needed_filters`): each costs 8
         states at every node.
     pitch_filter : bool, optional
         Whether the We filter is built (default: when there are seats).
@@ -286,7 +286,7 @@ def _comfort(w: ca.SX, zdd: ca.SX, thdd: ca.SX, shift: ca.SX,
 
     ``w`` the filter states, ``shift = Lf - Lf0`` how far the CG has moved back from where
     the seats were measured. The filters are linear with constant matrices
-    (:meth:`~halfcar_opt.iso2631.Weighting.state_space`), so their derivatives are exact.
+    (:meth:`~halfcar_opt.model.iso2631.Weighting.state_space`), so their derivatives are exact.
     """
     xdot, outs = [], []
     Ak, Bk, Ck = (ca.DM(m) for m in WK.state_space())

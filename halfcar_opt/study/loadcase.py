@@ -1,9 +1,9 @@
 """A study over load cases: one design for several scenarios (payloads, speeds, roads).
 
-Each scenario is a :class:`~halfcar_opt.study.Study` of its own (its grid, step and
+Each scenario is a :class:`~halfcar_opt.study.scenario.Study` of its own (its grid, step and
 simulator) on one shared model: the laden vehicles differ only in the numbers the model
 takes as parameters. The design problem is one NLP of all their shooting blocks
-(:class:`~halfcar_opt.problem.DesignProblem`), each metric normalised by the vehicle's
+(:class:`~halfcar_opt.nlp.problem.DesignProblem`), each metric normalised by the vehicle's
 own value in that scenario and combined by the config's aggregate. The class offers the
 interface of :class:`Study` that the optimiser and the Pareto sweep use, so a sweep over
 load cases runs on the aggregates unchanged.
@@ -15,8 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .accuracy import StepReport
-from .config import (
+from halfcar_opt.config.config import (
     Config,
     ConfigError,
     ScenarioSpec,
@@ -24,10 +23,12 @@ from .config import (
     scenario_configs,
     validate,
 )
-from .metrics import aggregate, objective_value
-from .names import metric_info
-from .problem import DesignProblem, Solution
-from .study import (
+from halfcar_opt.model.metrics import aggregate, objective_value
+from halfcar_opt.model.vehicle import HalfCarModel, build_model
+from halfcar_opt.names import metric_info
+from halfcar_opt.nlp.problem import DesignProblem, Solution
+from halfcar_opt.numerics.accuracy import StepReport
+from halfcar_opt.study.scenario import (
     Evaluation,
     Study,
     design_dict,
@@ -35,7 +36,6 @@ from .study import (
     screened_solve,
     static_start,
 )
-from .vehicle import HalfCarModel, build_model
 
 
 @dataclass(frozen=True)

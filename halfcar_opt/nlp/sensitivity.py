@@ -16,7 +16,7 @@ side in that row, and ``J`` by ``-lam``.
 The NLP depends on a number through its data: each block's vehicle numbers ``v``, stage
 inputs ``U`` and steps ``H``. Their derivatives with respect to a config number are
 central differences of the (smooth, cheap) data maps at a fixed grid topology: the nodes
-on kinks move with the kinks (:func:`~halfcar_opt.integrate.moved_grid`), so a speed
+on kinks move with the kinks (:func:`~halfcar_opt.numerics.integrate.moved_grid`), so a speed
 change is a smooth change of the steps, not a regrid. The NLP's gradient, rows and
 Lagrangian along each such direction are central differences too (relative step 1e-6:
 their error is ~1e-9, far below what the tests ask); ``H`` and ``A`` are the solver's
@@ -33,11 +33,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .config import Config, scenario_configs
-from .integrate import moved_grid
-from .names import DESIGN_NAMES, DESIGN_UNITS, metric_info
-from .problem import DesignProblem, Solution
-from .road import road_input
+from halfcar_opt.config.config import Config, scenario_configs
+from halfcar_opt.model.road import road_input
+from halfcar_opt.names import DESIGN_NAMES, DESIGN_UNITS, metric_info
+from halfcar_opt.nlp.problem import DesignProblem, Solution
+from halfcar_opt.numerics.integrate import moved_grid
 
 #: A limit row is taken as active where its multiplier exceeds this (the NLP is scaled to
 #: O(1)) and its slack; an interior point method leaves ``lam * slack ~ mu`` on every row,

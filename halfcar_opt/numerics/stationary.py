@@ -8,7 +8,7 @@ model they follow from the frequency response without any sampling noise:
   Gd(n) dn``: the rule runs over spatial frequency); the rear wheel sees the same road a
   wheelbase later, ``h(t - tau)``, ``tau = L / v`` (exactly, no Pade);
 * per unit ``h`` the input is ``U(jw) = [1, jw, e^{-jw tau}, jw e^{-jw tau}, 0]``
-  (:data:`~halfcar_opt.vehicle.INPUT_NAMES`), the outputs ``Y = (C (jw I - A)^-1 B + D) U``;
+  (:data:`~halfcar_opt.model.vehicle.INPUT_NAMES`), the outputs ``Y = (C (jw I - A)^-1 B + D) U``;
 * the covariance of the outputs is ``S = int Re(Y Y^H) G(f) df``, and the mean of a
   metric's integrand ``c(y)`` (a quadratic form, :data:`~halfcar_opt.names.METRICS`) is
   ``E c = tr(H_c S) / 2`` with ``H_c`` its Hessian: the RMS is ``sqrt(E c)``.
@@ -29,12 +29,12 @@ import itertools
 import casadi as ca
 import numpy as np
 
-from .config import ISO8608_CLASSES, RoadConfig
-from .iso2631 import WE, WK, Weighting
-from .metrics import MetricSet, metric_set
-from .names import N_DESIGN
-from .road import iso8608_psd
-from .vehicle import NU, VEHICLE_PARAMS, HalfCarModel
+from halfcar_opt.config.config import ISO8608_CLASSES, RoadConfig
+from halfcar_opt.model.iso2631 import WE, WK, Weighting
+from halfcar_opt.model.metrics import MetricSet, metric_set
+from halfcar_opt.model.road import iso8608_psd
+from halfcar_opt.model.vehicle import NU, VEHICLE_PARAMS, HalfCarModel
+from halfcar_opt.names import N_DESIGN
 
 #: Panels per decade of frequency and Gauss-Legendre nodes per panel: a resonance of
 #: damping ratio 0.05 (half-power width 10 % of its frequency) spans two panels and

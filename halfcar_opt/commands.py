@@ -1,7 +1,7 @@
 """What each CLI command does: compute through :mod:`halfcar_opt.api`, then write one
 bundle and its figures.
 
-Each command writes its own bundle, whole (:func:`halfcar_opt.results.bundle`):
+Each command writes its own bundle, whole (:func:`halfcar_opt.output.bundle.bundle`):
 ``run`` -> ``<output>/<name>/``, ``simulate`` -> ``<output>/<name>-simulate/``,
 ``pareto`` -> ``<output>/<name>-pareto/``, so a bundle never mixes two runs. The
 destination is checked before any work: a folder of the user's is never replaced.
@@ -19,11 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from . import api, plots
-from .config import Config, config_to_dict
-from .names import DESIGN_NAMES, DESIGN_UNITS, is_metric, metric_info
-from .pareto import pairs
-from .results import (
+from halfcar_opt import api
+from halfcar_opt.config.config import Config, config_to_dict
+from halfcar_opt.names import DESIGN_NAMES, DESIGN_UNITS, is_metric, metric_info
+from halfcar_opt.output import plots
+from halfcar_opt.output.bundle import (
     check_destination,
     provenance,
     write_bundle,
@@ -32,7 +32,8 @@ from .results import (
     write_timeseries,
     write_yaml,
 )
-from .study import Study
+from halfcar_opt.study.pareto import pairs
+from halfcar_opt.study.scenario import Study
 
 REPORTED = ("a_rms", "l_rms", "d_max", "peak_zdd", "peak_thetadd", "min_tyre_load",
             "static_defl_f", "static_defl_r", "f_bounce", "f_pitch")
@@ -331,9 +332,9 @@ def run(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
         workers: int | None = None, dask: str | None = None, resume: bool = False) -> int:
     """``halfcar-opt CONFIG``: baseline, optimum, re-simulation, and the sweep if the
     config has a ``pareto:`` section -> ``<output>/<name>/``; over its load cases if it
-    lists scenarios (:mod:`halfcar_opt.loadcase_bundle`)."""
+    lists scenarios (:mod:`halfcar_opt.output.loadcase_bundle`)."""
     if cfg.scenarios:
-        from . import loadcase_bundle
+        from halfcar_opt.output import loadcase_bundle
 
         return loadcase_bundle.run(cfg, out, quiet, csv_every, workers, dask, resume)
     dest = destination(cfg, out, "run")

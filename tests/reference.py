@@ -16,7 +16,7 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import matrix_balance
 from scipy.signal import tf2ss
 
-from .config import Config, config_to_dict
+from halfcar_opt.config.config import Config, config_to_dict
 
 G = 9.81
 

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .metrics import design_metrics, metric_set, running_integrands, sample_signals
-from .road import RoadInput
-from .vehicle import NU, HalfCarModel
+from halfcar_opt.model.metrics import design_metrics, metric_set, running_integrands, sample_signals
+from halfcar_opt.model.road import RoadInput
+from halfcar_opt.model.vehicle import NU, HalfCarModel
 
 #: Interior points of every step (fractions of it) where the peak and floor signals are
 #: sampled too, on the step's cubic Hermite interpolant of the states. Node samples
@@ -166,7 +166,7 @@ def rk4_step(model: HalfCarModel) -> ca.Function:
         (:meth:`HalfCarModel.params`), ``u`` stacks the inputs at the step's start,
         midpoint and end (``3*NU``), ``h`` is the step (s), ``dq`` the quadrature
         increments of the model's quadrature metrics
-        (:attr:`~halfcar_opt.metrics.MetricSet.quadrature`).
+        (:attr:`~halfcar_opt.model.metrics.MetricSet.quadrature`).
     """
     x = ca.SX.sym("x", model.nx)
     p = ca.SX.sym("p", model.n_par)
@@ -202,7 +202,7 @@ class Trajectory:
     x : ndarray (nx, N+1)
         States at the nodes.
     q : ndarray (nq,)
-        The quadratures over the window (:attr:`~halfcar_opt.metrics.MetricSet.quadrature`).
+        The quadratures over the window (:attr:`~halfcar_opt.model.metrics.MetricSet.quadrature`).
     s_samples : ndarray (6, (2 + len(INTERIOR)) N)
         Peak/floor signals at both one-sided limits of the nodes and at the interior
         points of every step.

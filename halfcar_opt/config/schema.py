@@ -3,7 +3,7 @@
 Field types come from the dataclasses' annotations (float, int, str, bool-free numbers,
 nested dataclasses, ``X | None``, ``tuple``, ``dict``); a field's metadata may carry a
 sign check (``">0"``, ``">=0"``). Unknown keys are rejected with the legal ones listed.
-What the values mean physically is checked in :mod:`halfcar_opt.config`.
+What the values mean physically is checked in :mod:`halfcar_opt.config.config`.
 """
 
 from __future__ import annotations

@@ -15,10 +15,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .integrate import Simulator, make_grid
-from .metrics import DESIGN, metric_set, metrics_from_samples
-from .road import RoadInput
-from .vehicle import HalfCarModel
+from halfcar_opt.model.metrics import DESIGN, metric_set, metrics_from_samples
+from halfcar_opt.model.road import RoadInput
+from halfcar_opt.model.vehicle import HalfCarModel
+from halfcar_opt.numerics.integrate import Simulator, make_grid
 
 #: Step-doubling factor 2^q / (2^q - 1) for the slowest-converging metrics (q = 2).
 DOUBLING = 4 / 3

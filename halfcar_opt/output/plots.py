@@ -3,7 +3,7 @@
 Figures are built on matplotlib's object API (``Figure``, no ``pyplot``): no backend is
 selected and no global state is touched, so importing this module changes nothing for
 its importer, and figures can be drawn from threads. They take the time-series columns
-of :meth:`halfcar_opt.study.Study.timeseries` (``{name: (unit, values)}``) or plain arrays,
+of :meth:`halfcar_opt.study.scenario.Study.timeseries` (``{name: (unit, values)}``) or plain arrays,
 never solver objects, so they can be redrawn from a bundle's CSV files.
 
 Every figure says what it shows without the code: names with units, limits and static
@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from .names import DESIGN_NAMES, DESIGN_UNITS, is_metric, metric_info
+from halfcar_opt.names import DESIGN_NAMES, DESIGN_UNITS, is_metric, metric_info
 
 Columns = dict[str, tuple[str, np.ndarray]]
 STYLE = {"baseline": {"color": "0.45", "lw": 1.2}, "optimum": {"color": "C3", "lw": 1.4}}

@@ -1,7 +1,7 @@
 """Running a Pareto sweep: warm-started chains of solves on a serial, process-pool or Dask
 executor, a journal written point by point, and resuming from it.
 
-The chains are fixed by the sweep plan (:func:`halfcar_opt.pareto.sweep_specs`), not by
+The chains are fixed by the sweep plan (:func:`halfcar_opt.study.pareto.sweep_specs`), not by
 the number of workers: each chain's points are solved in order, the first warm-started
 from the nearest anchor and each next one from the point before. So 1, 2 or 20 workers
 do the same solves from the same starts, and give the same front.
@@ -22,13 +22,13 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .config import Config, ConfigError, config_to_dict
-from .errors import SweepError
-from .interrupt import worker_init
-from .loadcase import make_study
-from .metrics import objective_value
-from .pareto import PointSpec, anchor_specs, sweep_specs, utopia_nadir
-from .study import Evaluation, Study, design_vector
+from halfcar_opt.config.config import Config, ConfigError, config_to_dict
+from halfcar_opt.errors import SweepError
+from halfcar_opt.interrupt import worker_init
+from halfcar_opt.model.metrics import objective_value
+from halfcar_opt.study.loadcase import make_study
+from halfcar_opt.study.pareto import PointSpec, anchor_specs, sweep_specs, utopia_nadir
+from halfcar_opt.study.scenario import Evaluation, Study, design_vector
 
 BLAS_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 

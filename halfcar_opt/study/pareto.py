@@ -2,7 +2,7 @@
 filter, exact hypervolume (2 and 3 objectives) and the knee point.
 
 Only mathematics and bookkeeping live here; running the solves (serial, processes, Dask),
-the journal and resuming are :mod:`halfcar_opt.sweep`.
+the journal and resuming are :mod:`halfcar_opt.study.sweep`.
 """
 
 from __future__ import annotations

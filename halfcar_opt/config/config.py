@@ -15,7 +15,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .names import (
+from halfcar_opt.config.schema import ConfigError, as_number, build, meta_field
+from halfcar_opt.names import (
     COMFORT_METRICS,
     DEFAULT_OBJECTIVES,
     DESIGN_NAMES,
@@ -23,7 +24,6 @@ from .names import (
     metric_info,
     seat_metric_names,
 )
-from .schema import ConfigError, as_number, build, meta_field
 
 MODEL_KINDS = ("rigid", "tyre")
 ROAD_KINDS = ("circular_hump", "cosine_hump", "step", "table", "iso8608")

@@ -1,0 +1,1 @@
+"""The study's config: YAML -> frozen, validated dataclasses; errors name the key path."""

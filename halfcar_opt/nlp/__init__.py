@@ -1,0 +1,3 @@
+"""The design NLP: shooting blocks, the problem and its row layout, the solution, KKT
+sensitivities.
+"""

@@ -1,0 +1,3 @@
+"""The kink-aligned grid and RK4, exact stationary statistics, step and accuracy control,
+stability checks.
+"""

@@ -1,0 +1,3 @@
+"""A study over 1..S scenarios (load cases), its evaluations and optimum, Pareto plans and
+sweeps.
+"""
