@@ -4,10 +4,10 @@ The Python API (:mod:`halfcar_opt.api`)::
 
     import halfcar_opt as hc
     cfg = hc.load_config("configs/avalon_paper.yaml")
-    sim = hc.simulate(cfg)        # Simulation: metrics, series with units, modes
+    run = hc.simulate(cfg)        # DesignRun: metrics, series with units, modes
     opt = hc.optimize(cfg)        # Optimization: baseline, optimum, J, IPOPT status
     front = hc.pareto(cfg)        # ParetoRun: X, F, hypervolume, knee
-    cases = hc.optimize("configs/avalon_loadcases.yaml")  # LoadCaseOptimization
+    cases = hc.optimize("configs/avalon_loadcases.yaml")  # the same, per load case
     ride = hc.optimize("configs/avalon_ride.yaml")  # ISO 2631-1 seats, ISO 8608 roads
 
 The package is layered; each layer imports only those below it::
@@ -31,7 +31,7 @@ from halfcar_opt._version import __version__
 #: Public name -> the module that defines it (imported on first access).
 _EXPORTS = {
     "Optimization": "halfcar_opt.api", "ParetoRun": "halfcar_opt.api",
-    "Simulation": "halfcar_opt.api", "LoadCaseOptimization": "halfcar_opt.api",
+    "Simulation": "halfcar_opt.api", "DesignRun": "halfcar_opt.api", "Study": "halfcar_opt.api",
     "optimize": "halfcar_opt.api", "pareto": "halfcar_opt.api", "simulate": "halfcar_opt.api",
     "Config": "halfcar_opt.config.config", "PayloadItem": "halfcar_opt.config.config",
     "RoadConfig": "halfcar_opt.config.config", "ScenarioSpec": "halfcar_opt.config.config",

@@ -12,3 +12,9 @@ CONFIGS = REPO / "configs"
 def config_dict(name: str) -> dict:
     """A shipped config as a plain dict, to modify in a test."""
     return yaml.safe_load((CONFIGS / f"{name}.yaml").read_text())
+
+
+def one(study):
+    """The one scenario of a study of a config without ``scenarios:``."""
+    (sc,) = study.scenarios.values()
+    return sc

@@ -6,14 +6,15 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import CONFIGS
+from conftest import CONFIGS, one
 from reference import Reference
 
 import halfcar_opt as hc
 from halfcar_opt.config.config import load_config
 from halfcar_opt.nlp.problem import DesignProblem
 from halfcar_opt.numerics.accuracy import StepReport
-from halfcar_opt.study.scenario import Study, design_vector
+from halfcar_opt.study.scenario import design_vector
+from halfcar_opt.study.study import Study
 
 USED = ("a_rms", "l_rms", "d_max")
 PEAKS = ("d_max", "peak_zdd", "peak_thetadd", "min_tyre_load")
@@ -34,11 +35,11 @@ def test_auto_step_meets_tol_against_the_adaptive_reference(name):
     ours = st.metrics(p)
     static = min(st.model.static_tyre_load)
     for k in USED:
-        assert _rel(ours, ref, k, static) <= cfg.scenario.tol, (k, st.dt)
+        assert _rel(ours, ref, k, static) <= cfg.scenario.tol, (k, one(st).dt)
         # and the estimate the report gives is no smaller than the error it estimates
-        assert st.step.errors[k] >= 0.5 * _rel(ours, ref, k, static) or \
+        assert one(st).step.errors[k] >= 0.5 * _rel(ours, ref, k, static) or \
             _rel(ours, ref, k, static) < 1e-7, k
-    assert st.dt >= 0.005  # coarser than the old fixed 1 ms: that is the point
+    assert one(st).dt >= 0.005  # coarser than the old fixed 1 ms: that is the point
 
 
 @pytest.mark.parametrize(("name", "dt"), [("avalon", 0.005), ("avalon_paper", 0.02)])
@@ -56,7 +57,7 @@ def test_peaks_between_samples_match_the_reference_on_a_coarse_step(name, dt):
 
 def test_a_coarse_optimum_is_refined_until_it_meets_tol():
     cfg = load_config(CONFIGS / "avalon.yaml")
-    coarse = Study(cfg, dt=0.02, step=StepReport(dt=0.02, auto=True, tol=cfg.scenario.tol))
+    coarse = Study(cfg, steps={cfg.name: StepReport(dt=0.02, auto=True, tol=cfg.scenario.tol)})
     forced = hc.optimize(cfg, study=coarse)
     acc = forced.optimum.accuracy
     assert acc["refinements"] >= 1 and acc["dt"] < 0.02 and acc["meets_tol"]
@@ -83,21 +84,19 @@ def tyre_study():
 
 def _solve_with_rows(st, base, rows_at):
     prob = st.problem()
-    full = DesignProblem.single(prob.model, prob.grid, prob.T, prob.metrics,
-                                prob.reference, prob.p_ref, prob.ipopt_options, prob.steps,
-                                prob.threads, rows_at=rows_at)
+    full = DesignProblem([prob.blocks[0].rebuilt(rows_at)], prob.ipopt_options, prob.threads)
     st._problem = full
     p = design_vector(st.cfg.vehicle.design)
     return st.solve(full, weights=st.cfg.optimize.weights, f_norm=base.metrics,
-                    limits=st.limits, bounds=st.cfg.optimize.bounds,
-                    w0=full.initial_guess(st.simulator.run(p), p))
+                    limits={}, bounds=st.cfg.optimize.bounds,
+                    w0=full.initial_guess(one(st).simulator.run(p), p))
 
 
 def test_screened_nlp_finds_the_full_nlps_optimum(tyre_study):
     st, base = tyre_study
-    screened = st.optimize(base)
-    assert 0 < screened.rows_at < st.problem().K  # rows only where the peak can be
-    full = _solve_with_rows(st, base, np.ones(st.problem().K, dtype=bool))
+    screened = st.optimize()
+    assert 0 < screened.rows_at < st.problem().blocks[0].K  # rows only where the peak can be
+    full = _solve_with_rows(st, base, np.ones(st.problem().blocks[0].K, dtype=bool))
     assert screened.success and full.success
     assert screened.J == pytest.approx(full.J, rel=1e-8)
     np.testing.assert_allclose(design_vector(screened.design), design_vector(full.design),
@@ -106,12 +105,12 @@ def test_screened_nlp_finds_the_full_nlps_optimum(tyre_study):
 
 def test_a_peak_outside_the_screened_rows_is_found_and_the_solve_repeated(tyre_study):
     st, base = tyre_study
-    K = st.problem().K
+    K = st.problem().blocks[0].K
     wrong = np.zeros(K, dtype=bool)
     wrong[0] = True  # rows only where nothing happens: the NLP's d_max bound is blind
     sol = _solve_with_rows(st, base, wrong)
     assert sol.screen_rounds >= 1 and sol.success
     m = st.metrics(design_vector(sol.design))
     assert m["d_max"] == pytest.approx(sol.metrics["d_max"], rel=1e-7)  # no sample above S
-    ref = st.optimize(base)
+    ref = st.optimize()
     assert sol.J == pytest.approx(ref.J, rel=1e-8)

@@ -12,7 +12,8 @@ from halfcar_opt.model.road import road_input
 from halfcar_opt.model.vehicle import build_model
 from halfcar_opt.numerics.checks import largest_stable_step, rk4_stable_radius, settling_time
 from halfcar_opt.numerics.integrate import Simulator, make_grid
-from halfcar_opt.study.scenario import Study, design_vector
+from halfcar_opt.study.scenario import design_vector
+from halfcar_opt.study.study import Study
 
 
 def test_rk4_stability_region_meets_its_textbook_extent():

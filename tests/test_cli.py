@@ -14,10 +14,12 @@ from conftest import CONFIGS, config_dict
 from halfcar_opt.cli import main
 from halfcar_opt.config.config import config_from_dict
 from halfcar_opt.output.bundle import MANIFEST, bundle, read_timeseries
-from halfcar_opt.study.scenario import Study, design_vector
+from halfcar_opt.study.scenario import design_vector
+from halfcar_opt.study.study import Study
 
-FIGURES = {"inputs.png", "wheel_forces.png", "body_rates.png", "deflections.png",
-           "body_acceleration.png", "wheel_forces_zoom.png"}
+FIGURES = {"inputs.png", "compare_wheel_forces.png", "compare_body_rates.png",
+           "compare_deflections.png", "compare_body_acceleration.png",
+           "compare_wheel_forces_zoom.png"}
 
 
 def _write(tmp_path, d, name="c.yaml"):
@@ -36,8 +38,8 @@ def test_simulate_writes_the_baseline_bundle(tmp_path, capsys):
     out = tmp_path / "bundle"
     assert main(["simulate", str(CONFIGS / "avalon.yaml"), "--out", str(out)]) == 0
     assert "a_rms" in capsys.readouterr().out
-    files = {p.name for p in (out / "baseline").iterdir()}
-    assert FIGURES | {"timeseries.csv", "metrics.json"} <= files
+    assert {p.name for p in (out / "baseline").iterdir()} == {"timeseries.csv", "metrics.json"}
+    assert FIGURES <= {p.name for p in out.iterdir()}  # the scenario's figures
     meta = json.loads((out / "baseline" / "metrics.json").read_text())
     assert set(meta["design"]) == {"Kf", "Kr", "Cf", "Cr"}
     assert {"a_rms", "l_rms", "d_max", "peak_zdd", "min_tyre_load"} <= set(meta["metrics"])
@@ -131,9 +133,9 @@ def test_a_bundle_of_ours_is_replaced_whole(tmp_path):
     cfg = str(CONFIGS / "sldemo.yaml")
     assert main(["simulate", cfg, "--out", str(out), "--quiet"]) == 0
     first = json.loads((out / MANIFEST).read_text())["created"]
-    (out / "baseline" / "inputs.png").unlink()  # the user may remove our files
+    (out / "inputs.png").unlink()  # the user may remove our files
     assert main(["simulate", cfg, "--out", str(out), "--quiet"]) == 0
-    assert (out / "baseline" / "inputs.png").exists()
+    assert (out / "inputs.png").exists()
     assert json.loads((out / MANIFEST).read_text())["created"] >= first
     assert sorted(p.name for p in tmp_path.iterdir()) == ["b"]  # no .old-*, no .tmp-*
 

@@ -5,14 +5,14 @@ config's seats."""
 import casadi as ca
 import numpy as np
 import pytest
-from conftest import config_dict
+from conftest import config_dict, one
 from reference import WK_CONSTANTS, Reference, iso_weighting
 
 from halfcar_opt.config.config import ConfigError, config_from_dict, scenario_configs
 from halfcar_opt.model.iso2631 import WD, WE, WK, rk4_stable_step
 from halfcar_opt.model.metrics import metric_set, metrics_from_samples
-from halfcar_opt.study.loadcase import LoadCaseStudy
-from halfcar_opt.study.scenario import Study, design_vector
+from halfcar_opt.study.scenario import design_vector
+from halfcar_opt.study.study import Study
 
 #: ISO 2631-1 Table 3, Wk (x 1000 in the standard), at the nominal one-third-octave
 #: frequencies 0.5-80 Hz.
@@ -139,7 +139,7 @@ def test_a_payload_moves_the_seats_lever():
     xc = cfg.vehicle.Lf - sub.vehicle.Lf
     assert xc < 0 and sub.seats[0].x == pytest.approx(SEATS[0]["x"] - xc)
     p = design_vector(cfg.vehicle.design)
-    ours = LoadCaseStudy(cfg).scenario_metrics(p)["laden"]
+    ours = Study(cfg).scenario_metrics(p)["laden"]
     ref = Reference(sub).metrics(p)
     for k in ("a_rms@driver", "a_wz", "vdv@rear"):
         assert ours[k] == pytest.approx(ref[k], rel=1e-6), k
@@ -186,10 +186,10 @@ def test_the_nlp_carries_only_the_filters_its_metrics_read():
     # driver's filter alone, and its metrics are the full model's to rounding
     st = Study(_seated())
     assert st.model.nx == 8 + 2 * 8 + 6
-    lean, sim = st.nlp_model(("vdv", "l_rms", "d_max", "a_rms@rear"))
+    lean, sim = one(st).nlp_model(("vdv", "l_rms", "d_max", "a_rms@rear"))
     assert lean.nx == 8 + 8 and lean.filtered == ("driver",) and not lean.pitch_filter
-    assert st.nlp_model(("a_rms", "d_max"))[0].nx == 8
-    assert st.nlp_model(("a_wtheta",))[0].nx == 8 + 6
+    assert one(st).nlp_model(("a_rms", "d_max"))[0].nx == 8
+    assert one(st).nlp_model(("a_wtheta",))[0].nx == 8 + 6
     p = design_vector(st.cfg.vehicle.design)
     tr = sim.run(p)
     lm = metrics_from_samples(metric_set(lean), tr.q, tr.s_samples, tr.design_values,

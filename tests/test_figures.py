@@ -17,12 +17,12 @@ def _legend(ax):
 @pytest.fixture(scope="module")
 def avalon():
     sim = hc.simulate(CONFIGS / "avalon_paper.yaml")
-    return sim, sim.study.timeseries(sim.evaluation)
+    return sim, sim.columns
 
 
 def test_wheel_forces_show_total_axle_load_static_level_and_lift_off(avalon):
     sim, cols = avalon
-    static = sim.study.model.static_tyre_load
+    static = sim.only.info["static_tyre_load"]
     fig = plots.wheel_forces({"baseline": cols}, static, "title")
     for ax, side, W in zip(fig.axes, ("f", "r"), static, strict=True):
         legend = _legend(ax)
@@ -39,7 +39,7 @@ def test_wheel_forces_show_total_axle_load_static_level_and_lift_off(avalon):
 
 def test_a_limit_far_off_a_small_response_is_named_not_drawn():
     sim = hc.simulate(CONFIGS / "sldemo.yaml")  # ~10 mm deflection against a 100 mm limit
-    cols = sim.study.timeseries(sim.evaluation)
+    cols = sim.columns
     fig = plots.deflections({"baseline": cols}, 0.10)
     for ax in fig.axes:
         assert "limit d_max <= 100 mm (off scale)" in _legend(ax)
@@ -55,7 +55,7 @@ def test_single_design_figures_name_the_study_and_design(tmp_path):
                         "--quiet"]) == 0
     sim = hc.simulate(CONFIGS / "sldemo.yaml")
     title = f"sldemo, baseline: {plots.design_label(sim.design)}"
-    fig = plots.body_acceleration({"baseline": sim.study.timeseries(sim.evaluation)}, title)
+    fig = plots.body_acceleration({"baseline": sim.columns}, title)
     assert "Kf 28000 N/m" in fig.get_suptitle() and "sldemo" in fig.get_suptitle()
 
 

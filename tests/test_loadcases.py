@@ -12,9 +12,10 @@ import yaml
 
 from halfcar_opt import api, cli
 from halfcar_opt.config.config import ConfigError, config_from_dict, laden
+from halfcar_opt.model.metrics import objective_value
 from halfcar_opt.model.vehicle import G
-from halfcar_opt.study.loadcase import LoadCaseStudy
-from halfcar_opt.study.scenario import Study, design_vector
+from halfcar_opt.study.scenario import design_vector
+from halfcar_opt.study.study import Study
 
 BASE = {
     "model": "rigid",
@@ -55,10 +56,10 @@ def test_payload_moves_cg_inertia_and_static_loads_as_by_hand():
     # about the front axle: a mass at x (ahead of the CG) sits Lf - x behind it
     moment = 150 * G * (1.23 + 0.6) + 40 * G * (1.23 + 2.4) + 1570 * G * 1.23
     assert Wr == pytest.approx(moment / 2.88, rel=1e-13)
-    st = LoadCaseStudy(config_from_dict(doc(
+    st = Study(config_from_dict(doc(
         [{"name": "empty"}, {"name": "full", "payload": "full"}], payloads={"full": FULL})))
     for name, (wf, wr) in {"empty": (W0f, 1570 * G * 1.23 / 2.88), "full": (Wf, Wr)}.items():
-        m = st.studies[name].evaluate(st.cfg.vehicle.design).metrics
+        m = st.scenarios[name].evaluate(st.cfg.vehicle.design).metrics
         assert m["static_defl_f"] == pytest.approx(wf / (2 * 36400.0), rel=1e-13)
         assert m["static_defl_r"] == pytest.approx(wr / (2 * 27300.0), rel=1e-13)
         sag_f, sag_r = (wf - W0f) / (2 * 36400.0), (wr - 1570 * G * 1.23 / 2.88) / (2 * 27300.0)
@@ -68,18 +69,17 @@ def test_payload_moves_cg_inertia_and_static_loads_as_by_hand():
 
 
 def test_scenarios_share_one_model_build():
-    st = LoadCaseStudy(config_from_dict(doc(
+    st = Study(config_from_dict(doc(
         [{"name": "empty"}, {"name": "full", "payload": "full"}], payloads={"full": FULL})))
-    odes = {id(s.model.ode) for s in st.studies.values()}
+    odes = {id(s.model.ode) for s in st.scenarios.values()}
     assert odes == {id(st.model.ode)}
-    assert st.studies["full"].model.vehicle.mass == pytest.approx(1760.0)
+    assert st.scenarios["full"].model.vehicle.mass == pytest.approx(1760.0)
 
 
 def test_n_copies_of_one_scenario_give_the_single_scenario_optimum():
     single = Study(config_from_dict(doc()))
-    base = single.evaluate(single.cfg.vehicle.design)
-    ref = single.optimize(base)
-    lc = LoadCaseStudy(config_from_dict(doc([{"name": f"copy{i}"} for i in range(3)])))
+    ref = single.optimize()
+    lc = Study(config_from_dict(doc([{"name": f"copy{i}"} for i in range(3)])))
     sol = lc.optimize()
     assert ref.success and sol.success
     assert sol.J == pytest.approx(ref.J, rel=1e-9)
@@ -87,7 +87,7 @@ def test_n_copies_of_one_scenario_give_the_single_scenario_optimum():
 
 
 def _speeds(aggregate="weighted_sum"):
-    return LoadCaseStudy(config_from_dict(doc(
+    return Study(config_from_dict(doc(
         [{"name": "slow", "road": {"speed": 2.7778}}, {"name": "fast", "road": {"speed": 6.9444}}],
         optimize={"constraints": {"d_max": None}, "aggregate": aggregate})))
 
@@ -96,12 +96,14 @@ def test_the_joint_optimum_beats_each_single_scenario_optimum_on_the_aggregate()
     lc = _speeds()
     joint = lc.optimize()
     assert joint.success
-    J_joint = lc.objective(lc.metrics(design_vector(joint.design)), lc.baseline().metrics)
+    J_joint = objective_value(lc.metrics(design_vector(joint.design)), lc.cfg.optimize.weights,
+                              lc.baseline().metrics)
     assert J_joint == pytest.approx(joint.J, rel=1e-8)  # the NLP's J is the simulator's
-    for name, st in lc.studies.items():
-        own = st.optimize(st.evaluate(st.cfg.vehicle.design))
+    for name, sc in lc.scenarios.items():
+        own = Study(sc.cfg).optimize()  # that load case alone, as a study of its own
         assert own.success
-        J_own = lc.objective(lc.metrics(design_vector(own.design)), lc.baseline().metrics)
+        J_own = objective_value(lc.metrics(design_vector(own.design)), lc.cfg.optimize.weights,
+                                lc.baseline().metrics)
         assert J_joint <= J_own * (1 + 1e-9), name
 
 
@@ -112,7 +114,7 @@ def test_worst_case_is_no_worse_in_its_worst_scenario_than_the_weighted_sum():
 
     def worst(lc, design):
         per = lc.scenario_metrics(design_vector(design))
-        return lc.objective({}, {}, scenarios=per)
+        return max(lc.scenario_J(per).values())
 
     assert worst(wc, b.design) <= worst(wc, a.design) * (1 + 1e-9)
     assert b.J == pytest.approx(worst(wc, b.design), rel=1e-8)
@@ -120,7 +122,7 @@ def test_worst_case_is_no_worse_in_its_worst_scenario_than_the_weighted_sum():
 
 
 def test_per_scenario_constraint_binds_only_where_stated():
-    lc = LoadCaseStudy(config_from_dict(doc(
+    lc = Study(config_from_dict(doc(
         [{"name": "empty"},
          {"name": "full", "payload": "full", "constraints": {"d_max": {"max": 0.085}}}],
         payloads={"full": FULL})))
@@ -171,7 +173,7 @@ def test_run_writes_the_load_case_bundle(tmp_path):
     for name in ("empty", "full"):
         sc = s["scenarios"][name]
         assert {"baseline", "optimum", "accuracy", "limits"} <= set(sc)
-        assert (out / name / "timeseries_optimum.csv").is_file()
+        assert (out / name / "optimum" / "timeseries.csv").is_file()
         assert (out / name / "compare_deflections.png").is_file()
     assert s["scenarios"]["full"]["optimum"]["metrics"]["d_max"] <= 0.09 * (1 + 1e-7)
     assert s["baseline"]["J"] == pytest.approx(1.0)  # each metric over the vehicle's own
@@ -189,7 +191,7 @@ def test_pareto_over_load_cases_sweeps_the_aggregates():
     cfg = config_from_dict(_two_cases(pareto={"objectives": ["a_rms", "d_max"], "points": 3}))
     run = api.pareto(cfg)
     assert all(r["success"] for r in run.records)
-    lc = LoadCaseStudy(cfg)
+    lc = Study(cfg)
     # the comfort anchor is the joint problem's optimum of the a_rms aggregate alone
     anchor = next(r for r in run.records if r["id"] == "anchor-a_rms")
     own = lc.optimize(weights={"a_rms": 1.0})
@@ -202,7 +204,7 @@ def test_pareto_over_load_cases_sweeps_the_aggregates():
 
 
 def test_simulate_gives_each_load_case():
-    sims = api.simulate(config_from_dict(_two_cases()))
+    sims = api.simulate(config_from_dict(_two_cases())).scenarios
     assert set(sims) == {"empty", "full"}
     assert sims["full"].metrics["sag_r"] > sims["full"].metrics["sag_f"] > 0  # rear-heavy load
     assert sims["empty"].metrics["sag_f"] == 0.0
@@ -212,5 +214,5 @@ def test_a_scenario_horizon_that_misses_its_event_names_the_scenario():
     d = _two_cases()
     d["scenarios"][0]["T"] = 1.5  # the rear axle leaves the hump at 2.36 s
     with pytest.raises(ConfigError) as err:
-        LoadCaseStudy(config_from_dict(d))
+        Study(config_from_dict(d))
     assert err.value.path == "scenarios[0].T" and "2.36 s" in err.value.reason

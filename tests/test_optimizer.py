@@ -12,12 +12,14 @@ import itertools
 import numpy as np
 import pytest
 import yaml
-from conftest import CONFIGS, config_dict
+from conftest import CONFIGS, config_dict, one
 
 from halfcar_opt.cli import main
 from halfcar_opt.config.config import load_config
+from halfcar_opt.model.metrics import objective_value
 from halfcar_opt.names import DESIGN_NAMES
-from halfcar_opt.study.scenario import Study, design_vector
+from halfcar_opt.study.scenario import design_vector
+from halfcar_opt.study.study import Study
 
 STARTS = [(0.1, 0.1, 0.1, 0.1), (0.9, 0.9, 0.9, 0.9), (0.1, 0.9, 0.9, 0.1),
           (0.9, 0.1, 0.1, 0.9), (0.5, 0.5, 0.5, 0.5), (0.3, 0.7, 0.2, 0.8)]
@@ -32,7 +34,7 @@ def study_at(name, dt=None):
 
 def solved(study):
     base = study.evaluate(study.cfg.vehicle.design)
-    return base, study.optimize(base)
+    return base, study.optimize()
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +46,7 @@ def coarse():
 
 
 def feasible(study, metrics, p):
-    lim = study.limits
+    lim = study.scenario_limits[0]
     o = study.cfg.optimize
     inside = all(o.bounds[k][0] <= v <= o.bounds[k][1] for k, v in zip(DESIGN_NAMES, p,
                                                                          strict=True))
@@ -59,7 +61,8 @@ def test_success_and_resimulation_reproduces_the_nlp(name):
     assert sol.success, sol.status
     resim = st.metrics(design_vector(sol.design))
     # the same RK4 discretisation, gaps closed to IPOPT's tolerance
-    assert st.objective(resim, base.metrics) == pytest.approx(sol.J, rel=1e-6)
+    J = objective_value(resim, st.cfg.optimize.weights, base.metrics)
+    assert J == pytest.approx(sol.J, rel=1e-6)
     for k, v in sol.metrics.items():
         assert resim[k] == pytest.approx(v, rel=1e-6), k
     assert feasible(st, resim, design_vector(sol.design))
@@ -74,7 +77,7 @@ def _multistart(st, base):
     for fr in STARTS:
         start = {k: o.bounds[k][0] + f * (o.bounds[k][1] - o.bounds[k][0])
                  for k, f in zip(DESIGN_NAMES, fr, strict=True)}
-        sols.append(st.optimize(base, start=start))
+        sols.append(st.optimize(start=start))
     assert all(s.success for s in sols), [s.status for s in sols]
     J = np.array([s.J for s in sols])
     P = np.array([design_vector(s.design) for s in sols])
@@ -101,7 +104,7 @@ def _grid_check(st, base, sol, n=6):
     for p in itertools.product(*axes):
         m = st.metrics(np.array(p))
         if feasible(st, m, p):
-            best = min(best, st.objective(m, base.metrics))
+            best = min(best, objective_value(m, st.cfg.optimize.weights, base.metrics))
     assert np.isfinite(best)
     assert sol.J <= best + 1e-9
 
@@ -121,18 +124,20 @@ def test_nlp_gradient_matches_finite_differences_of_the_simulation(coarse):
     prob = st.problem()
     p = design_vector(st.cfg.vehicle.design)  # strictly inside every limit
     fixed = {k: (v, v) for k, v in st.cfg.vehicle.design.items()}
-    sol = prob.solve(weights=st.cfg.optimize.weights, f_norm=base.metrics, limits=st.limits,
-                     bounds=fixed, w0=prob.initial_guess(st.simulator.run(p), p))
+    sol = prob.solve(weights=st.cfg.optimize.weights, f_norm=base.metrics, limits={},
+                     scenario_limits=st.scenario_limits, bounds=fixed,
+                     w0=prob.initial_guess(one(st).simulator.run(p), p))
     assert sol.success
-    ip = prob.nx + prob.nq
+    b = prob.blocks[0]
+    ip = b.nx + b.nq
     # with p fixed by bounds, their multipliers are -dJ/dp (sensitivity of the optimum)
-    grad_nlp = -sol.lam_x[ip:ip + 4] / prob.p_ref
+    grad_nlp = -sol.lam_x[ip:ip + 4] / b.p_ref
     grad_fd = []
     for i in range(4):
         e = np.zeros(4)
         e[i] = 1e-4 * p[i]
-        Jp = st.objective(st.metrics(p + e), base.metrics)
-        Jm = st.objective(st.metrics(p - e), base.metrics)
+        Jp = objective_value(st.metrics(p + e), st.cfg.optimize.weights, base.metrics)
+        Jm = objective_value(st.metrics(p - e), st.cfg.optimize.weights, base.metrics)
         grad_fd.append((Jp - Jm) / (2 * e[i]))
     np.testing.assert_allclose(grad_nlp, grad_fd, rtol=1e-5)
 
@@ -140,7 +145,7 @@ def test_nlp_gradient_matches_finite_differences_of_the_simulation(coarse):
 def test_no_small_feasible_step_improves_the_optimum(coarse):
     st, base, sol = coarse
     p = design_vector(sol.design)
-    J0 = st.objective(st.metrics(p), base.metrics)
+    J0 = objective_value(st.metrics(p), st.cfg.optimize.weights, base.metrics)
     moved = 0
     for i, sign in itertools.product(range(4), (1, -1)):
         q = p.copy()
@@ -149,7 +154,8 @@ def test_no_small_feasible_step_improves_the_optimum(coarse):
         if not feasible(st, m, q):
             continue
         moved += 1
-        assert st.objective(m, base.metrics) >= J0 - 1e-10, (DESIGN_NAMES[i], sign)
+        J = objective_value(m, st.cfg.optimize.weights, base.metrics)
+        assert J >= J0 - 1e-10, (DESIGN_NAMES[i], sign)
     assert moved >= 6  # only the two spring directions into the active limits are barred
 
 
@@ -202,12 +208,12 @@ def test_iteration_limit_is_reported_with_ipopt_status(tmp_path, capsys):
 
 def test_tyre_load_floor_is_met_and_binds(coarse):
     # the unconstrained optimum dips to about -3.9 kN (lift-off); a -2 kN floor must bind
-    st, base, sol = coarse
+    st, _, sol = coarse
     assert sol.metrics.get("min_tyre_load") is None  # a floor has no value row
     free = st.metrics(design_vector(sol.design))["min_tyre_load"]
     floor = -2000.0
     assert free < floor
-    limited = st.optimize(base, limits={**st.limits, "min_tyre_load": (floor, None)})
+    limited = st.optimize(limits={"min_tyre_load": (floor, None)})
     assert limited.success, limited.status
     m = st.metrics(design_vector(limited.design))
     assert m["min_tyre_load"] >= floor * (1 + 1e-7)
@@ -232,10 +238,10 @@ def test_shooting_interval_length_does_not_change_the_optimum(coarse):
 def test_a_peak_acceleration_limit_binds_on_both_one_sided_samples(coarse):
     # peak_zdd jumps at the kinks (the road velocity does): the NLP bounds it at both
     # one-sided limits of every node, exactly as the simulator samples it
-    st, base, sol = coarse
+    st, _, sol = coarse
     free = st.metrics(design_vector(sol.design))["peak_zdd"]
     cap = 0.9 * free
-    capped = st.optimize(base, limits={**st.limits, "peak_zdd": (None, cap)})
+    capped = st.optimize(limits={"peak_zdd": (None, cap)})
     assert capped.success, capped.status
     m = st.metrics(design_vector(capped.design))
     assert m["peak_zdd"] == pytest.approx(cap, rel=1e-6)  # met and active

@@ -14,10 +14,13 @@ import pytest
 import yaml
 from conftest import CONFIGS, config_dict
 
+import halfcar_opt as hc
+from halfcar_opt.cli import main
 from halfcar_opt.config.config import ConfigError, config_from_dict, config_to_dict, load_config
 from halfcar_opt.study.pareto import AUGMENT, hypervolume, knee, non_dominated
-from halfcar_opt.study.scenario import Study, design_vector
-from halfcar_opt.study.sweep import run_sweep
+from halfcar_opt.study.scenario import design_vector
+from halfcar_opt.study.study import Study
+from halfcar_opt.study.sweep import PointSolver, run_sweep
 
 RNG = np.random.default_rng(7)
 
@@ -93,7 +96,8 @@ def sweep_config(objectives, method="epsilon", points=6, name="sweep"):
 @pytest.fixture(scope="module")
 def eps2(tmp_path_factory):
     cfg = sweep_config(("a_rms", "d_max"))
-    return cfg, run_sweep(cfg, tmp_path_factory.mktemp("j") / "j.jsonl", quiet=True)
+    return cfg, run_sweep(PointSolver(Study(cfg)), tmp_path_factory.mktemp("j") / "j.jsonl",
+                          quiet=True)
 
 
 def F_of(recs, objectives):
@@ -118,7 +122,7 @@ def test_epsilon_front_points_succeed_meet_limits_and_do_not_dominate(eps2):
 
 def test_three_objective_epsilon_rows_are_feasible_distinct_and_meet_their_limits(tmp_path):
     cfg = sweep_config(("a_rms", "d_max", "l_rms"), points=6)
-    res = run_sweep(cfg, tmp_path / "e3.jsonl", quiet=True)
+    res = run_sweep(PointSolver(Study(cfg)), tmp_path / "e3.jsonl", quiet=True)
     obj = cfg.pareto.objectives
     assert all(r["success"] for r in res.records), [r["status"] for r in res.records]
     for r in res.records:
@@ -142,22 +146,21 @@ def test_three_objective_epsilon_rows_are_feasible_distinct_and_meet_their_limit
 def test_anchors_equal_separate_single_objective_solves(eps2):
     cfg, res = eps2
     st = Study(cfg)
-    base = st.evaluate(cfg.vehicle.design)
     for o in cfg.pareto.objectives:
         w = {k: (1.0 if k == o else AUGMENT) for k in cfg.pareto.objectives}
-        sol = st.optimize(base, weights=w)
+        sol = st.optimize(weights=w)
         rec = next(r for r in res.records if r["id"] == f"anchor-{o}")
         assert sol.success
         np.testing.assert_allclose(design_vector(rec["design"]), design_vector(sol.design),
                                    rtol=1e-5)
         # the augmentation is too small to move the anchor off the plain minimum
-        plain = st.optimize(base, weights={o: 1.0})
+        plain = st.optimize(weights={o: 1.0})
         assert rec["metrics"][o] == pytest.approx(plain.metrics[o], rel=1e-4)
 
 
 def test_weighted_sum_points_are_best_in_their_own_objective(tmp_path):
     cfg = sweep_config(("a_rms", "l_rms", "d_max"), method="weighted_sum", points=3)
-    res = run_sweep(cfg, tmp_path / "ws.jsonl", quiet=True)
+    res = run_sweep(PointSolver(Study(cfg)), tmp_path / "ws.jsonl", quiet=True)
     obj = cfg.pareto.objectives
     assert all(r["success"] for r in res.records)
     span = np.array([res.nadir[k] - res.utopia[k] for k in obj])
@@ -183,13 +186,14 @@ def assert_same_records(a, b, rtol=1e-6):
 
 def test_two_worker_processes_give_the_serial_front(eps2, tmp_path):
     cfg, serial = eps2
-    par = run_sweep(cfg, tmp_path / "j.jsonl", workers=2, quiet=True)
+    par = run_sweep(PointSolver(Study(cfg)), tmp_path / "j.jsonl", workers=2, quiet=True)
     assert_same_records(serial.records, par.records)
 
 
 def test_dask_local_cluster_gives_the_serial_front(eps2, tmp_path):
     cfg, serial = eps2
-    res = run_sweep(cfg, tmp_path / "j.jsonl", workers=2, dask="local", quiet=True)
+    res = run_sweep(PointSolver(Study(cfg)), tmp_path / "j.jsonl", workers=2, dask="local",
+                    quiet=True)
     assert_same_records(serial.records, res.records)
 
 
@@ -265,9 +269,35 @@ def test_a_point_called_infeasible_is_re_solved_from_a_feasible_one(tmp_path):
     from halfcar_opt.api import with_default_sweep
 
     cfg = with_default_sweep(load_config(CONFIGS / "sldemo.yaml"))
-    res = run_sweep(cfg, tmp_path / "j.jsonl", workers=1, quiet=True)
+    res = run_sweep(PointSolver(Study(cfg)), tmp_path / "j.jsonl", workers=1, quiet=True)
     assert all(r["success"] for r in res.records), [(r["id"], r["status"]) for r in
                                                      res.records if not r["success"]]
     for r in res.records:  # and each meets its own limits, by the forward simulation
         for k, eps in r["limits"].items():
             assert r["metrics"][k] <= eps * (1 + 1e-7), (r["id"], k)
+
+
+def test_a_load_case_sweep_gives_one_front_whatever_the_worker_count(tmp_path):
+    # the CLI's pareto command once swept only the top-level scenario in one process
+    # (SI units) and the load-case aggregates in worker processes: two different fronts
+    d = config_dict("avalon_paper")
+    d["scenario"]["dt"] = 0.005
+    d["name"] = "two_speeds"
+    d["scenarios"] = [{"name": "slow", "road": {"speed": 10 / 3.6}},
+                      {"name": "fast", "road": {"speed": 20 / 3.6}}]
+    d["pareto"] = {"objectives": ["a_rms", "d_max"], "points": 4}
+    path = tmp_path / "two.yaml"
+    path.write_text(yaml.safe_dump(d))
+    fronts = {}
+    for w in (1, 2):
+        out = tmp_path / f"w{w}"
+        assert main(["pareto", str(path), "--out", str(out), "--quiet", "--workers", str(w)]) == 0
+        fronts[w] = json.loads((out / "pareto.json").read_text())
+    one_, two = fronts[1], fronts[2]
+    assert one_["metrics_are"].startswith("relative") and two["metrics_are"] == one_["metrics_are"]
+    np.testing.assert_allclose(one_["front"]["F"], two["front"]["F"], rtol=1e-6)
+    np.testing.assert_allclose(one_["front"]["X"], two["front"]["X"], rtol=1e-6)
+    assert one_["baseline"]["F"] == pytest.approx([1.0, 1.0])  # aggregates: the vehicle is 1
+    # and the serial executor of the API agrees with both
+    api_run = hc.pareto(config_from_dict(d), workers=1)
+    np.testing.assert_allclose(api_run.F, np.array(one_["front"]["F"]), rtol=1e-6)

@@ -7,11 +7,12 @@ import copy
 
 import numpy as np
 import pytest
+from conftest import one
 from scipy.signal import welch
 
 from halfcar_opt.config.config import ISO8608_CLASSES, ConfigError, config_from_dict
 from halfcar_opt.model.road import iso8608_psd, make_profile, road_input
-from halfcar_opt.study.scenario import Study
+from halfcar_opt.study.study import Study
 from tests.test_loadcases import BASE
 
 ROAD = {"kind": "iso8608", "iso_class": "C", "speed": 20.0}
@@ -77,7 +78,7 @@ def test_auto_step_resolves_the_roads_highest_frequency():
     st = Study(cfg_with())
     f_max = 20.0 * make_profile(st.cfg.road).n_max  # the highest sinusoid, just below 2.83
     # 8 steps a period, and not finer than the tol needs: that bound itself is tried first
-    assert st.dt == pytest.approx(1 / (8 * f_max), rel=1e-12)
+    assert one(st).dt == pytest.approx(1 / (8 * f_max), rel=1e-12)
     assert Study(cfg_with(dt=0.01)).warnings[-1].startswith("scenario.dt: 0.01 s does not "
                                                                "resolve the road")
 

@@ -17,8 +17,7 @@ import pytest
 from halfcar_opt.config.config import config_from_dict
 from halfcar_opt.names import DESIGN_NAMES
 from halfcar_opt.nlp.sensitivity import parameters, perturbed, sensitivities
-from halfcar_opt.study.loadcase import LoadCaseStudy
-from halfcar_opt.study.scenario import Study
+from halfcar_opt.study.study import Study
 from tests.test_loadcases import BASE, FULL
 
 REL = 0.01  # the acceptance: 1 %
@@ -54,7 +53,7 @@ def loadcases():
                       {"name": "fast", "payload": "full", "road": {"speed": 5.0},
                        "constraints": {"d_max": {"max": 0.07}}}]
     cfg = config_from_dict(d)
-    lc = LoadCaseStudy(cfg)
+    lc = Study(cfg)
     sol = lc.optimize()
     assert sol.success
     res = sensitivities(lc.problem(), sol, cfg, cfg.optimize.weights, lc.baseline().metrics)
@@ -70,7 +69,7 @@ def test_load_case_sensitivities_match_finite_differences_of_re_solves(loadcases
     assert res["kkt"]["relative_residual"] < 1e-8
 
     def solve(c):
-        return LoadCaseStudy(c, baseline=lc.baseline()).optimize()
+        return Study(c, baseline=lc.baseline()).optimize()
 
     _check(res, solve, cfg, parameters(cfg))
 
@@ -87,7 +86,7 @@ def test_limit_sensitivity_matches_a_re_solve_with_the_limit_moved(loadcases):
         cons = dict(fast.constraints)
         cons["d_max"] = type(cons["d_max"])(max=lim["value"] + sgn * d)
         scs[1] = dataclasses.replace(fast, constraints=cons)
-        out.append(LoadCaseStudy(dataclasses.replace(c, scenarios=tuple(scs)),
+        out.append(Study(dataclasses.replace(c, scenarios=tuple(scs)),
                                  baseline=lc.baseline()).optimize())
     fd = {k: (out[0].design[k] - out[1].design[k]) / (2 * d) * lim["per"] for k in DESIGN_NAMES}
     _close(lim["design"], fd, "fast: d_max")
@@ -99,8 +98,9 @@ def test_single_scenario_sensitivities_match_finite_differences():
     cfg = config_from_dict(copy.deepcopy(BASE))
     st = Study(cfg)
     base = st.evaluate(cfg.vehicle.design)
-    sol = st.optimize(base)
+    sol = st.optimize()
     res = sensitivities(st.problem(), sol, cfg, cfg.optimize.weights, base.metrics)
     assert np.isfinite([p["J"] for p in res["parameters"]]).all()
-    _check(res, lambda c: Study(c).optimize(base), cfg,
+    # the normalisers are held (the original vehicle's metrics), as the KKT derivative holds them
+    _check(res, lambda c: Study(c, baseline=base).optimize(), cfg,
            [p for p in parameters(cfg) if p.name in ("vehicle.mass", "road.speed")])

@@ -7,7 +7,7 @@ import pytest
 from conftest import CONFIGS, REPO
 
 from halfcar_opt.config.config import config_to_dict, load_config
-from halfcar_opt.study.scenario import Study
+from halfcar_opt.study.study import Study
 
 SHIPPED = ["avalon", "avalon_paper", "sldemo"]
 

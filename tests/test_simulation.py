@@ -5,7 +5,7 @@ import dataclasses
 import casadi as ca
 import numpy as np
 import pytest
-from conftest import CONFIGS, config_dict
+from conftest import CONFIGS, config_dict, one
 from reference import Reference
 from scipy.linalg import expm
 
@@ -14,7 +14,8 @@ from halfcar_opt.model.metrics import DESIGN, design_metrics, metric_names, moda
 from halfcar_opt.model.road import CircularHump, road_input
 from halfcar_opt.model.vehicle import build_model
 from halfcar_opt.numerics.integrate import Simulator, grid_times, make_grid
-from halfcar_opt.study.scenario import Study, design_vector
+from halfcar_opt.study.scenario import design_vector
+from halfcar_opt.study.study import Study
 
 CASES = ["avalon_paper", "avalon", "sldemo"]
 #: Every metric the package reports (a model without seats), each computed independently.
@@ -152,14 +153,14 @@ def test_simulated_rear_axle_meets_the_hump_a_wheelbase_later():
     # docs/model.md: the rear axle follows 0.691 s later at 15 km/h; read off the simulated run
     cfg = load_config(CONFIGS / "avalon_paper.yaml")
     st = Study(cfg)
-    cols = st.timeseries(st.evaluate(cfg.vehicle.design))
+    cols = one(st).columns(one(st).evaluate(cfg.vehicle.design))
     t, hf, hr = cols["t"][1], cols["h_f"][1], cols["h_r"][1]
     # the road velocity (right-hand limit) jumps at the very node each axle meets the hump
     t_f, t_r = t[np.argmax(cols["hd_f"][1] != 0)], t[np.argmax(cols["hd_r"][1] != 0)]
     assert t_f == pytest.approx(6.0, abs=1e-12)
     assert t_r - t_f == pytest.approx(0.6912, abs=1e-4)
     # the crest (0.1 m) passes each axle 0.108 s after it meets the hump
-    assert t[np.argmax(hr)] - t[np.argmax(hf)] == pytest.approx(0.6912, abs=st.dt)
+    assert t[np.argmax(hr)] - t[np.argmax(hf)] == pytest.approx(0.6912, abs=one(st).dt)
     assert hr.max() == pytest.approx(0.1, abs=1e-5)
 
 

@@ -8,7 +8,7 @@ import itertools
 import casadi as ca
 import numpy as np
 import pytest
-from conftest import config_dict
+from conftest import config_dict, one
 from reference import WE_CONSTANTS, WK_CONSTANTS, iso_weighting
 from scipy.integrate import quad
 
@@ -16,7 +16,7 @@ from halfcar_opt import api
 from halfcar_opt.config.config import ConfigError, config_from_dict
 from halfcar_opt.model.vehicle import build_model
 from halfcar_opt.numerics.stationary import Stationary
-from halfcar_opt.study.scenario import Study
+from halfcar_opt.study.study import Study
 
 M, LF, LR = 1570.0, 1.23, 1.65
 L = LF + LR
@@ -85,7 +85,7 @@ def test_optimiser_finds_the_comfort_optimal_damper_per_axle():
         ms, mu, kt, _ = _quarter(5.0, axle)
         assert des[key] == pytest.approx(k * np.sqrt((ms + mu) / kt), rel=1e-4), key
     # a block of exact metrics alone needs no shooting: the NLP is the design itself
-    block = o.baseline.study.problem().blocks[0]
+    block = Study(_decoupled(optimize=d)).problem().blocks[0]
     assert block.K == 0 and not block.timed and block.exact
 
 
@@ -189,8 +189,8 @@ def test_time_domain_estimate_agrees_within_its_statistical_error():
     base["scenario"] = {"T": 40.0, "dt": "auto"}
     st = Study(config_from_dict(base))
     exact = st.metrics(P0)
-    ev = st.evaluate(dict(zip(("Kf", "Kr", "Cf", "Cr"), P0, strict=True)))
-    assert set(ev.time_domain) == set(st.exact)
+    ev = one(st).evaluate(dict(zip(("Kf", "Kr", "Cf", "Cr"), P0, strict=True)))
+    assert set(ev.time_domain) == set(one(st).exact)
     for k in ("a_rms", "l_rms", "rms_defl", "rms_thetadd"):
         assert ev.time_domain[k] == pytest.approx(exact[k], rel=0.03), k
     timed = dataclasses.replace(st.cfg, road=dataclasses.replace(st.cfg.road,

@@ -130,3 +130,8 @@ def build(cls: type, data: Any, path: str) -> Any:
 def join(path: str, key: str) -> str:
     """``a.b`` + ``c`` -> ``a.b.c``."""
     return f"{path}.{key}" if path else key
+
+
+def choice(value: str, legal: tuple[str, ...], path: str) -> None:
+    if value not in legal:
+        raise ConfigError(path, f"unknown {value!r}, expected one of {', '.join(legal)}")

@@ -170,23 +170,21 @@ def _limit_rows(prob: DesignProblem, sol: Solution
     every scenario; ``rows`` lists them all (their multipliers add up).
     """
     groups: dict[tuple, list] = {}
-    at = 0
     multi = len(prob.blocks) > 1
     for s, b in enumerate(prob.blocks):
-        at += b.n_int
-        for j, n in enumerate(b.valued):
+        for n in b.valued:
+            row = prob.rows.find("value", b.name, n).rows.start
             lo, hi = sol.scenario_limits[s].get(n, (None, None))
-            lam = sol.lam_g[at + j]
+            lam = sol.lam_g[row]
             bound = hi if lam > 0 else lo
-            g = sol.bounds["g"][at + j]
+            g = sol.bounds["g"][row]
             if (bound is not None and abs(lam) > ACTIVE_LAM
                     and abs(lam) > abs(g - bound)):
                 same = (tuple(b.model.numbers) if metric_info(n).kind == "design" else s)
                 key = (n, float(bound), same)
                 groups.setdefault(key, [n, float(bound), [], []])
                 groups[key][2].append(b.name)
-                groups[key][3].append(at + j)
-        at += len(b.valued)
+                groups[key][3].append(row)
     out = []
     for n, bound, names, rows in groups.values():
         label = f"{', '.join(names)}: {n}" if multi else n

@@ -1,0 +1,102 @@
+"""Where a sweep's points are solved: this process, worker processes, or a Dask cluster,
+each behind the ``concurrent.futures`` executor interface, so the sweep's driver is one.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+
+from halfcar_opt.errors import SweepError
+from halfcar_opt.interrupt import worker_init
+
+BLAS_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+class SerialExecutor(cf.Executor):
+    """Runs each task at submission, in this process (its futures are done at once)."""
+
+    def submit(self, fn, /, *args, **kwargs) -> cf.Future:
+        fut: cf.Future = cf.Future()
+        try:
+            fut.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # handed to the caller through .result()
+            fut.set_exception(exc)
+        return fut
+
+
+class WorkerPool(cf.ProcessPoolExecutor):
+    """Worker processes (spawned, BLAS pinned to one thread each).
+
+    Workers ignore SIGINT and exit when this process dies (:func:`worker_init`);
+    ``shutdown(abort=True)`` terminates them rather than letting them finish their solve.
+    """
+
+    def __init__(self, workers: int) -> None:
+        saved = {k: os.environ.get(k) for k in BLAS_ENV}
+        os.environ.update(dict.fromkeys(BLAS_ENV, "1"))  # inherited by the spawned workers
+        try:
+            super().__init__(workers, mp_context=multiprocessing.get_context("spawn"),
+                             initializer=worker_init, initargs=(os.getpid(),))
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False,
+                 abort: bool = False) -> None:
+        if abort:
+            # the executor has no public "stop now"; its process table is the only handle
+            for proc in list((getattr(self, "_processes", None) or {}).values()):
+                proc.terminate()
+        super().shutdown(wait=wait, cancel_futures=cancel_futures)
+
+
+class DaskExecutor(cf.Executor):
+    """A Dask distributed cluster (``address`` of a scheduler, or ``local``) through the
+    ``concurrent.futures`` executor its client gives; shutting down closes the client
+    (and a local cluster with its workers)."""
+
+    def __init__(self, address: str, workers: int) -> None:
+        try:
+            import distributed
+        except ImportError:
+            raise SweepError("--dask needs the dask extra: pip install 'halfcar-opt[dask]'"
+                             ) from None
+        if address == "local":
+            self.cluster = distributed.LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True,
+                dashboard_address=None, env=dict.fromkeys(BLAS_ENV, "1"))
+            self.client = distributed.Client(self.cluster)
+        else:
+            self.cluster = None
+            self.client = distributed.Client(address)
+        self._ex = self.client.get_executor(pure=False)
+
+    def submit(self, fn, /, *args, **kwargs) -> cf.Future:
+        return self._ex.submit(fn, *args, **kwargs)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False,
+                 abort: bool = False) -> None:
+        # a remote scheduler keeps its own workers; a local cluster's go with it
+        self._ex.shutdown(wait=wait and not abort)
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def executor(workers: int, dask: str | None) -> cf.Executor:
+    """The executor a sweep runs on: Dask, worker processes, or this process."""
+    if dask:
+        return DaskExecutor(dask, workers)
+    return WorkerPool(workers) if workers > 1 else SerialExecutor()
+
+
+def first_done(pending: set[cf.Future]) -> set[cf.Future]:
+    """The futures of ``pending`` that are done, after waiting for the first."""
+    return cf.wait(pending, return_when=cf.FIRST_COMPLETED).done
+
+

@@ -1,0 +1,74 @@
+"""A study's optimum: the solve, the accuracy check that refines the step, the result.
+
+One refinement loop for every study, whatever its number of scenarios: the optimum is
+checked on half of each scenario's step; each scenario with ``dt: auto`` whose check
+misses ``tol`` gets half its step and the problem is solved again from the optimum (at
+most :data:`MAX_REFINEMENTS` times per scenario).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from halfcar_opt.nlp.problem import DesignProblem, Solution
+from halfcar_opt.nlp.sensitivity import sensitivities
+from halfcar_opt.study.results import Optimization, design_run
+from halfcar_opt.study.study import Study
+
+#: Grid halvings after an optimum fails the accuracy check.
+MAX_REFINEMENTS = 3
+
+
+def problem_size(prob: DesignProblem) -> dict:
+    """The NLP's size: variables, rows, and per scenario its shooting intervals."""
+    return {"variables": prob.n_var, "constraints": prob.n_con, "blocks": len(prob.blocks),
+            "scenarios": {b.name: {"shooting_intervals": b.K, "steps_per_interval": b.steps,
+                                   "rk4_steps": b.grid.N,
+                                   "intervals_with_peak_rows": len(b.full)}
+                          for b in prob.blocks}}
+
+
+def _sensitivity(study: Study, sol: Solution) -> dict | None:
+    """The optimum's sensitivities, or ``None`` with a warning where the KKT system at
+    the solution is singular (a degenerate active set: the optimum is not a smooth
+    function of the numbers there)."""
+    try:
+        return sensitivities(study.problem(), sol, study.cfg, study.cfg.optimize.weights,
+                             study.baseline().metrics)
+    except RuntimeError as exc:
+        study.warn(f"no sensitivities: the KKT system at the optimum is singular "
+                   f"({str(exc).splitlines()[-1][:80]})")
+        return None
+
+
+def solve(study: Study, sensitivity: bool = True) -> tuple[Optimization, Study]:
+    """Solve ``study``'s design problem, refine its steps until the optimum meets ``tol``
+    and re-simulate the result in every scenario (the forward simulator is the judge).
+
+    A failed solve does not raise: :attr:`Optimization.success` is ``False`` and
+    ``status`` says why. With ``sensitivity`` the optimum's derivatives with respect to
+    the config's numbers and its active limits come too.
+
+    Returns the result and the study it was solved on (refined, if its step was halved).
+    """
+    sol = study.optimize()
+    reports = study.estimate_error(sol.design, "optimum")
+    while sol.success:
+        coarse = {n: r for n, r in reports.items()
+                  if r.auto and r.worst > r.tol and r.refinements < MAX_REFINEMENTS}
+        if not coarse:
+            break
+        steps = {**reports, **{n: dataclasses.replace(r, dt=r.dt / 2,
+                                                      refinements=r.refinements + 1)
+                               for n, r in coarse.items()}}
+        study = Study(study.cfg, study.threads, steps=steps)
+        sol = study.optimize(start=sol.design)  # warm: from the coarse optimum
+        reports = study.estimate_error(sol.design, "optimum")
+    opt = study.evaluate(sol.design)
+    sens = _sensitivity(study, sol) if sensitivity and sol.success else None
+    return Optimization(
+        config=study.cfg, relative=study.relative,
+        baseline=design_run(study, study.baseline()), optimum=design_run(study, opt),
+        success=sol.success, status=sol.status, active=sol.active,
+        violated=study.violations(opt), solution=sol, sensitivity=sens,
+        problem=problem_size(study.problem()), warnings=list(study.warnings)), study

@@ -1,0 +1,343 @@
+"""The study: one design for S >= 1 scenarios (load cases), and its design NLP.
+
+A config without ``scenarios:`` is one scenario of weight 1 whose metrics stay in their
+own units (SI): its aggregate of a metric is the metric itself. A config with
+``scenarios:`` is ``S`` scenarios on one shared model (the laden vehicles differ only in
+the numbers the model takes as parameters); each metric is normalised by the vehicle's
+own value in each scenario and combined by ``optimize.aggregate``. Either way the design
+problem is one NLP of the scenarios' shooting blocks
+(:class:`~halfcar_opt.nlp.problem.DesignProblem`), and every limit of the config is a
+limit on its scenario's metrics.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from halfcar_opt.config.config import (
+    Config,
+    ConfigError,
+    ScenarioSpec,
+    comfort_seats,
+    scenario_configs,
+    validate,
+)
+from halfcar_opt.model.metrics import aggregate, objective_value
+from halfcar_opt.model.vehicle import HalfCarModel, build_model
+from halfcar_opt.names import metric_info
+from halfcar_opt.nlp.problem import DesignProblem, Solution
+from halfcar_opt.numerics.accuracy import StepReport
+from halfcar_opt.study.scenario import (
+    Limits,
+    Scenario,
+    ScenarioRun,
+    design_dict,
+    design_vector,
+    metrics_in_use,
+)
+
+#: Rebuilds of the NLP with more peak rows that one solve may take.
+MAX_SCREEN_ROUNDS = 3
+#: How far inside a static-deflection limit :func:`static_start` puts a spring.
+START_MARGIN = 1e-3
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """A design simulated in every scenario of a study.
+
+    Attributes
+    ----------
+    design : dict
+        ``{Kf, Kr, Cf, Cr}`` per corner (N/m, N s/m).
+    metrics : dict
+        The aggregate of each metric over the scenarios: with load cases dimensionless
+        (each scenario's value over the vehicle's own there, so 1 for the vehicle's
+        design); with one plain scenario, its metrics themselves (SI).
+    scenarios : dict
+        ``{name: ScenarioRun}``, each in the metrics' own units.
+    """
+
+    design: dict[str, float]
+    metrics: dict[str, float]
+    scenarios: dict[str, ScenarioRun]
+
+
+def static_start(design: dict[str, float], cases: list[tuple[tuple[float, float], Limits]],
+                 bounds: dict[str, tuple[float, float]]) -> dict[str, float]:
+    """``design`` with each spring stiffened just enough that its static deflection
+    ``W / (2 K)`` meets every case's ``static_defl_*`` limit (clipped to the bounds).
+
+    ``cases`` holds each scenario's sprung axle weights and its limits. A start that
+    breaks a limit which depends on the design alone makes IPOPT's first iterations
+    wander (a laden car's rear spring: 44 iterations instead of 17); projecting it onto
+    those limits costs nothing and changes no optimum.
+    """
+    out = dict(design)
+    for (Wf, Wr), limits in cases:
+        for k, W, name in (("Kf", Wf, "static_defl_f"), ("Kr", Wr, "static_defl_r")):
+            hi = limits.get(name, (None, None))[1]
+            if hi is not None and hi > 0:
+                out[k] = max(out[k], W / (2 * hi) * (1 + START_MARGIN))
+    return {k: float(np.clip(v, *bounds[k])) for k, v in out.items()}
+
+
+def _in_scenario(exc: ConfigError, i: int, name: str) -> ConfigError:
+    """A load case's error, with the key path of the scenario list."""
+    head = exc.path.split(".")[0]
+    if exc.path == "scenario.T":
+        return ConfigError(f"scenarios[{i}].T", exc.reason)
+    if head in ("road", "moment"):
+        return ConfigError(f"scenarios[{i}].{exc.path}", exc.reason)
+    return ConfigError(exc.path, f"{exc.reason} (load case {name})")
+
+
+class Study:
+    """The scenarios of a config and its design NLP, built once.
+
+    Parameters
+    ----------
+    cfg : Config
+        A config (validated here, as a loaded file is).
+    threads : int, optional
+        Threads for the NLP's function evaluations (default: up to 2 cores).
+    baseline : Evaluation, optional
+        The evaluation whose scenario metrics normalise the aggregates (default: the
+        vehicle's design in this config). A study of a perturbed config given the
+        original's baseline keeps the original objective (finite-difference checks of the
+        sensitivities do so).
+    steps : dict of str to StepReport, optional
+        Scenarios whose RK4 step is given (a refinement after the optimum's check), with
+        the report to carry on.
+
+    Raises
+    ------
+    ConfigError
+        A bad config, or a scenario whose step or horizon RK4 cannot take.
+    """
+
+    def __init__(self, cfg: Config, threads: int | None = None,
+                 baseline: Evaluation | None = None,
+                 steps: dict[str, StepReport] | None = None) -> None:
+        cfg = validate(cfg)  # a Config made in Python is checked like a loaded file
+        self.cfg, self.threads = cfg, threads
+        #: Load cases: metrics relative to the vehicle's own in each (else SI, one case).
+        self.relative = bool(cfg.scenarios)
+        #: The model of the vehicle as configured; each scenario uses it with its numbers.
+        self.model: HalfCarModel = build_model(cfg.vehicle, cfg.model, comfort_seats(cfg))
+        cases = (scenario_configs(cfg) if self.relative
+                 else [(ScenarioSpec(name=cfg.name, road=cfg.road, T=cfg.scenario.T,
+                                     moment=cfg.moment), cfg)])
+        self.specs: list[ScenarioSpec] = [spec for spec, _ in cases]
+        self.aggregate = cfg.optimize.aggregate if self.relative else "weighted_sum"
+        #: ``{name: Scenario}`` in config order.
+        self.scenarios: dict[str, Scenario] = {}
+        steps = steps or {}
+        for i, (spec, sub) in enumerate(cases):
+            given = steps.get(spec.name)
+            used = metrics_in_use(cfg.optimize, [sub.optimize.constraints], cfg.pareto)
+            try:
+                self.scenarios[spec.name] = Scenario(
+                    sub, spec.name, used, dt=None if given is None else given.dt, step=given,
+                    model=self.model.with_vehicle(sub.vehicle))
+            except ConfigError as exc:  # name the scenario's own key where it has one
+                raise (_in_scenario(exc, i, spec.name) if self.relative else exc) from None
+        self.names = list(self.scenarios)
+        #: Metrics the objective, any scenario's limits or the sweep use.
+        self.used_metrics = metrics_in_use(
+            cfg.optimize, [sc.cfg.optimize.constraints for sc in self.scenarios.values()],
+            cfg.pareto)
+        self._problem: DesignProblem | None = None
+        self._base: Evaluation | None = baseline
+        self._warnings: list[str] = []
+
+    # ---------------------------------------------------------------- what it uses
+    @property
+    def warnings(self) -> list[str]:
+        """The study's warnings and every scenario's (prefixed with its name where there
+        are load cases)."""
+        return self._warnings + [f"{n}: {w}" if self.relative else w
+                                 for n, sc in self.scenarios.items() for w in sc.warnings]
+
+    def warn(self, message: str) -> None:
+        """Record a warning about the study as a whole."""
+        self._warnings.append(message)
+
+    @property
+    def steps(self) -> dict[str, StepReport]:
+        """Each scenario's step report."""
+        return {n: sc.step for n, sc in self.scenarios.items()}
+
+    @property
+    def scenario_limits(self) -> list[Limits]:
+        """Each scenario's limits in the metrics' units, config order."""
+        return [sc.limits for sc in self.scenarios.values()]
+
+    @property
+    def scenario_weights(self) -> np.ndarray:
+        """The scenarios' weights in the aggregate, scaled to sum to 1."""
+        w = np.array([spec.weight for spec in self.specs])
+        return w / w.sum()
+
+    def pinned(self) -> Config:
+        """The config with every scenario's step given as the one this study uses (a
+        sweep's workers solve on the same grids, refined or not)."""
+        rep = dataclasses.replace
+        if not self.relative:
+            return rep(self.cfg, scenario=rep(self.cfg.scenario, dt=self.scenarios[
+                self.names[0]].dt))
+        return rep(self.cfg, scenarios=tuple(rep(sc, dt=self.scenarios[sc.name].dt)
+                                             for sc in self.cfg.scenarios))
+
+    # ---------------------------------------------------------------- evaluations
+    def baseline(self) -> Evaluation:
+        """The vehicle's own design in every scenario (it normalises the aggregates)."""
+        if self._base is None:
+            self._base = self.evaluate(self.cfg.vehicle.design)
+        return self._base
+
+    def aggregate_of(self, per: dict[str, dict[str, float]]) -> dict[str, float]:
+        """The aggregate of each metric of the scenarios' metrics ``per``: with load cases
+        :func:`~halfcar_opt.model.metrics.aggregate` of the metrics that can be objectives
+        (not sags or floors); with one plain scenario, all of its metrics."""
+        if not self.relative:
+            return dict(per[self.names[0]])
+        base = {n: e.metrics for n, e in self.baseline().scenarios.items()}
+        names = [k for k in per[self.names[0]] if metric_info(k).objective]
+        return aggregate([per[n] for n in self.names], [base[n] for n in self.names],
+                         self.scenario_weights, self.aggregate, names)
+
+    def evaluate(self, design: dict[str, float]) -> Evaluation:
+        """Simulate a design in every scenario."""
+        runs = {n: sc.evaluate(design) for n, sc in self.scenarios.items()}
+        p = design_dict(design_vector(design))
+        per = {n: r.metrics for n, r in runs.items()}
+        if self._base is None and p == design_dict(design_vector(self.cfg.vehicle.design)):
+            self._base = Evaluation(p, {}, runs)  # the vehicle's design normalises itself
+            self._base = Evaluation(p, self.aggregate_of(per), runs)
+            return self._base
+        return Evaluation(design=p, metrics=self.aggregate_of(per), scenarios=runs)
+
+    def scenario_metrics(self, p: np.ndarray) -> dict[str, dict[str, float]]:
+        """Every metric of design ``p`` in every scenario (forward simulations)."""
+        return {n: sc.metrics(p) for n, sc in self.scenarios.items()}
+
+    def metrics(self, p: np.ndarray) -> dict[str, float]:
+        """The aggregate of every metric of design ``p`` (forward simulations)."""
+        return self.aggregate_of(self.scenario_metrics(p))
+
+    def scenario_J(self, per: dict[str, dict[str, float]],
+                   weights: dict[str, float] | None = None) -> dict[str, float]:
+        """Each scenario's own ``J_s = sum_i w_i f_i^s / f_i^s(p0)``."""
+        weights = self.cfg.optimize.weights if weights is None else weights
+        base = self.baseline().scenarios
+        return {n: objective_value(per[n], weights, base[n].metrics) for n in self.names}
+
+    def J(self, ev: Evaluation, weights: dict[str, float] | None = None) -> float:
+        """The objective of an evaluated design, the one definition of ``J``: the
+        weighted sum ``sum_i w_i A_i / A_i(p0)`` of the aggregates, or the worst
+        scenario's ``J_s``."""
+        weights = self.cfg.optimize.weights if weights is None else weights
+        if self.aggregate == "worst_case":
+            return max(self.scenario_J({n: r.metrics for n, r in ev.scenarios.items()},
+                                       weights).values())
+        return objective_value(ev.metrics, weights, self.baseline().metrics)
+
+    def violations(self, ev: Evaluation) -> list[str]:
+        """The limits that an evaluated design does not meet (named by scenario where
+        there are load cases)."""
+        out = []
+        for n, sc in self.scenarios.items():
+            at = f"{n}: " if self.relative else ""
+            for k, (lo, hi) in sc.limits.items():
+                v = ev.scenarios[n].metrics[k]
+                if lo is not None and v < lo:
+                    out.append(f"{at}{k} = {v:.6g} < {lo:.6g}")
+                if hi is not None and v > hi:
+                    out.append(f"{at}{k} = {v:.6g} > {hi:.6g}")
+        return out
+
+    # ---------------------------------------------------------------- the NLP
+    def problem(self, extra_metrics: tuple[str, ...] = ()) -> DesignProblem:
+        """The NLP of all scenarios, built on first use and then reused; asking for more
+        metrics than the built one carries rebuilds it."""
+        names = tuple(dict.fromkeys(self.used_metrics + tuple(extra_metrics)))
+        if self._problem is None or not set(names) <= set(self._problem.metrics):
+            blocks = [sc.block(names) for sc in self.scenarios.values()]
+            norms = None
+            if self.relative:
+                base = self.baseline()
+                norms = [{k: base.scenarios[n].metrics[k] if metric_info(k).objective
+                          else 1.0 for k in b.valued}
+                         for n, b in zip(self.names, blocks, strict=True)]
+            self._problem = DesignProblem(blocks, self.cfg.optimize.ipopt, self.threads,
+                                          [spec.weight for spec in self.specs], norms,
+                                          self.aggregate)
+        return self._problem
+
+    def initial_guess(self, prob: DesignProblem, design: dict[str, float]) -> np.ndarray:
+        """Lifted variables of ``prob`` from simulations of ``design`` in every scenario."""
+        p = design_vector(design)
+        return prob.initial_guess([sc.nlp_simulator.run(p) for sc in self.scenarios.values()],
+                                  p)
+
+    def solve(self, prob: DesignProblem, **kw) -> Solution:
+        """``prob.solve(**kw)`` with every scenario's own limits, then the forward
+        simulation of the result checked against what the NLP assumed: where a peak or
+        floor lies outside the intervals that carry its rows, those intervals get rows and
+        the solve is repeated from the result (at most :data:`MAX_SCREEN_ROUNDS` times).
+
+        The returned solution meets every limit on every sample of the simulators, as the
+        full NLP's would; ``Solution.screen_rounds`` counts the rebuilds.
+        """
+        kw = {**kw, "scenario_limits": self.scenario_limits}
+        sims = [sc.nlp_simulator for sc in self.scenarios.values()]
+        sol = prob.solve(**kw)
+        for rounds in range(1, MAX_SCREEN_ROUNDS + 1):
+            p = design_vector(sol.design)
+            trs = [sim.run(p) for sim in sims]
+            missed = [b.missed(tr, sol.scenario_metrics[s], sol.scenario_limits[s])
+                      for s, (b, tr) in enumerate(zip(prob.blocks, trs, strict=True))]
+            if not sol.success or not any(m.any() for m in missed):
+                break
+            prob = prob.rebuilt([b.rows_at | m | b.screen(tr)
+                                 for b, m, tr in zip(prob.blocks, missed, trs, strict=True)])
+            sol = dataclasses.replace(prob.solve(**{**kw, "w0": sol.w, "lam_g0": None,
+                                                    "lam_x0": None}), screen_rounds=rounds)
+        self._problem = prob
+        return sol
+
+    def optimize(self, weights: dict[str, float] | None = None,
+                 limits: Limits | None = None,
+                 start: dict[str, float] | None = None) -> Solution:
+        """Solve the design problem from a simulated start (all shooting gaps closed).
+
+        Parameters
+        ----------
+        weights : dict, optional
+            Override the config's objective weights.
+        limits : dict, optional
+            Limits on the aggregates (with one plain scenario: on its metrics), over the
+            scenarios' own.
+        start : dict, optional
+            Initial design (default ``optimize.start``, else the vehicle's design moved
+            onto the static-deflection limits).
+        """
+        o = self.cfg.optimize
+        weights = o.weights if weights is None else weights
+        limits = {} if limits is None else limits
+        start = start or o.start or static_start(self.cfg.vehicle.design, [
+            (sc.sprung_weight, lim) for sc, lim in zip(self.scenarios.values(),
+                                                       self.scenario_limits, strict=True)],
+            o.bounds)
+        prob = self.problem(tuple(weights) + tuple(limits))
+        return self.solve(prob, weights=weights, f_norm=self.baseline().metrics,
+                          limits=limits, bounds=o.bounds, w0=self.initial_guess(prob, start))
+
+    def estimate_error(self, design: dict[str, float], label: str) -> dict[str, StepReport]:
+        """Each scenario's discretisation error at ``design``
+        (:meth:`Scenario.estimate_error`)."""
+        return {n: sc.estimate_error(design, label) for n, sc in self.scenarios.items()}
