@@ -95,7 +95,7 @@ def _solve_with_rows(st, base, rows_at):
 def test_screened_nlp_finds_the_full_nlps_optimum(tyre_study):
     st, base = tyre_study
     screened = st.optimize()
-    assert 0 < screened.rows_at < st.problem().blocks[0].K  # rows only where the peak can be
+    assert 0 < screened.intervals_with_rows < st.problem().blocks[0].K  # only near the peak
     full = _solve_with_rows(st, base, np.ones(st.problem().blocks[0].K, dtype=bool))
     assert screened.success and full.success
     assert screened.J == pytest.approx(full.J, rel=1e-8)

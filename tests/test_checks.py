@@ -54,12 +54,17 @@ def test_a_horizon_too_short_to_settle_is_a_warning_kept_in_the_study():
 
 
 def test_settling_time_is_four_time_constants_of_the_slowest_mode():
+    # a symmetric car (Lf = Lr, equal axles) decouples: heave m z'' = -4K z - 4C z' decays
+    # at 2C/m, pitch Iyy th'' = -4K L^2 th - 4C L^2 th' at 2C L^2/Iyy (both underdamped here)
     cfg = load_config(CONFIGS / "avalon_paper.yaml")
-    model = build_model(cfg.vehicle, "rigid")
-    p = design_vector(cfg.vehicle.design)
-    lam = np.linalg.eigvals(model.state_matrix(p))
-    t, _ = settling_time(model, p)
-    assert t == pytest.approx(4 / np.min(-lam.real), rel=1e-12)
+    m, Iyy, L, K, C = 1500.0, 2400.0, 1.4, 30000.0, 1500.0
+    v = dataclasses.replace(cfg.vehicle, mass=m, Iyy=Iyy, Lf=L, Lr=L, Kf=K, Kr=K, Cf=C, Cr=C)
+    model = build_model(v, "rigid")
+    t, f = settling_time(model, design_vector(v.design))
+    heave, pitch = 2 * C / m, 2 * C * L**2 / Iyy
+    assert t == pytest.approx(4 / min(heave, pitch), rel=1e-12)
+    slow = min((heave, 4 * K / m), (pitch, 4 * K * L**2 / Iyy))  # (decay, wn^2)
+    assert f == pytest.approx(np.sqrt(slow[1] - slow[0] ** 2) / (2 * np.pi), rel=1e-12)
 
 
 def test_a_config_changed_in_python_is_validated_like_a_file():

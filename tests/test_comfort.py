@@ -9,8 +9,9 @@ from conftest import config_dict, one
 from reference import WK_CONSTANTS, Reference, iso_weighting
 
 from halfcar_opt.config.config import ConfigError, config_from_dict, scenario_configs
-from halfcar_opt.model.iso2631 import WD, WE, WK, rk4_stable_step
+from halfcar_opt.model.iso2631 import WD, WE, WK
 from halfcar_opt.model.metrics import metric_set, metrics_from_samples
+from halfcar_opt.numerics.checks import rk4_stable_radius
 from halfcar_opt.study.scenario import design_vector
 from halfcar_opt.study.study import Study
 
@@ -60,10 +61,11 @@ def test_independent_realisation_agrees():
 
 
 def test_filter_poles_bound_the_rk4_step():
-    # the 100 Hz band limit: |lambda| = 2 pi 100 s^-1, RK4's stability boundary on the
-    # 135 degree ray is |z| = 2.70
-    assert rk4_stable_step(WK.state_space()[0]) == pytest.approx(2.704 / (200 * np.pi),
-                                                                 rel=2e-3)
+    # the 100 Hz band limit: |lambda| = 2 pi 100 s^-1 on the 135 degree ray (Q = 1/sqrt 2),
+    # where RK4's stability boundary is |z| = 2.704 (the root of |R(z)| = 1 on that ray)
+    lam = np.linalg.eigvals(WK.state_space()[0])
+    h = min(rk4_stable_radius(x / abs(x)) / abs(x) for x in lam)
+    assert h == pytest.approx(2.704 / (200 * np.pi), rel=2e-3)
 
 
 @pytest.mark.parametrize("f", [1.0, 4.0, 8.0, 16.0])

@@ -16,9 +16,9 @@ from conftest import config_dict
 CLI = [sys.executable, "-m", "halfcar_opt.cli"]
 
 
-def _config(tmp_path: Path, name: str, pareto: bool = True) -> Path:
+def _config(tmp_path: Path, name: str, pareto: bool = True, dt: float = 0.005) -> Path:
     d = config_dict("avalon_paper")
-    d["scenario"]["dt"] = 0.005  # the same problem on a coarser grid: quick solves
+    d["scenario"]["dt"] = dt  # the same problem on a fixed grid: solves of known cost
     d["name"] = name
     if pareto:
         d["pareto"] = {"objectives": ["a_rms", "d_max"], "points": 8}
@@ -73,7 +73,7 @@ def _wait_dead(pids: list[int], timeout: float = 10.0) -> list[int]:
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_sigint_of_a_one_worker_default_sweep_exits_130_and_resumes(tmp_path):
     # a config without a pareto: section: 'pareto' runs the default sweep (25 points)
-    cfg = _config(tmp_path, "dflt", pareto=False)
+    cfg = _config(tmp_path, "dflt", pareto=False, dt=0.02)  # 28 points: the auto step
     out, journal = tmp_path / "dflt", tmp_path / "dflt.journal.jsonl"
     cmd = [*CLI, "pareto", str(cfg), "--workers", "1", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -8,6 +8,7 @@ from conftest import CONFIGS
 import halfcar_opt as hc
 import halfcar_opt.cli
 from halfcar_opt.output import plots
+from halfcar_opt.output.study_bundle import write_runs
 
 
 def _legend(ax):
@@ -50,13 +51,14 @@ def test_a_limit_far_off_a_small_response_is_named_not_drawn():
 
 
 def test_single_design_figures_name_the_study_and_design(tmp_path):
-    out = tmp_path / "b"
-    assert hc.cli.main(["simulate", str(CONFIGS / "sldemo.yaml"), "--out", str(out),
-                        "--quiet"]) == 0
-    sim = hc.simulate(CONFIGS / "sldemo.yaml")
-    title = f"sldemo, baseline: {plots.design_label(sim.design)}"
-    fig = plots.body_acceleration({"baseline": sim.columns}, title)
-    assert "Kf 28000 N/m" in fig.get_suptitle() and "sldemo" in fig.get_suptitle()
+    # the titles the bundle writer gives its figures, not one this test builds
+    cfg = hc.load_config(CONFIGS / "sldemo.yaml")
+    jobs = []
+    write_runs(tmp_path, {"baseline": hc.simulate(cfg)}, False, cfg, {}, 1, jobs)
+    assert jobs
+    for fn, args, path in jobs:
+        fig = fn(*args)
+        assert "sldemo" in fig.get_suptitle() and "Kf 28000 N/m" in fig.get_suptitle(), path
 
 
 def test_pareto_figures_label_axes_with_names_and_units():

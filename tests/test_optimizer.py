@@ -39,8 +39,9 @@ def solved(study):
 
 @pytest.fixture(scope="module")
 def coarse():
-    """The Avalon paper problem at a 5 ms step, solved once."""
-    st = study_at("avalon_paper", 0.005)
+    """The Avalon paper problem on the 20 ms step that dt: auto chooses for it (its error
+    estimate is 5e-6), solved once."""
+    st = study_at("avalon_paper", 0.02)
     base, sol = solved(st)
     return st, base, sol
 

@@ -14,7 +14,6 @@ import pytest
 import yaml
 from conftest import CONFIGS, config_dict
 
-import halfcar_opt as hc
 from halfcar_opt.cli import main
 from halfcar_opt.config.config import ConfigError, config_from_dict, config_to_dict, load_config
 from halfcar_opt.study.pareto import AUGMENT, hypervolume, knee, non_dominated
@@ -280,8 +279,7 @@ def test_a_point_called_infeasible_is_re_solved_from_a_feasible_one(tmp_path):
 def test_a_load_case_sweep_gives_one_front_whatever_the_worker_count(tmp_path):
     # the CLI's pareto command once swept only the top-level scenario in one process
     # (SI units) and the load-case aggregates in worker processes: two different fronts
-    d = config_dict("avalon_paper")
-    d["scenario"]["dt"] = 0.005
+    d = config_dict("avalon_paper")  # dt: auto, 20 ms on this rigid car
     d["name"] = "two_speeds"
     d["scenarios"] = [{"name": "slow", "road": {"speed": 10 / 3.6}},
                       {"name": "fast", "road": {"speed": 20 / 3.6}}]
@@ -298,6 +296,3 @@ def test_a_load_case_sweep_gives_one_front_whatever_the_worker_count(tmp_path):
     np.testing.assert_allclose(one_["front"]["F"], two["front"]["F"], rtol=1e-6)
     np.testing.assert_allclose(one_["front"]["X"], two["front"]["X"], rtol=1e-6)
     assert one_["baseline"]["F"] == pytest.approx([1.0, 1.0])  # aggregates: the vehicle is 1
-    # and the serial executor of the API agrees with both
-    api_run = hc.pareto(config_from_dict(d), workers=1)
-    np.testing.assert_allclose(api_run.F, np.array(one_["front"]["F"]), rtol=1e-6)

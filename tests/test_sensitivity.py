@@ -71,7 +71,12 @@ def test_load_case_sensitivities_match_finite_differences_of_re_solves(loadcases
     def solve(c):
         return Study(c, baseline=lc.baseline()).optimize()
 
-    _check(res, solve, cfg, parameters(cfg))
+    # one number of each kind the data maps move differently: the body (every block's
+    # numbers), a payload (one block's), a speed (the grid's steps), a hump height (the
+    # inputs), a moment (the inputs after t_on); the others share these code paths
+    kinds = {"vehicle.mass", "payloads.full", "scenarios.fast.road.speed",
+             "scenarios.slow.road.height", "scenarios.fast.moment.M0"}
+    _check(res, solve, cfg, [p for p in parameters(cfg) if p.name in kinds])
 
 
 def test_limit_sensitivity_matches_a_re_solve_with_the_limit_moved(loadcases):

@@ -8,21 +8,9 @@ from typing import Any
 
 from halfcar_opt.config.schema import ConfigError, choice
 from halfcar_opt.config.sections import (
-    AGGREGATES,
-    ISO8608_CLASSES,
-    ISO8608_DEFAULTS,
-    MODEL_KINDS,
-    PARETO_METHODS,
-    ROAD_KINDS,
-    STATISTICS,
     Config,
     Limit,
-    MomentConfig,
-    OptimizeConfig,
-    ParetoConfig,
     PayloadItem,
-    RoadConfig,
-    ScenarioConfig,
     ScenarioSpec,
     SeatConfig,
     VehicleConfig,
@@ -33,29 +21,6 @@ from halfcar_opt.names import (
     metric_info,
     seat_metric_names,
 )
-
-__all__ = [
-    "AGGREGATES",
-    "ISO8608_CLASSES",
-    "ISO8608_DEFAULTS",
-    "MODEL_KINDS",
-    "PARETO_METHODS",
-    "ROAD_KINDS",
-    "STATISTICS",
-    "Config",
-    "ConfigError",
-    "Limit",
-    "MomentConfig",
-    "OptimizeConfig",
-    "ParetoConfig",
-    "PayloadItem",
-    "RoadConfig",
-    "ScenarioConfig",
-    "ScenarioSpec",
-    "SeatConfig",
-    "VehicleConfig"
-]
-
 
 
 def legal_metrics(seats: tuple[SeatConfig, ...] | None) -> tuple[str, ...]:

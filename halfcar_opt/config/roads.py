@@ -11,48 +11,12 @@ import numpy as np
 
 from halfcar_opt.config.schema import ConfigError, as_number, choice
 from halfcar_opt.config.sections import (
-    AGGREGATES,
     ISO8608_CLASSES,
     ISO8608_DEFAULTS,
-    MODEL_KINDS,
-    PARETO_METHODS,
     ROAD_KINDS,
     STATISTICS,
-    Config,
-    Limit,
-    MomentConfig,
-    OptimizeConfig,
-    ParetoConfig,
-    PayloadItem,
     RoadConfig,
-    ScenarioConfig,
-    ScenarioSpec,
-    SeatConfig,
-    VehicleConfig,
 )
-
-__all__ = [
-    "AGGREGATES",
-    "ISO8608_CLASSES",
-    "ISO8608_DEFAULTS",
-    "MODEL_KINDS",
-    "PARETO_METHODS",
-    "ROAD_KINDS",
-    "STATISTICS",
-    "Config",
-    "ConfigError",
-    "Limit",
-    "MomentConfig",
-    "OptimizeConfig",
-    "ParetoConfig",
-    "PayloadItem",
-    "RoadConfig",
-    "ScenarioConfig",
-    "ScenarioSpec",
-    "SeatConfig",
-    "VehicleConfig"
-]
-
 
 
 def validate_road(r: RoadConfig, base: Path | None, at: str = "road") -> RoadConfig:

@@ -146,20 +146,3 @@ WK = Weighting("Wk", f1=0.4, f2=100.0, f3=12.5, f4=12.5, Q4=0.63,
 WE = Weighting("We", f1=0.4, f2=100.0, f3=1.0, f4=1.0, Q4=0.63)
 #: Horizontal acceleration (not used by the model; its table checks the same code).
 WD = Weighting("Wd", f1=0.4, f2=100.0, f3=2.0, f4=2.0, Q4=0.63)
-
-
-def rk4_stable_step(A: np.ndarray) -> float:
-    """The largest step ``h`` (s) for which RK4 is stable on ``x' = A x``: every
-    eigenvalue ``lambda`` has ``|R(h lambda)| <= 1``, ``R(z) = 1 + z + z^2/2 + z^3/6 +
-    z^4/24``. Found by bisection on each eigenvalue's ray."""
-    lam = np.linalg.eigvals(A)
-
-    def stable(h: float) -> bool:
-        z = h * lam
-        return bool(np.all(np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24) <= 1.0))
-
-    lo, hi = 0.0, 10.0 / np.max(np.abs(lam))
-    for _ in range(60):
-        mid = (lo + hi) / 2
-        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
-    return lo

@@ -137,7 +137,7 @@ class ShootingBlock:
         self.s_ref = np.array([_floor(np.max(np.abs(sig[rows[m]])), 1e-9) for m in self.peaks])
         self.f_ref = {m: _floor(np.max(np.abs(sig[rows[m]])), 1e-9) for m in self.floors}
         self.w_scale = np.concatenate([self.x_ref, self.q_ref, self.p_ref, self.s_ref])
-        self.reference = reference
+        self.scaling_run = reference
         self.rows_at = self.screen(reference) if rows_at is None else np.asarray(rows_at, bool)
         self.full, self.bare = np.flatnonzero(self.rows_at), np.flatnonzero(~self.rows_at)
         if self.timed:
@@ -154,7 +154,7 @@ class ShootingBlock:
 
     def rebuilt(self, rows_at: np.ndarray) -> ShootingBlock:
         """The same block with rows on the intervals ``rows_at``."""
-        return ShootingBlock(self.model, self.grid, self.T, self.metrics, self.reference,
+        return ShootingBlock(self.model, self.grid, self.T, self.metrics, self.scaling_run,
                              self.p_ref, self.steps, rows_at, self.name, self.stationary,
                              self.speed)
 

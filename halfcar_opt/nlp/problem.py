@@ -92,7 +92,7 @@ class DesignProblem:
     threads : int
         Threads that evaluate the intervals (default: up to 2 cores); 1 in worker
         processes that already run in parallel.
-    weights : sequence of float, optional
+    scenario_weights : sequence of float, optional
         Scenario weights ``omega_s`` (default equal), scaled to sum to 1.
     norms : list of dict, optional
         Per scenario, the value that normalises each metric (default 1: metrics in their
@@ -106,7 +106,7 @@ class DesignProblem:
     """
 
     def __init__(self, blocks: list[ShootingBlock], ipopt: dict[str, Any] | None = None,
-                 threads: int | None = None, weights: list[float] | None = None,
+                 threads: int | None = None, scenario_weights: list[float] | None = None,
                  norms: list[dict[str, float]] | None = None,
                  aggregate: str = "weighted_sum") -> None:
         t0 = time.perf_counter()
@@ -115,7 +115,7 @@ class DesignProblem:
         self.blocks, self.aggregate = list(blocks), aggregate
         S = len(self.blocks)
         self.threads = min(2, os.cpu_count() or 1) if threads is None else int(threads)
-        om = np.ones(S) if weights is None else np.asarray(weights, dtype=float)
+        om = np.ones(S) if scenario_weights is None else np.asarray(scenario_weights, dtype=float)
         self.omega = om / om.sum()
         self.norms = [dict.fromkeys(b.valued, 1.0) | (norms[i] if norms else {})
                       for i, b in enumerate(self.blocks)]
@@ -355,6 +355,6 @@ class DesignProblem:
             J=float(res["f"]), metrics=metrics, active=active,
             history={k: list(map(float, it.get(k, []))) for k in ("obj", "inf_pr", "inf_du")},
             w=w, lam_g=np.array(res["lam_g"]).ravel(), lam_x=np.array(res["lam_x"]).ravel(),
-            rows_at=sum(len(b.full) for b in self.blocks), scenario_metrics=per_block,
+            intervals_with_rows=sum(len(b.full) for b in self.blocks), scenario_metrics=per_block,
             scenario_limits=blim, bounds={**{k: args[k] for k in ("lbx", "ubx", "lbg", "ubg")},
                                           "g": np.array(res["g"]).ravel()})

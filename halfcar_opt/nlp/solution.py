@@ -36,7 +36,7 @@ class Solution:
         Design bounds and metric limits that hold with equality.
     history : dict
         Per iteration: ``obj``, ``inf_pr``, ``inf_du``.
-    rows_at : int
+    intervals_with_rows : int
         Shooting intervals that carried peak and floor rows.
     screen_rounds : int
         Rebuilds with more rows after a peak was found outside them.
@@ -58,7 +58,7 @@ class Solution:
     w: np.ndarray = field(repr=False)
     lam_g: np.ndarray = field(repr=False)
     lam_x: np.ndarray = field(repr=False)
-    rows_at: int = 0
+    intervals_with_rows: int = 0
     screen_rounds: int = 0
     scenario_metrics: list[dict[str, float]] = field(default_factory=list, repr=False)
     scenario_limits: list[dict[str, tuple[float | None, float | None]]] = field(
@@ -72,7 +72,7 @@ class Solution:
         """Solver statistics for result files."""
         return {"success": self.success, "status": self.status, "message": self.message,
                 "iterations": self.iterations, "build_s": self.build_s,
-                "solve_s": self.solve_s, "intervals_with_peak_rows": self.rows_at,
+                "solve_s": self.solve_s, "intervals_with_peak_rows": self.intervals_with_rows,
                 "screen_rounds": self.screen_rounds}
 
 

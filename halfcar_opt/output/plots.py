@@ -183,13 +183,20 @@ def wheel_forces(runs: dict[str, Columns], static: tuple[float, float], title: s
     return fig
 
 
+def _pair(runs: dict[str, Columns], heading: str, title: str, names: tuple[str, str],
+          ylabels: tuple[str, str]) -> Figure:
+    """Two series of every run, one panel each."""
+    fig, axes = _figure(2, heading, title)
+    for ax, name in zip(axes, names, strict=True):
+        _series(ax, runs, name)
+    _finish(axes, ylabels)
+    return fig
+
+
 def body_rates(runs: dict[str, Columns], title: str = "") -> Figure:
     """Bounce rate and pitch rate of the body (paper Figs. 10-11)."""
-    fig, axes = _figure(2, "Body bounce rate and pitch rate (pitch + nose down)", title)
-    _series(axes[0], runs, "zd")
-    _series(axes[1], runs, "thetad")
-    _finish(axes, ("bounce rate zd [m/s]", "pitch rate thetad [rad/s]"))
-    return fig
+    return _pair(runs, "Body bounce rate and pitch rate", title, ("zd", "thetad"),
+                 ("bounce rate (+ up) [m/s]", "pitch rate (+ nose down) [rad/s]"))
 
 
 def deflections(runs: dict[str, Columns], limit: float | None = None, title: str = ""
@@ -207,12 +214,9 @@ def deflections(runs: dict[str, Columns], limit: float | None = None, title: str
 
 
 def body_acceleration(runs: dict[str, Columns], title: str = "") -> Figure:
-    """Body heave and pitch acceleration."""
-    fig, axes = _figure(2, "Body accelerations", title)
-    _series(axes[0], runs, "zdd")
-    _series(axes[1], runs, "thetadd")
-    _finish(axes, ("heave acceleration zdd [m/s^2]", "pitch acceleration thetadd [rad/s^2]"))
-    return fig
+    """Body heave and pitch acceleration at the CG."""
+    return _pair(runs, "Body accelerations at the CG", title, ("zdd", "thetadd"),
+                 ("heave acceleration [m/s^2]", "pitch acceleration [rad/s^2]"))
 
 
 def seat_acceleration(runs: dict[str, Columns], seat: str, title: str = "") -> Figure:
