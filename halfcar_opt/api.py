@@ -21,17 +21,23 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import multiprocessing.process
+import sys
 import tempfile
 import time
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import numpy as np
 
 from halfcar_opt.config.config import Config, ConfigError, ParetoConfig, load_config, validate
+from halfcar_opt.errors import SweepError
 from halfcar_opt.names import DESIGN_NAMES
+from halfcar_opt.numerics.checks import check_step
 from halfcar_opt.study import optimum
 from halfcar_opt.study.pareto import make_front
 from halfcar_opt.study.results import DesignRun, Optimization, ParetoRun, Simulation, design_run
+from halfcar_opt.study.scenario import design_vector
 from halfcar_opt.study.study import Study
 from halfcar_opt.study.sweep import PointSolver, run_sweep
 
@@ -39,7 +45,22 @@ __all__ = ["ConfigError", "DesignRun", "Optimization", "ParetoRun", "Simulation"
            "load_config", "optimize", "pareto", "simulate"]
 
 
+GUARD = ("put the script's calls under `if __name__ == \"__main__\":` (worker processes "
+         "of a sweep re-import the script that starts them), or sweep with workers=1")
+
+
+def _not_in_a_starting_worker() -> None:
+    """Stop a worker process that is re-importing an unguarded script: it would run the
+    script's studies again and then fail to start its own workers. One line, exit 1; the
+    sweep in the parent then says what to do (:data:`GUARD`)."""
+    if getattr(multiprocessing.process.current_process(), "_inheriting", False):
+        print(f"halfcar-opt: a sweep's worker is re-importing an unguarded script: {GUARD}",
+              file=sys.stderr, flush=True)
+        raise SystemExit(1)
+
+
 def _study(cfg: Config | str | Path, study: Study | None) -> Study:
+    _not_in_a_starting_worker()
     if study is not None:
         return study
     return Study(load_config(cfg) if isinstance(cfg, str | Path) else validate(cfg))
@@ -81,9 +102,24 @@ def simulate(cfg: Config | str | Path, design: dict[str, float] | None = None,
         Some or all of ``Kf, Kr, Cf, Cr`` (per corner, N/m and N s/m) over the vehicle's.
     study : Study, optional
         A study of ``cfg`` already built (to reuse its models and grids).
+
+    Raises
+    ------
+    ConfigError
+        ``design.<name>``: a bad value; ``design``: a design whose fastest mode the
+        study's RK4 step cannot integrate (a design outside the box the step was chosen
+        for), with the step it would need.
     """
     study = _study(cfg, study)
     design = design_of(study.cfg, design)
+    p = design_vector(design)
+    for sc in study.scenarios.values():  # the step was chosen for the box, not for this
+        try:
+            sc.warnings += check_step(sc.model, sc.dt, float(sc.grid.h.max()), [p],
+                                      "this design")
+        except ConfigError as exc:
+            raise ConfigError("design", f"the study's step {exc.reason} (or keep the "
+                              "design inside optimize.bounds)") from None
     study.estimate_error(design, "simulated design")
     return design_run(study, study.evaluate(design))
 
@@ -146,7 +182,11 @@ def pareto(cfg: Config | str | Path, journal: str | Path | None = None, *, worke
              else tempfile.TemporaryDirectory())  # a journal of the caller's, or a throwaway
     with place as tmp:
         path = Path(journal) if journal is not None else Path(tmp) / "journal.jsonl"
-        res = run_sweep(local, path, workers=workers, dask=dask, resume=resume, quiet=quiet)
+        try:
+            res = run_sweep(local, path, workers=workers, dask=dask, resume=resume,
+                            quiet=quiet)
+        except BrokenProcessPool:
+            raise SweepError(f"the sweep's worker processes died: {GUARD}") from None
     pc = study.cfg.pareto
     obj = tuple(pc.objectives)
     ref = None if pc.reference is None else [pc.reference[k] for k in obj]

@@ -7,6 +7,7 @@ value, an option or the output folder; nothing is written), 130 interrupted.
 from __future__ import annotations
 
 import argparse
+import difflib
 import sys
 from pathlib import Path
 
@@ -86,6 +87,12 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     # 'halfcar-opt configs/x.yaml' is 'halfcar-opt run configs/x.yaml'
     if argv and argv[0] not in COMMANDS and not argv[0].startswith("-"):
+        near = difflib.get_close_matches(argv[0], COMMANDS, n=1)
+        if near and not Path(argv[0]).exists():  # a misspelt command, not a config
+            print(f"halfcar-opt: error: unknown command {argv[0]!r} (did you mean "
+                  f"{near[0]!r}?); commands: {', '.join(COMMANDS)} (see --help)",
+                  file=sys.stderr)
+            return 2
         argv = ["run", *argv]
     args = vars(_parser().parse_args(argv))
     from halfcar_opt import interrupt

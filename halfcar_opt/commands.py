@@ -16,7 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from halfcar_opt import api
-from halfcar_opt.config.config import Config
+from halfcar_opt.config.config import Config, ConfigError
 from halfcar_opt.names import DESIGN_NAMES
 from halfcar_opt.output import plots
 from halfcar_opt.output.bundle import check_destination, provenance, write_bundle
@@ -40,8 +40,13 @@ SUFFIX = {"run": "", "simulate": "-simulate", "pareto": "-pareto"}
 
 def destination(cfg: Config, out: Path | None, command: str) -> Path:
     """The bundle folder of ``command``, checked (refused with exit 2 if not ours)."""
-    dest = out if out is not None else Path(cfg.output, cfg.name + SUFFIX[command])
-    return check_destination(dest)
+    if out is not None:
+        return check_destination(out)
+    try:  # the default folder: the refusal names the config's key, not an option
+        return check_destination(Path(cfg.output, cfg.name + SUFFIX[command]))
+    except ConfigError as exc:
+        raise ConfigError("output", f"{exc.reason} (the default bundle folder "
+                          "<output>/<name>; give --out DIR to write elsewhere)") from None
 
 
 def journal_path(dest: Path) -> Path:

@@ -38,6 +38,7 @@ from halfcar_opt.config.sections import (
     default_constraints,
 )
 from halfcar_opt.names import (
+    COMFORT_METRICS,
     DESIGN_NAMES,
     metric_info,
 )
@@ -82,6 +83,9 @@ from halfcar_opt.config.loadcases import (
 )
 from halfcar_opt.config.roads import check_repeat, check_step_key, validate_road
 
+#: Most points of one Pareto sweep.
+MAX_POINTS = 1000
+
 # --------------------------------------------------------------------------- semantics
 
 
@@ -99,6 +103,8 @@ def _validate_scenarios(cfg: Config, base: Path | None, cons: dict[str, Limit]
             raise ConfigError(f"payloads.{name}", "use letters, digits, '_', '-', '.' only")
         if not items:
             raise ConfigError(f"payloads.{name}", "an empty payload; give at least one mass")
+        for j, item in enumerate(items):
+            on_body(item.x, cfg.vehicle, f"payloads.{name}[{j}].x")
         lv = laden(cfg.vehicle, items)
         if not (lv.Lf > 0 and lv.Lr > 0):
             raise ConfigError(f"payloads.{name}", f"moves the CG outside the wheelbase "
@@ -152,11 +158,58 @@ def _validate_seats(cfg: Config) -> None:
     if not cfg.seats:
         raise ConfigError("seats", "an empty list; give at least one seat or leave the key out")
     _check_names([st.name for st in cfg.seats], "seats")
-    v = cfg.vehicle
     for i, st in enumerate(cfg.seats):
-        if not -(v.Lr + 1.5) <= st.x <= v.Lf + 1.5:
-            raise ConfigError(f"seats[{i}].x", f"{st.x:g} m is off the body (the axles are "
-                              f"at {v.Lf:g} and {-v.Lr:g} m; overhangs up to 1.5 m)")
+        on_body(st.x, cfg.vehicle, f"seats[{i}].x")
+
+
+#: How far ahead of the front axle and behind the rear axle the body reaches (m).
+OVERHANG = 1.5
+
+
+def on_body(x: float, v: VehicleConfig, at: str) -> None:
+    """Refuse a position (m ahead of the CG) that is off the body: further than
+    :data:`OVERHANG` beyond either axle."""
+    if not -(v.Lr + OVERHANG) <= x <= v.Lf + OVERHANG:
+        raise ConfigError(at, f"{x:g} m is off the body (the axles are at {v.Lf:g} and "
+                          f"{-v.Lr:g} m; overhangs up to {OVERHANG:g} m)")
+
+
+def seat_alias(data: dict) -> dict:
+    """``<metric>@<first seat>`` -> ``<metric>`` for the ISO 2631-1 metrics, which the
+    first seat's figures and series spell so (``a_wz@driver`` is ``a_wz``): both
+    spellings are accepted in weights, limits and sweeps. ``a_rms@<seat>`` is a metric of
+    its own and keeps its name."""
+    seats = data.get("seats")
+    if not isinstance(seats, list) or not seats or not isinstance(seats[0], dict):
+        return data
+    tail = f"@{seats[0].get('name')}"
+
+    def fix(name: Any) -> Any:
+        if isinstance(name, str) and name.endswith(tail) and \
+                name.removesuffix(tail) in COMFORT_METRICS:
+            return name.removesuffix(tail)
+        return name
+
+    def keys(d: Any) -> Any:
+        return {fix(k): v for k, v in d.items()} if isinstance(d, dict) else d
+
+    out = dict(data)
+    if isinstance(out.get("optimize"), dict):
+        o = out["optimize"] = dict(out["optimize"])
+        for k in ("weights", "constraints"):
+            if k in o:
+                o[k] = keys(o[k])
+    if isinstance(out.get("pareto"), dict):
+        pc = out["pareto"] = dict(out["pareto"])
+        if isinstance(pc.get("objectives"), list):
+            pc["objectives"] = [fix(k) for k in pc["objectives"]]
+        if "reference" in pc:
+            pc["reference"] = keys(pc["reference"])
+    if isinstance(out.get("scenarios"), list):
+        out["scenarios"] = [{**sc, "constraints": keys(sc["constraints"])}
+                            if isinstance(sc, dict) and "constraints" in sc else sc
+                            for sc in out["scenarios"]]
+    return out
 
 
 def _validate_optimize(o: OptimizeConfig, v: VehicleConfig, merge: bool,
@@ -196,6 +249,9 @@ def _validate_pareto(p: ParetoConfig, legal: tuple[str, ...]) -> None:
         choice(k, _objectives(legal), "pareto.objectives")
     if p.points < 2:
         raise ConfigError("pareto.points", f"must be >= 2, got {p.points}")
+    if p.points > MAX_POINTS:
+        raise ConfigError("pareto.points", f"{p.points} is more than {MAX_POINTS}: each is "
+                          "an NLP solve (seconds to minutes); sweep in parts")
     if p.reference is not None and set(p.reference) != set(p.objectives):
         raise ConfigError("pareto.reference", f"give a value for each objective "
                           f"{', '.join(p.objectives)}, got {', '.join(p.reference) or 'none'}")
@@ -228,7 +284,7 @@ def config_from_dict(data: Any, base: Path | None = None, name: str = "study",
     if isinstance(data, dict) and "name" not in data:
         data = {**data, "name": name}
     if isinstance(data, dict):
-        data = resolve_scenarios(class_alias(data))
+        data = resolve_scenarios(seat_alias(class_alias(data)))
     cfg: Config = build(Config, data, "")
     choice(cfg.model, MODEL_KINDS, "model")
     if not re.fullmatch(r"[A-Za-z0-9_.-]+", cfg.name):

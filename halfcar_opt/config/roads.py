@@ -67,6 +67,11 @@ def _validate_iso8608(r: RoadConfig, at: str) -> RoadConfig:
     lo, hi = r.band
     if not lo < hi:
         raise ConfigError(f"{at}.band", f"need lower < upper, got [{lo:g}, {hi:g}]")
+    if r.components > MAX_COMPONENTS:
+        raise ConfigError(f"{at}.components", f"{r.components} is more than {MAX_COMPONENTS}: "
+                          "a run needs about band x length (1 km over 0.011-2.83 cycles/m: "
+                          "2800) not to recur, and every further one costs a multiply-add "
+                          "per sample")
     return r
 
 
@@ -75,6 +80,13 @@ def road_repeat_length(r: RoadConfig) -> float:
     recurs (``1/dn``: every component's phase has moved on by the same angle)."""
     lo, hi = r.band
     return r.components / (hi - lo)
+
+
+#: Most sinusoids of a random road's realisation (its arrays and its cost per sample).
+MAX_COMPONENTS = 100_000
+#: Most RK4 steps of one scenario: every step keeps its states, inputs, outputs and 5
+#: samples of the metrics' signals (~5 kB), and the NLP a node per 10 steps.
+MAX_STEPS = 1_000_000
 
 
 def check_step_key(dt: Any, T: float, at: str) -> Any:
@@ -94,6 +106,10 @@ def check_step_key(dt: Any, T: float, at: str) -> Any:
         raise ConfigError(f"{at}.dt", f"must be > 0, got {dt:g}")
     if dt > T:
         raise ConfigError(f"{at}.dt", f"step {dt:g} s exceeds the horizon T = {T:g} s")
+    if T / dt > MAX_STEPS:
+        raise ConfigError(f"{at}.dt", f"{dt:g} s makes {T / dt:.3g} steps over T = {T:g} s, "
+                          f"more than {MAX_STEPS:.0e} (about 5 kB each in memory); take a "
+                          "longer step or a shorter horizon")
     return dt
 
 

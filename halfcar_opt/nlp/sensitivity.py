@@ -96,6 +96,36 @@ def parameters(cfg: Config) -> list[Parameter]:
     return out
 
 
+def smooth_parameters(prob: DesignProblem, cfg: Config, params: list[Parameter]
+                      ) -> tuple[list[Parameter], list[dict]]:
+    """The numbers of ``params`` the optimum is a smooth function of, and the others with
+    the reason.
+
+    On a random road a peak, a floor or a dose of the run (``d_max``, ``vdv`` ...) is an
+    extreme or a sum over one sampled realisation: at another speed the window covers
+    another stretch of road and the extreme jumps from one bump to the next, so neither
+    the KKT derivative nor a finite difference says how a re-solve moves. Such a
+    scenario's speed is refused while the NLP uses any metric of its run; the exact
+    stationary metrics alone are smooth in the speed.
+    """
+    runs = {b.name: b.timed for b in prob.blocks}  # uses a metric of the run
+    roads = ({sc.name: sc.road for sc in cfg.scenarios} if cfg.scenarios
+             else {prob.blocks[0].name: cfg.road})
+    keep, refused = [], []
+    for par in params:
+        at = par.name.removesuffix("road.speed")
+        name = at.removeprefix("scenarios.").rstrip(".") or prob.blocks[0].name
+        if (par.name.endswith("road.speed") and roads[name].kind == "iso8608"
+                and runs[name]):
+            refused.append({"name": par.name, "reason": (
+                "a random road's speed moves the run's peaks and doses (extremes of one "
+                "realisation) discontinuously; only its exact stationary metrics are "
+                "smooth in it")})
+        else:
+            keep.append(par)
+    return keep, refused
+
+
 def perturbed(cfg: Config, name: str, delta: float) -> Config:
     """``cfg`` with the number ``name`` (a :class:`Parameter` name) changed by ``delta``."""
     rep = dataclasses.replace
@@ -219,6 +249,7 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
         (per 1 % of the limit); ``kkt``: the system's size and its residual.
     """
     params = parameters(cfg) if params is None else params
+    params, refused = smooth_parameters(prob, cfg, params)
     nth = len(params)
     dd = data_derivatives(prob, cfg, params)
     th = ca.MX.sym("theta", nth)
@@ -295,8 +326,8 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
                       "design": {kk: float(dp[i, nth + k] * per)
                                  for i, kk in enumerate(DESIGN_NAMES)},
                       "J": float(-sol.lam_g[rows].sum() * per)})
-    return {"parameters": out_p, "limits": out_l, "design_units": DESIGN_UNITS,
-            "normalisers_held": True,
+    return {"parameters": out_p, "limits": out_l, "refused": refused,
+            "design_units": DESIGN_UNITS, "normalisers_held": True,
             "kkt": {"free_variables": n, "active_rows": m,
                     "relative_residual": float(resid.max()) if resid.size else 0.0,
                     "relative_residual_of": dict(zip(

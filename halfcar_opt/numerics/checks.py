@@ -16,6 +16,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from halfcar_opt.config.config import RoadConfig
+from halfcar_opt.config.roads import MAX_STEPS
 from halfcar_opt.config.schema import ConfigError
 from halfcar_opt.model.metrics import modal_analysis
 from halfcar_opt.model.road import RoadInput
@@ -178,3 +179,32 @@ def check_fade(model: HalfCarModel, road: RoadConfig, p: np.ndarray) -> list[str
                 f"biases the run's values (the exact statistics are not affected); use fade "
                 f">= {need:.3g} m"]
     return []
+
+
+#: Most multiply-adds a random road's realisation may cost (components x samples; ~1 s
+#: per 1e8 on one core).
+MAX_ROAD_WORK = 5e9
+
+
+def check_run_size(steps: int, road: RoadConfig, at: str = "road") -> None:
+    """Refuse, before anything is allocated, a run whose size will not fit: more steps
+    than :data:`~halfcar_opt.config.roads.MAX_STEPS` (an automatic step over a long
+    horizon), or a random road whose realisation would take more than
+    :data:`MAX_ROAD_WORK` multiply-adds over the run's samples.
+
+    Raises
+    ------
+    ConfigError
+        ``scenario.T`` or ``<at>.components``, with the size and what to change.
+    """
+    if steps > MAX_STEPS:
+        raise ConfigError("scenario.T", f"the run takes {steps:.3g} RK4 steps, more than "
+                          f"{MAX_STEPS:.0e} (about 5 kB each in memory); shorten the horizon "
+                          "or give a longer scenario.dt")
+    if road.kind == "iso8608":
+        work = float(road.components) * steps * 5  # 5 samples a step
+        if work > MAX_ROAD_WORK:
+            raise ConfigError(f"{at}.components", f"{road.components} sinusoids over "
+                              f"{steps} steps are {work:.2g} multiply-adds (about "
+                              f"{work / 1e8 / 60:.0f} min); use fewer components or a "
+                              "shorter run")

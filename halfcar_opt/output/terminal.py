@@ -70,8 +70,12 @@ def front_lines(prun: ParetoRun) -> list[str]:
     (saying whether those are relative load-case aggregates or SI)."""
     front = prun.front
     ok = sum(r["success"] for r in prun.records)
-    out = [f"Pareto: {len(prun.records)} points ({ok} solved), {len(front.ids)} on the "
-           f"front; hypervolume {front.hypervolume:.6g} against {np.round(front.reference, 6)}"]
+    again = sum("polished_from" in r for r in prun.records)
+    redo = (f"; {again} of them solved again from a better neighbour, failed ones "
+            "included" if again else "")
+    out = [f"Pareto: {len(prun.records)} points ({ok} solved{redo}), {len(front.ids)} on "
+           f"the front; hypervolume {front.hypervolume:.6g} against "
+           f"{np.round(front.reference, 6)}"]
     knee = prun.knee
     if knee is not None:
         kind = " (objectives relative to the baseline)" if prun.baseline.relative else ""

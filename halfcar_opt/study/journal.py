@@ -42,6 +42,11 @@ class Journal:
                 self.records[rec["id"]] = rec
             self._fh = open(self.path, "a", encoding="utf-8")
         else:
+            if head is not None:  # an interrupted run's points: say what becomes of them
+                n = max(len(self.path.read_text(encoding="utf-8").splitlines()) - 1, 0)
+                print(f"halfcar-opt: warning: {self.path} holds {n} points of an "
+                      "interrupted sweep; starting over without them (--resume keeps "
+                      "them)", file=sys.stderr, flush=True)
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._fh = open(self.path, "w", encoding="utf-8")
             self._write({"tool": "halfcar-opt", "sweep": key})

@@ -22,12 +22,13 @@ from halfcar_opt.model.road import RoadInput, road_input
 from halfcar_opt.model.vehicle import HalfCarModel, build_model, lean_model
 from halfcar_opt.names import DESIGN_NAMES
 from halfcar_opt.nlp.problem import ShootingBlock
-from halfcar_opt.numerics.accuracy import Ladder, StepReport, choose_step
+from halfcar_opt.numerics.accuracy import LADDER, Ladder, StepReport, choose_step
 from halfcar_opt.numerics.checks import (
     LONGEST_STEP,
     box_corners,
     check_fade,
     check_horizon,
+    check_run_size,
     check_step,
     largest_stable_step,
 )
@@ -137,6 +138,9 @@ class Scenario:
         self.warnings: list[str] = check_horizon(self.model, self.road, T, p0)
         self.warnings += check_fade(self.model, cfg.road, p0)
         auto = cfg.scenario.dt == "auto"
+        # the size, before anything of it is allocated (auto: at the ladder's longest step)
+        first = LADDER[0] if auto and dt is None else float(dt or cfg.scenario.dt)
+        check_run_size(int(T / first), cfg.road)
         if dt is None and auto:
             # stable for every design the optimiser may visit, then as coarse as tol allows
             corners = box_corners(cfg.optimize.bounds, DESIGN_NAMES)
@@ -145,6 +149,7 @@ class Scenario:
             step = choose_step(self.ladder, start, self._timed(self.used_metrics),
                                cfg.scenario.tol, h_stable / LONGEST_STEP, self.road.max_step)
             dt = step.dt
+            check_run_size(int(T / dt), cfg.road)
         elif dt is None:
             dt = cfg.scenario.dt
         #: How the step was chosen and the estimated error of every metric on it.

@@ -85,14 +85,30 @@ def static_start(design: dict[str, float], cases: list[tuple[tuple[float, float]
     return {k: float(np.clip(v, *bounds[k])) for k, v in out.items()}
 
 
+def scenario_path(path: str, i: int) -> str | None:
+    """The key path in the scenario list of a load case's own key (``scenario.T`` ->
+    ``scenarios[i].T``, ``road.fade`` -> ``scenarios[i].road.fade``); ``None`` for a key
+    the load cases share (``vehicle.Kf``)."""
+    if path in ("scenario.T", "scenario.dt"):
+        return f"scenarios[{i}].{path.split('.')[1]}"
+    if path.split(".")[0] in ("road", "moment"):
+        return f"scenarios[{i}].{path}"
+    return None
+
+
 def _in_scenario(exc: ConfigError, i: int, name: str) -> ConfigError:
     """A load case's error, with the key path of the scenario list."""
-    head = exc.path.split(".")[0]
-    if exc.path == "scenario.T":
-        return ConfigError(f"scenarios[{i}].T", exc.reason)
-    if head in ("road", "moment"):
-        return ConfigError(f"scenarios[{i}].{exc.path}", exc.reason)
+    at = scenario_path(exc.path, i)
+    if at is not None:
+        return ConfigError(at, f"{exc.reason} (load case {name})")
     return ConfigError(exc.path, f"{exc.reason} (load case {name})")
+
+
+def _in_scenario_warning(warning: str, i: int, name: str) -> str:
+    """A load case's warning (``<key path>: <reason>``), named as its error would be."""
+    path, sep, reason = warning.partition(": ")
+    at = scenario_path(path, i) if sep and " " not in path else None
+    return f"{at or path}: {reason} (load case {name})" if sep else f"{name}: {warning}"
 
 
 class Study:
@@ -159,8 +175,9 @@ class Study:
     def warnings(self) -> list[str]:
         """The study's warnings and every scenario's (prefixed with its name where there
         are load cases)."""
-        return self._warnings + [f"{n}: {w}" if self.relative else w
-                                 for n, sc in self.scenarios.items() for w in sc.warnings]
+        return self._warnings + [_in_scenario_warning(w, i, n) if self.relative else w
+                                 for i, (n, sc) in enumerate(self.scenarios.items())
+                                 for w in sc.warnings]
 
     def warn(self, message: str) -> None:
         """Record a warning about the study as a whole."""
