@@ -23,6 +23,7 @@ from halfcar_opt.output.bundle import check_destination, provenance, write_bundl
 from halfcar_opt.output.pareto_bundle import write_pareto
 from halfcar_opt.output.study_bundle import write_optimization, write_runs
 from halfcar_opt.output.terminal import (
+    StatusLine,
     accuracy_line,
     front_lines,
     metric_table,
@@ -90,15 +91,20 @@ def run(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
     """``halfcar-opt CONFIG``: baseline, optimum, re-simulation, and the sweep if the
     config has a ``pareto:`` section -> ``<output>/<name>/``."""
     dest = destination(cfg, out, "run")
-    study = Study(cfg)
+    status = StatusLine(quiet)
+    status.phase("building the scenarios and choosing the step")
+    # IPOPT's iterations on a terminal only: the callback costs a little per iteration
+    study = Study(cfg, progress=status.iteration if status.live else None)
     steps = ", ".join(f"{n} {sc.grid.N} x {sc.dt * 1e3:g} ms"
                       for n, sc in study.scenarios.items())
     sc = study.scenarios[study.names[0]]
     what = (f"{len(study.names)} load cases ({steps}); optimising {', '.join(DESIGN_NAMES)} "
             f"for the {cfg.optimize.aggregate}" if study.relative else
             f"{sc.grid.N} RK4 steps of {sc.dt * 1e3:g} ms; optimising {', '.join(DESIGN_NAMES)}")
+    status.done()
     say(quiet, f"{cfg.name}: {cfg.model} model, {what} ...")
-    o, study = optimum.solve(study)  # the study of the optimum's (refined) steps
+    o, study = optimum.solve(study, phase=status.phase)  # the optimum's (refined) steps
+    status.done()
     warn(o.warnings)
     meta = _meta(cfg, "run")
     swept: ParetoRun | None = None
@@ -113,7 +119,9 @@ def run(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
             (d / "pareto").mkdir()
             write_pareto(d / "pareto", swept, journal, meta, figures)
 
+    status.phase("writing the bundle and drawing its figures")
     _write(dest, meta, fill)
+    status.done()
     if swept is not None:
         journal.unlink(missing_ok=True)  # the bundle holds its copy
     _tables(o, quiet)

@@ -7,7 +7,7 @@ from conftest import CONFIGS
 
 import halfcar_opt as hc
 import halfcar_opt.cli
-from halfcar_opt.output import plots
+from halfcar_opt.output import plots, result_plots
 from halfcar_opt.output.study_bundle import write_runs
 
 
@@ -64,7 +64,7 @@ def test_single_design_figures_name_the_study_and_design(tmp_path):
 def test_pareto_figures_label_axes_with_names_and_units():
     F = np.array([[1.0, 0.10, 0.3], [1.2, 0.09, 0.2], [1.5, 0.08, 0.25]])
     names = ("a_rms", "d_max", "l_rms")
-    fig = plots.pareto_pair(F, F, names, 0, 1, np.array([1.4, 0.095, 0.3]), 1)
+    fig = result_plots.pareto_pair(F, F, names, 0, 1, np.array([1.4, 0.095, 0.3]), 1)
     ax = fig.axes[0]
     assert ax.get_xlabel() == "body acceleration RMS a_rms [m/s^2]"
     assert ax.get_ylabel() == "peak suspension deflection d_max [m]"
@@ -72,11 +72,11 @@ def test_pareto_figures_label_axes_with_names_and_units():
     assert fig.axes[1].get_ylabel().endswith("l_rms [-]")  # the colour bar
     assert "solved, not on the front" not in _legend(ax)  # nothing hidden under the front
     more = np.vstack([F, [[1.6, 0.1, 0.4]]])
-    assert "solved, not on the front" in _legend(plots.pareto_pair(
+    assert "solved, not on the front" in _legend(result_plots.pareto_pair(
         more, F, names, 0, 1, F[0], 1).axes[0])
-    par = plots.pareto_parallel(F, names, F[0], 1)
+    par = result_plots.pareto_parallel(F, names, F[0], 1)
     assert len(par.axes[0].get_xticklabels()) == 3
-    des = plots.pareto_designs(np.array([[15e3, 15e3, 500, 900], [2e4, 15e3, 700, 800],
+    des = result_plots.pareto_designs(np.array([[15e3, 15e3, 500, 900], [2e4, 15e3, 700, 800],
                                          [3e4, 15e3, 900, 700]]), F, "a_rms", 1,
                                {k: (15e3, 8e4) if k[0] == "K" else (500, 8e3)
                                 for k in ("Kf", "Kr", "Cf", "Cr")})

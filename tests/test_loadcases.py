@@ -145,7 +145,7 @@ def test_per_scenario_constraint_binds_only_where_stated():
      "scenarios[0].constraints.d_max.min"),
     ({"scenarios": [{"name": "a", "weight": -1}]}, "scenarios[0].weight"),
     ({"scenarios": [{"name": "a", "colour": 1}]}, "scenarios[0].colour"),
-    ({"payloads": {"p": [{"mass": 900, "x": 4.0}]}}, "payloads.p"),
+    ({"payloads": {"p": [{"mass": 5000, "x": 2.7}]}}, "payloads.p"),
     ({"payloads": {"p": [{"mass": 0, "x": 1.0}]}}, "payloads.p[0].mass"),
     ({"optimize": {"aggregate": "median"}}, "optimize.aggregate"),
     ({"scenarios": [{"name": "a", "dt": "fast"}]}, "scenarios[0].dt"),

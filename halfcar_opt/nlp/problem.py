@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from typing import Any
 
 import casadi as ca
@@ -50,6 +51,7 @@ from halfcar_opt.names import DESIGN_NAMES, metric_info
 #: (``d_max <= 1 mm`` over a 10 cm hump) infeasible in ~25 iterations instead of running
 #: to ``max_iter``; on feasible problems it costs a few iterations at most.
 from halfcar_opt.nlp.block import ShootingBlock
+from halfcar_opt.nlp.progress import SolveProgress
 from halfcar_opt.nlp.rows import RowLayout
 from halfcar_opt.nlp.solution import Solution
 from halfcar_opt.numerics.integrate import Trajectory
@@ -103,16 +105,19 @@ class DesignProblem:
         sum) or ``J = max_s sum_i c_i f_i^s / n_i^s`` (worst case, by an epigraph
         variable ``tau``); a limit on ``A_i`` is one row (weighted sum) or a limit on
         every scenario's ``f_i^s / n_i^s`` (worst case).
+    progress : callable, optional
+        Takes a line per IPOPT iteration (:class:`~halfcar_opt.nlp.progress.SolveProgress`).
     """
 
     def __init__(self, blocks: list[ShootingBlock], ipopt: dict[str, Any] | None = None,
                  threads: int | None = None, scenario_weights: list[float] | None = None,
                  norms: list[dict[str, float]] | None = None,
-                 aggregate: str = "weighted_sum") -> None:
+                 aggregate: str = "weighted_sum",
+                 progress: Callable[[str], None] | None = None) -> None:
         t0 = time.perf_counter()
         if aggregate not in AGGREGATES:
             raise ValueError(f"aggregate {aggregate!r}, expected one of {AGGREGATES}")
-        self.blocks, self.aggregate = list(blocks), aggregate
+        self.blocks, self.aggregate, self.progress = list(blocks), aggregate, progress
         S = len(self.blocks)
         self.threads = min(2, os.cpu_count() or 1) if threads is None else int(threads)
         om = np.ones(S) if scenario_weights is None else np.asarray(scenario_weights, dtype=float)
@@ -134,7 +139,7 @@ class DesignProblem:
         """The same problem with rows on the intervals ``rows_at`` of each block."""
         return DesignProblem([b.rebuilt(r) for b, r in zip(self.blocks, rows_at, strict=True)],
                              self.ipopt_options, self.threads, list(self.omega),
-                             self.norms, self.aggregate)
+                             self.norms, self.aggregate, self.progress)
 
     # ------------------------------------------------------------------ building
     def expressions(self, data: list[tuple] | None = None) -> dict:
@@ -186,14 +191,19 @@ class DesignProblem:
         #: What each row of ``g`` constrains (:class:`~halfcar_opt.nlp.rows.RowLayout`).
         self.rows: RowLayout = ex["layout"]
         self._ipopt = {**DEFAULT_IPOPT, **self.ipopt_options}
+        #: IPOPT's iterations reported to ``progress`` (none without it).
+        self._watch = (None if self.progress is None else
+                       SolveProgress(ex["x"].numel(), ex["g"].numel(), self.progress))
         self.solver = self._make_solver(self._ipopt)
         self._warm_solver: ca.Function | None = None
         self.n_var, self.n_con = ex["x"].numel(), ex["g"].numel()
         self.n_blocks_var = sum(b.n_var for b in self.blocks)
 
     def _make_solver(self, ipopt: dict[str, Any]) -> ca.Function:
-        return ca.nlpsol("halfcar", "ipopt", self._nlp,
-                         {"ipopt": ipopt, "print_time": False, "error_on_fail": False})
+        opts = {"ipopt": ipopt, "print_time": False, "error_on_fail": False}
+        if self._watch is not None:
+            opts["iteration_callback"] = self._watch
+        return ca.nlpsol("halfcar", "ipopt", self._nlp, opts)
 
     # ------------------------------------------------------------------ solving
     def initial_guess(self, trajs: Trajectory | list[Trajectory], p: np.ndarray) -> np.ndarray:
@@ -300,6 +310,8 @@ class DesignProblem:
                 self._warm_solver = self._make_solver({**WARM_IPOPT, **self._ipopt})
             solver = self._warm_solver
         t0 = time.perf_counter()
+        if self._watch is not None:
+            self._watch.start(lbg, ubg)
         with solver_output():  # an interrupt inside IPOPT is raised, not a failed solve
             res = solver(**args)
         solve_s = time.perf_counter() - t0

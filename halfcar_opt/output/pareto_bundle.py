@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from halfcar_opt.config.config import config_to_dict
-from halfcar_opt.output import plots
+from halfcar_opt.output import plots, result_plots
 from halfcar_opt.output.bundle import write_json, write_table
 from halfcar_opt.study.pareto import pairs
 from halfcar_opt.study.results import ParetoRun
@@ -31,7 +31,7 @@ def axis_labels(prun: ParetoRun) -> list[str]:
     """The front's axis labels: the metrics, or with load cases their aggregates."""
     cfg = prun.config
     if prun.baseline.relative:
-        return [plots.aggregate_axis(k, cfg.optimize.aggregate) for k in prun.objectives]
+        return [result_plots.aggregate_axis(k, cfg.optimize.aggregate) for k in prun.objectives]
     return [plots.metric_axis(k) for k in prun.objectives]
 
 
@@ -70,11 +70,26 @@ def write_pareto(folder: Path, prun: ParetoRun, journal: Path, meta: dict,
     bF = np.array([base[k] for k in obj])
     for a, b in pairs(obj):
         i, j = obj.index(a), obj.index(b)
-        figures.append((plots.pareto_pair, (F_all, front.F, obj, i, j, bF, front.knee,
+        figures.append((result_plots.pareto_pair, (F_all, front.F, obj, i, j, bF, front.knee,
                                             cfg.name, labels), folder / f"front_{a}_{b}.png"))
     if len(obj) == 3:
-        figures.append((plots.pareto_parallel, (front.F, obj, bF, front.knee, cfg.name,
+        figures.append((result_plots.pareto_parallel, (front.F, obj, bF, front.knee, cfg.name,
                                                 labels), folder / "front_parallel.png"))
-    figures.append((plots.pareto_designs, (front.X, front.F, obj[0], front.knee,
-                                           cfg.optimize.bounds, cfg.name, labels[0]),
+    figures.append((result_plots.pareto_designs, (front.X, front.F, obj[0], front.knee,
+                                           cfg.optimize.bounds, cfg.name, labels[0],
+                                           spring_floors(prun)),
                     folder / "front_designs.png"))
+
+
+def spring_floors(prun: ParetoRun) -> dict[str, float]:
+    """Per spring, the stiffness below which some scenario breaks its static-deflection
+    limit: ``W / (2 d_max)``, the axle's sprung weight read off the baseline's own static
+    deflection ``W / (2 K0)``."""
+    out: dict[str, float] = {}
+    for sim in prun.baseline.scenarios.values():
+        for k, m in (("Kf", "static_defl_f"), ("Kr", "static_defl_r")):
+            hi = sim.limits.get(m, (None, None))[1]
+            if hi and m in sim.metrics:
+                W = 2 * sim.design[k] * sim.metrics[m]
+                out[k] = max(out.get(k, 0.0), W / (2 * hi))
+    return out

@@ -1,10 +1,13 @@
-"""Every figure of the package; each function returns a :class:`matplotlib.figure.Figure`.
+"""The time-series figures and the drawing of figures; each returns a
+:class:`matplotlib.figure.Figure`.
 
 Figures are built on matplotlib's object API (``Figure``, no ``pyplot``): no backend is
 selected and no global state is touched, so importing this module changes nothing for
 its importer, and figures can be drawn from threads. They take the time-series columns
-of :meth:`halfcar_opt.study.scenario.Study.timeseries` (``{name: (unit, values)}``) or plain arrays,
-never solver objects, so they can be redrawn from a bundle's CSV files.
+of a run (:attr:`halfcar_opt.study.results.Simulation.columns`, ``{name: (unit,
+values)}``) or plain arrays, never solver objects, so they can be redrawn from a bundle's
+CSV files. The figures of a study's results (fronts, load cases, sensitivities) are in
+:mod:`halfcar_opt.output.result_plots`.
 
 Every figure says what it shows without the code: names with units, limits and static
 levels drawn and in the legend, and a title naming the study and the design.
@@ -133,10 +136,19 @@ def decimate(t: np.ndarray, y: np.ndarray, n: int = MAX_POINTS) -> tuple[np.ndar
 
 
 def _series(ax, runs: dict[str, Columns], name: str, scale: float = 1.0,
-            offset: float = 0.0) -> None:
+            offset: float = 0.0, rms: str = "") -> None:
+    """Each run's series ``name``; with ``rms`` (its unit), the legend gives each run's
+    RMS over the record (trapezoidal in time), which tells apart two traces of a random
+    road that look alike."""
     for run, cols in runs.items():
-        t, y = decimate(cols["t"][1], (offset + cols[name][1]) * scale)
-        ax.plot(t, y, label=run, **STYLE.get(run, {}))
+        t0, y0 = cols["t"][1], cols[name][1]
+        label = run
+        if rms:
+            sq = y0**2
+            value = np.sqrt(np.sum((sq[1:] + sq[:-1]) * np.diff(t0)) / 2 / (t0[-1] - t0[0]))
+            label = f"{run} (RMS {value:.3g} {rms})"
+        t, y = decimate(t0, (offset + y0) * scale)
+        ax.plot(t, y, label=label, **STYLE.get(run, {}))
 
 
 def _limit_lines(ax, values: Sequence[float], label: str, style: dict) -> None:
@@ -184,11 +196,11 @@ def wheel_forces(runs: dict[str, Columns], static: tuple[float, float], title: s
 
 
 def _pair(runs: dict[str, Columns], heading: str, title: str, names: tuple[str, str],
-          ylabels: tuple[str, str]) -> Figure:
-    """Two series of every run, one panel each."""
+          ylabels: tuple[str, str], rms: tuple[str, str] = ("", "")) -> Figure:
+    """Two series of every run, one panel each (with ``rms`` units: RMS in the legend)."""
     fig, axes = _figure(2, heading, title)
-    for ax, name in zip(axes, names, strict=True):
-        _series(ax, runs, name)
+    for ax, name, unit in zip(axes, names, rms, strict=True):
+        _series(ax, runs, name, rms=unit)
     _finish(axes, ylabels)
     return fig
 
@@ -216,16 +228,18 @@ def deflections(runs: dict[str, Columns], limit: float | None = None, title: str
 def body_acceleration(runs: dict[str, Columns], title: str = "") -> Figure:
     """Body heave and pitch acceleration at the CG."""
     return _pair(runs, "Body accelerations at the CG", title, ("zdd", "thetadd"),
-                 ("heave acceleration [m/s^2]", "pitch acceleration [rad/s^2]"))
+                 ("heave acceleration [m/s^2]", "pitch acceleration [rad/s^2]"),
+                 ("m/s^2", "rad/s^2"))
 
 
 def seat_acceleration(runs: dict[str, Columns], seat: str, title: str = "") -> Figure:
     """Vertical acceleration at a seat: as the body moves there, and ISO 2631-1's
     Wk-weighted value (what the comfort metrics a_wz and vdv integrate)."""
     fig, axes = _figure(2, f"Vertical acceleration at the {seat} seat (ISO 2631-1)", title)
-    _series(axes[0], runs, f"a_z@{seat}")
-    _series(axes[1], runs, f"a_wz@{seat}")
-    _finish(axes, (f"a_z@{seat} [m/s^2]", f"Wk-weighted a_wz@{seat} [m/s^2]"))
+    _series(axes[0], runs, f"a_z@{seat}", rms="m/s^2")
+    _series(axes[1], runs, f"a_wz@{seat}", rms="m/s^2")
+    _finish(axes, (f"vertical acceleration at {seat} [m/s^2]",
+                   f"Wk-weighted, at {seat} [m/s^2]"))
     return fig
 
 
@@ -255,163 +269,4 @@ def convergence(history: dict[str, Sequence[float]], title: str = "") -> Figure:
     a2.semilogy(it, np.maximum(history["inf_du"], 1e-16), "s-", ms=3, label="dual infeasibility")
     _finish((a1, a2), ("objective J [-]", "infeasibility [-]"))
     a2.set_xlabel("IPOPT iteration")
-    return fig
-
-
-def _labels(names: Sequence[str], labels: Sequence[str] | None) -> list[str]:
-    return list(labels) if labels is not None else [metric_axis(n) for n in names]
-
-
-def aggregate_axis(name: str, aggregate: str) -> str:
-    """Axis label of a metric's aggregate over load cases (dimensionless)."""
-    how = "worst case" if aggregate == "worst_case" else "weighted mean"
-    return f"{metric_info(name).label} {name}, {how} over load cases [x vehicle's own]"
-
-
-def pareto_pair(F_all: np.ndarray, F_front: np.ndarray, names: Sequence[str], i: int, j: int,
-                baseline: np.ndarray, knee: int, title: str = "",
-                labels: Sequence[str] | None = None) -> Figure:
-    """One pair of objectives: the front (coloured by the third objective, if any), the
-    solved points off the front, the vehicle's design and the knee. ``labels`` replace
-    the metrics' axis labels (aggregates over load cases)."""
-    axis = _labels(names, labels)
-    fig = Figure(figsize=(6.4, 5.0), layout="constrained")
-    ax = fig.subplots()
-    third = [k for k in range(len(names)) if k not in (i, j)]
-    on = np.any(np.all(np.isclose(F_all[:, None, :], F_front[None, :, :], rtol=1e-9), axis=2),
-                axis=1)
-    if np.any(~on):
-        ax.plot(F_all[~on, i], F_all[~on, j], "o", mfc="none", color="0.55", ms=6,
-                label="solved, not on the front")
-    if third:
-        k = third[0]
-        sc = ax.scatter(F_front[:, i], F_front[:, j], c=F_front[:, k], cmap="viridis", s=30,
-                        zorder=3, label="Pareto front")
-        fig.colorbar(sc, ax=ax, label=axis[k])
-        note = (f"colour: {names[k]}; a point that looks beaten here is better in {names[k]}")
-    else:
-        order = np.argsort(F_front[:, i])
-        ax.plot(F_front[order, i], F_front[order, j], "o-", color="C0", ms=5, lw=1,
-                label="Pareto front")
-        note = ""
-    ax.plot(baseline[i], baseline[j], "s", color="k", ms=8, label="vehicle's own design")
-    if knee >= 0:
-        ax.plot(F_front[knee, i], F_front[knee, j], "*", color="C3", ms=16, zorder=4,
-                label="knee (balanced design)")
-    ax.set_xlabel(axis[i])
-    ax.set_ylabel(axis[j])
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(f"Trade-off {names[i]} vs {names[j]}" + (f" ({title})" if title else "")
-                 + (f"\n{note}" if note else ""), fontsize=9)
-    return fig
-
-
-def pareto_parallel(F_front: np.ndarray, names: Sequence[str], baseline: np.ndarray, knee: int,
-                    title: str = "", labels: Sequence[str] | None = None) -> Figure:
-    """Parallel coordinates of the front: each objective scaled to [0, 1] over the front
-    (0 best), one line per design; the vehicle's design and the knee stand out."""
-    fig = Figure(figsize=(7, 4.6), layout="constrained")
-    ax = fig.subplots()
-    lo, hi = F_front.min(axis=0), F_front.max(axis=0)
-    span = np.where(hi > lo, hi - lo, 1.0)
-    x = np.arange(len(names))
-    for n, f in enumerate((F_front - lo) / span):
-        ax.plot(x, f, color="C0", alpha=0.45, lw=1, label="front points" if n == 0 else None)
-    ax.plot(x, (baseline - lo) / span, "s-", color="k", lw=1.6, label="vehicle's own design")
-    if knee >= 0:
-        ax.plot(x, (F_front[knee] - lo) / span, "*-", color="C3", ms=12, lw=2,
-                label="knee (balanced design)")
-    axis = _labels(names, labels)
-    ax.set_xticks(x, [f"{axis[k]}\n{lo[k]:.4g} .. {hi[k]:.4g}"
-                      for k in range(len(names))], fontsize=8)
-    ax.set_ylabel("scaled over the front: 0 best, 1 worst [-]")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title("Pareto front, parallel coordinates" + (f" ({title})" if title else ""),
-                 fontsize=10)
-    return fig
-
-
-def pareto_designs(X: np.ndarray, F: np.ndarray, name: str, knee: int,
-                   bounds: dict[str, tuple[float, float]], title: str = "",
-                   label: str | None = None) -> Figure:
-    """How each design variable moves along the front (against the first objective), with
-    the design box's bounds drawn."""
-    fig = Figure(figsize=(8, 6.2), layout="constrained")
-    axes = fig.subplots(2, 2, sharex=True)
-    order = np.argsort(F[:, 0])
-    for k, (ax, n) in enumerate(zip(axes.ravel(), DESIGN_NAMES, strict=True)):
-        ax.plot(F[order, 0], X[order, k], "o-", ms=4, label="front designs")
-        if knee >= 0:
-            ax.plot(F[knee, 0], X[knee, k], "*", color="C3", ms=14, label="knee")
-        # a variable held on a limit should read as constant, not as solver noise
-        lo, hi = X[:, k].min(), X[:, k].max()
-        pad = max(0.02 * abs(hi + lo) / 2, 0.05 * (hi - lo))
-        ax.set_ylim(lo - pad, hi + pad)
-        _limit_lines(ax, bounds[n], f"bounds {bounds[n][0]:g} .. {bounds[n][1]:g}", LIMIT)
-        ax.set_ylabel(f"{n} [{DESIGN_UNITS[n]}]")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-        ax.ticklabel_format(axis="y", useOffset=False, style="plain")
-    for ax in axes[-1]:
-        ax.set_xlabel(label or metric_axis(name))
-    fig.suptitle("Design along the front (per corner)" + (f"\n{title}" if title else ""),
-                 fontsize=10)
-    return fig
-
-
-def scenario_bars(values: dict[str, dict[str, dict[str, float]]], names: Sequence[str],
-                  limits: dict[str, dict[str, tuple[float | None, float | None]]],
-                  title: str = "") -> Figure:
-    """Each metric in each load case, at the baseline and at the optimum, in the
-    metric's unit; each scenario's limits drawn on its bars.
-
-    ``values[design][scenario][metric]`` with ``design`` in ``baseline, optimum``;
-    ``limits[scenario][metric] = (min, max)``.
-    """
-    scen = list(values["baseline"])
-    fig = Figure(figsize=(8, 2.3 * len(names) + 1.0), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(len(names), 1, sharex=True))
-    x = np.arange(len(scen))
-    for ax, n in zip(axes, names, strict=True):
-        for off, design in ((-0.2, "baseline"), (0.2, "optimum")):
-            ax.bar(x + off, [values[design][s][n] for s in scen], 0.38,
-                   color=STYLE[design]["color"], label=design)
-        drawn = False
-        for i, s in enumerate(scen):
-            for bound in limits.get(s, {}).get(n, (None, None)):
-                if bound is not None:
-                    ax.hlines(bound, i - 0.45, i + 0.45, label=None if drawn else "limit",
-                              **LIMIT)
-                    drawn = True
-        ax.set_ylabel(f"{n} [{metric_info(n).unit}]")
-        ax.set_title(metric_info(n).description, fontsize=8, loc="left")
-        ax.grid(alpha=0.3, axis="y")
-        ax.legend(fontsize=7, loc="upper right")
-    axes[-1].set_xticks(x, scen, rotation=15, fontsize=8)
-    fig.suptitle("Metrics per load case, baseline vs optimum" + (f"\n{title}" if title else ""),
-                 fontsize=10)
-    return fig
-
-
-def sensitivity_bars(entries: Sequence[dict], title: str = "") -> Figure:
-    """How far each number (and each active limit) moves the optimal design: one panel
-    per design variable, one bar per number, for the change stated in its label
-    (``vehicle.mass per +100 kg``)."""
-    fig = Figure(figsize=(9, 1.6 + 0.32 * len(entries) * 2), layout="constrained")
-    axes = fig.subplots(2, 2, sharey=True)
-    y = np.arange(len(entries))
-    labels = [f"{e['name']} {e['per_label']}" for e in entries]
-    colours = ["C0" if e.get("metric") is None else "C1" for e in entries]
-    for ax, k in zip(axes.ravel(), DESIGN_NAMES, strict=True):
-        ax.barh(y, [e["design"][k] for e in entries], color=colours)
-        ax.axvline(0.0, color="k", lw=0.8)
-        ax.set_xlabel(f"change of optimal {k} [{DESIGN_UNITS[k]}]")
-        ax.grid(alpha=0.3, axis="x")
-    for ax in axes[:, 0]:
-        ax.set_yticks(y, labels, fontsize=7)
-    axes[0, 0].invert_yaxis()
-    fig.suptitle("Sensitivity of the optimum (KKT system; blue: vehicle and road numbers, "
-                 "orange: active limits)" + (f"\n{title}" if title else ""), fontsize=9)
     return fig

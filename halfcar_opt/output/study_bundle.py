@@ -22,7 +22,7 @@ import numpy as np
 
 from halfcar_opt.config.config import Config
 from halfcar_opt.names import DESIGN_NAMES, DESIGN_UNITS, metric_info
-from halfcar_opt.output import plots
+from halfcar_opt.output import plots, result_plots
 from halfcar_opt.output.bundle import write_json, write_table, write_timeseries, write_yaml
 from halfcar_opt.study.results import DesignRun, Optimization, Simulation
 
@@ -209,7 +209,7 @@ def write_runs(folder: Path, runs: dict[str, DesignRun], relative: bool, cfg: Co
         scenario_figures(sub, sims, f"{cfg.name}{case}: {title}", figures)
 
 
-def write_sensitivity(folder: Path, sens: dict | None, title: str,
+def write_sensitivity(folder: Path, sens: dict | None, opt: DesignRun, title: str,
                       figures: list[plots.Job]) -> None:
     """``sensitivity.csv`` and ``sensitivity.png``, if there are sensitivities."""
     if sens is None:
@@ -221,7 +221,8 @@ def write_sensitivity(folder: Path, sens: dict | None, title: str,
                          "unit": e["unit"], "change": e["per_label"], "per": e["per"],
                          **{f"d{k}": e["design"][k] for k in DESIGN_NAMES}, "dJ": e["J"]})
     write_table(folder / "sensitivity.csv", rows)
-    figures.append((plots.sensitivity_bars, (sens["parameters"] + sens["limits"], title),
+    figures.append((result_plots.sensitivity_bars, (sens["parameters"] + sens["limits"],
+                                             opt.design, opt.J, title),
                     folder / "sensitivity.png"))
 
 
@@ -242,11 +243,13 @@ def write_optimization(folder: Path, o: Optimization, meta: dict, every: int,
               for d, run in (("baseline", o.baseline), ("optimum", o.optimum))}
     limits = {n: s.limits for n, s in o.optimum.scenarios.items()}
     used = tuple(k for k, w in o.config.optimize.weights.items() if w > 0)
-    figures.append((plots.scenario_bars, (values, tuple(dict.fromkeys((*used, *DRAWN))),
+    limited = tuple(k for lim in limits.values() for k in lim)  # a binding limit has a panel
+    figures.append((result_plots.scenario_bars, (values, tuple(dict.fromkeys((*used, *DRAWN,
+                                                                       *limited))),
                                           limits, name), folder / "scenarios.png"))
     write_runs(folder, runs, o.relative, o.config, meta, every, figures)
     if o.solution.history["obj"]:
         figures.append((plots.convergence, (o.solution.history, f"{name}: {o.status}"),
                         folder / "convergence.png"))
-    write_sensitivity(folder, o.sensitivity, f"{name}: optimum "
+    write_sensitivity(folder, o.sensitivity, o.optimum, f"{name}: optimum "
                       f"{plots.design_label(o.optimum.design)}", figures)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import time
 
 import numpy as np
 
@@ -82,3 +83,51 @@ def front_lines(prun: ParetoRun) -> list[str]:
         out.append(f"knee (balanced design){kind}: "
                    + ", ".join(f"{n} {v:.5g}" for n, v in knee.items()))
     return out
+
+
+class StatusLine:
+    """One updating line on a terminal (stderr): the phase and IPOPT's last iteration.
+
+    On a terminal each update overwrites the line; elsewhere (a log, CI) only the phases
+    are written, one line each, so a log is not flooded with iterations.
+    """
+
+    def __init__(self, quiet: bool) -> None:
+        self.quiet, self.tty = quiet, sys.__stderr__.isatty()
+        self.name, self.t0, self.width = "", time.perf_counter(), 0
+
+    @property
+    def live(self) -> bool:
+        """Whether iterations are shown (a terminal, not quiet)."""
+        return self.tty and not self.quiet
+
+    def _show(self, text: str) -> None:
+        line = f"{self.name}: {text}" if text else self.name
+        line = f"[{time.perf_counter() - self.t0:5.0f} s] {line}"
+        pad = max(self.width - len(line), 0)
+        self.width = len(line)
+        sys.__stderr__.write("\r" + line + " " * pad)
+        sys.__stderr__.flush()
+
+    def phase(self, name: str) -> None:
+        """A new phase (building, solving, refining, simulating, drawing)."""
+        self.name = name
+        if self.quiet:
+            return
+        if self.tty:
+            self._show("")
+        else:
+            print(f"halfcar-opt: {name}", file=sys.stderr, flush=True)
+
+    def iteration(self, text: str) -> None:
+        """An IPOPT iteration's line (shown on a terminal only)."""
+        if self.tty and not self.quiet:
+            self._show(text)
+
+    def done(self) -> None:
+        """End the updating line (before the tables are printed)."""
+        if self.tty and not self.quiet and self.width:
+            sys.__stderr__.write("\r" + " " * self.width + "\r")
+            sys.__stderr__.flush()
+            self.width = 0
+

@@ -9,6 +9,7 @@ most :data:`MAX_REFINEMENTS` times per scenario).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 from halfcar_opt.nlp.problem import DesignProblem, Solution
 from halfcar_opt.nlp.sensitivity import sensitivities
@@ -41,7 +42,8 @@ def _sensitivity(study: Study, sol: Solution) -> dict | None:
         return None
 
 
-def solve(study: Study, sensitivity: bool = True) -> tuple[Optimization, Study]:
+def solve(study: Study, sensitivity: bool = True,
+          phase: Callable[[str], None] | None = None) -> tuple[Optimization, Study]:
     """Solve ``study``'s design problem, refine its steps until the optimum meets ``tol``
     and re-simulate the result in every scenario (the forward simulator is the judge).
 
@@ -49,9 +51,15 @@ def solve(study: Study, sensitivity: bool = True) -> tuple[Optimization, Study]:
     ``status`` says why. With ``sensitivity`` the optimum's derivatives with respect to
     the config's numbers and its active limits come too.
 
+    ``phase`` (optional) is told each phase as it starts: solving, checking the step,
+    refining, simulating, sensitivities.
+
     Returns the result and the study it was solved on (refined, if its step was halved).
     """
+    say = phase or (lambda _: None)
+    say("building and solving the NLP")
     sol = study.optimize()
+    say("checking the optimum on half the step")
     reports = study.estimate_error(sol.design, "optimum")
     while sol.success:
         coarse = {n: r for n, r in reports.items()
@@ -61,10 +69,15 @@ def solve(study: Study, sensitivity: bool = True) -> tuple[Optimization, Study]:
         steps = {**reports, **{n: dataclasses.replace(r, dt=r.dt / 2,
                                                       refinements=r.refinements + 1)
                                for n, r in coarse.items()}}
-        study = Study(study.cfg, study.threads, steps=steps)
+        say("refining: " + ", ".join(f"{n} dt {r.dt * 1e3:g} ms" for n, r in steps.items()
+                                     if n in coarse) + " (the optimum missed tol)")
+        study = Study(study.cfg, study.threads, steps=steps, progress=study.progress)
         sol = study.optimize(start=sol.design)  # warm: from the coarse optimum
         reports = study.estimate_error(sol.design, "optimum")
+    say("simulating the optimum")
     opt = study.evaluate(sol.design)
+    if sensitivity and sol.success:
+        say("sensitivities from the KKT system")
     sens = _sensitivity(study, sol) if sensitivity and sol.success else None
     return Optimization(
         config=study.cfg, relative=study.relative,

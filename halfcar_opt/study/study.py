@@ -13,6 +13,7 @@ limit on its scenario's metrics.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -128,6 +129,9 @@ class Study:
     steps : dict of str to StepReport, optional
         Scenarios whose RK4 step is given (a refinement after the optimum's check), with
         the report to carry on.
+    progress : callable, optional
+        Takes a line per IPOPT iteration of the study's solves (the command line shows
+        it on one updating line).
 
     Raises
     ------
@@ -137,9 +141,10 @@ class Study:
 
     def __init__(self, cfg: Config, threads: int | None = None,
                  baseline: Evaluation | None = None,
-                 steps: dict[str, StepReport] | None = None) -> None:
+                 steps: dict[str, StepReport] | None = None,
+                 progress: Callable[[str], None] | None = None) -> None:
         cfg = validate(cfg)  # a Config made in Python is checked like a loaded file
-        self.cfg, self.threads = cfg, threads
+        self.cfg, self.threads, self.progress = cfg, threads, progress
         #: Load cases: metrics relative to the vehicle's own in each (else SI, one case).
         self.relative = bool(cfg.scenarios)
         #: The model of the vehicle as configured; each scenario uses it with its numbers.
@@ -292,7 +297,7 @@ class Study:
                          for n, b in zip(self.names, blocks, strict=True)]
             self._problem = DesignProblem(blocks, self.cfg.optimize.ipopt, self.threads,
                                           [spec.weight for spec in self.specs], norms,
-                                          self.aggregate)
+                                          self.aggregate, self.progress)
         return self._problem
 
     def initial_guess(self, prob: DesignProblem, design: dict[str, float]) -> np.ndarray:
