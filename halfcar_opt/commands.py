@@ -90,8 +90,16 @@ def run(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
         workers: int | None = None, dask: str | None = None, resume: bool = False) -> int:
     """``halfcar-opt CONFIG``: baseline, optimum, re-simulation, and the sweep if the
     config has a ``pareto:`` section -> ``<output>/<name>/``."""
-    dest = destination(cfg, out, "run")
     status = StatusLine(quiet)
+    try:
+        return _run(cfg, out, quiet, csv_every, workers, dask, resume, status)
+    finally:
+        status.done()  # the terminal's line is cleared, whatever ends the run
+
+
+def _run(cfg: Config, out: Path | None, quiet: bool, csv_every: int, workers: int | None,
+         dask: str | None, resume: bool, status: StatusLine) -> int:
+    dest = destination(cfg, out, "run")
     status.phase("building the scenarios and choosing the step")
     # IPOPT's iterations on a terminal only: the callback costs a little per iteration
     study = Study(cfg, progress=status.iteration if status.live else None)

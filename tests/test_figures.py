@@ -76,11 +76,16 @@ def test_pareto_figures_label_axes_with_names_and_units():
         more, F, names, 0, 1, F[0], 1).axes[0])
     par = result_plots.pareto_parallel(F, names, F[0], 1)
     assert len(par.axes[0].get_xticklabels()) == 3
-    des = result_plots.pareto_designs(np.array([[15e3, 15e3, 500, 900], [2e4, 15e3, 700, 800],
-                                         [3e4, 15e3, 900, 700]]), F, "a_rms", 1,
-                               {k: (15e3, 8e4) if k[0] == "K" else (500, 8e3)
-                                for k in ("Kf", "Kr", "Cf", "Cr")})
-    assert any(t.startswith("bounds 15000") for t in _legend(des.axes[0]))
+    X = np.array([[15e3, 15e3, 500, 900], [2e4, 15e3, 700, 800], [3e4, 15e3, 900, 700]])
+    box = {k: (15e3, 8e4) if k[0] == "K" else (500, 8e3) for k in ("Kf", "Kr", "Cf", "Cr")}
+    des = result_plots.pareto_designs(X, F, "a_rms", 1, box, floors={"Kr": 15e3})
+    # one legend for the four panels: the bound in view (Kf's lower), the springs' floor
+    assert len(des.legends) == 1 and all(ax.get_legend() is None for ax in des.axes)
+    assert {"design bound", "static-deflection limit", "knee"} <= {
+        t.get_text() for t in des.legends[0].get_texts()}
+    # an off-scale bound is not drawn: Cf runs 500-900, its upper bound 8000 is not in view
+    cf = des.axes[2]
+    assert all(max(line.get_ydata()) < 1000 for line in cf.get_lines())
 
 
 def test_dense_lines_are_decimated_without_losing_a_peak():

@@ -88,8 +88,9 @@ def front_lines(prun: ParetoRun) -> list[str]:
 class StatusLine:
     """One updating line on a terminal (stderr): the phase and IPOPT's last iteration.
 
-    On a terminal each update overwrites the line; elsewhere (a log, CI) only the phases
-    are written, one line each, so a log is not flooded with iterations.
+    Each update overwrites the line, and :meth:`done` clears it before anything else is
+    printed (a table, or an error's one line). Off a terminal (a log, CI, a pipe) it
+    shows nothing: a bad input is still one line there, and a log is not flooded.
     """
 
     def __init__(self, quiet: bool) -> None:
@@ -112,12 +113,8 @@ class StatusLine:
     def phase(self, name: str) -> None:
         """A new phase (building, solving, refining, simulating, drawing)."""
         self.name = name
-        if self.quiet:
-            return
-        if self.tty:
+        if self.live:
             self._show("")
-        else:
-            print(f"halfcar-opt: {name}", file=sys.stderr, flush=True)
 
     def iteration(self, text: str) -> None:
         """An IPOPT iteration's line (shown on a terminal only)."""
