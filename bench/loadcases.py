@@ -7,7 +7,7 @@ The study is the Avalon on the hump (``configs/avalon_paper.yaml`` for the rigid
 30 km/h, every other one fully laden (``configs/avalon_loadcases.yaml``'s payload), each
 with the bump stop (``d_max <= 0.10 m``) and the static-deflection limits. Each count is
 timed as ``halfcar-opt`` runs it (the studies with their automatic steps, the joint NLP's
-build, the solve from the default start), in a fresh ``LoadCaseStudy`` per repeat; the
+build, the solve from the default start), in a fresh ``Study`` per repeat; the
 median of the repeats is printed with the time per scenario and per RK4 step per IPOPT
 iteration, which is what "linear in N" means: the KKT matrix stays banded block by block,
 so each iteration costs the sum of the blocks, and only the iteration count may grow.
@@ -24,7 +24,7 @@ from pathlib import Path
 import yaml
 
 from halfcar_opt.config.config import config_from_dict
-from halfcar_opt.study.loadcase import LoadCaseStudy
+from halfcar_opt.study.study import Study
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The whole single-event rigid study as issue 8 measured it cold (s): the target that an
@@ -50,14 +50,14 @@ def study_doc(model: str, n: int) -> dict:
 
 def run_once(model: str, n: int) -> dict:
     t0 = time.perf_counter()
-    lc = LoadCaseStudy(config_from_dict(study_doc(model, n)))
-    base = lc.baseline()
+    lc = Study(config_from_dict(study_doc(model, n)))
+    lc.baseline()
     t1 = time.perf_counter()
     prob = lc.problem()
     t2 = time.perf_counter()
-    sol = lc.optimize(base)
+    sol = lc.optimize()
     t3 = time.perf_counter()
-    steps = sum(st.grid.N for st in lc.studies.values())
+    steps = sum(st.grid.N for st in lc.scenarios.values())
     return {"setup": t1 - t0, "build": t2 - t1, "solve": t3 - t2, "total": t3 - t0,
             "iterations": sol.iterations, "status": sol.status, "steps": steps,
             "variables": prob.n_var, "J": sol.J,

@@ -34,18 +34,21 @@ from pathlib import Path
 import numpy as np
 import yaml
 from affine import AffineRK4
-from reference import Reference
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
-from halfcar_opt import api
-from halfcar_opt import commands as app
 from halfcar_opt.config.config import Config, ConfigError, load_config
 from halfcar_opt.output import plots
 from halfcar_opt.output.bundle import provenance
-from halfcar_opt.study.scenario import Study, design_vector
+from halfcar_opt.output.study_bundle import write_optimization
+from halfcar_opt.study import optimum
+from halfcar_opt.study.scenario import design_vector
+from halfcar_opt.study.study import Study
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "tests"))  # the independent reference lives with the tests
+from reference import Reference  # noqa: E402
+
 CONFIG = {"rigid": REPO / "configs" / "avalon_paper.yaml", "tyre": REPO / "configs" / "avalon.yaml"}
 NAMES = ("Kf", "Kr", "Cf", "Cr")
 
@@ -232,24 +235,25 @@ def ours(cfg: Config):
     grid, NLP build, solve, the optimum's check on half the step and its re-simulation),
     timed whole; then the bundle written, and a re-solve on the built NLP."""
     t0 = time.perf_counter()
-    o = api.optimize(cfg)
+    o, st = optimum.solve(Study(cfg))  # what api.optimize does, keeping the study
     total = time.perf_counter() - t0
-    st, sol = o.baseline.study, o.solution
+    sol = o.solution
     S = st.problem().solver.stats()
     evals = sum(v for k, v in S.items() if k.startswith("t_wall_nlp"))
     t1 = time.perf_counter()
     with tempfile.TemporaryDirectory() as d:
         figures: list = []
-        app.write_optimization(Path(d), o, provenance(cfg), 1, figures)
+        write_optimization(Path(d), o, provenance(cfg), 1, figures)
         plots.render(figures)
     write = time.perf_counter() - t1
     t2 = time.perf_counter()
-    again = st.optimize(o.baseline.evaluation)  # the build reused: what a second solve costs
+    again = st.optimize()  # the build reused: what a second solve costs
     return {"build": sol.build_s, "solve": sol.solve_s, "total": total,
             "evals": evals, "ipopt": sol.solve_s - evals, "write": write,
             "resolve": time.perf_counter() - t2, "it": sol.iterations, "p": sol.design,
-            "J": sol.J, "ok": o.success and again.success, "dt": st.dt, "rows": sol.rows_at,
-            "K": st.problem().K}
+            "J": sol.J, "ok": o.success and again.success,
+            "dt": st.scenarios[cfg.name].dt, "rows": sol.intervals_with_rows,
+            "K": st.problem().blocks[0].K}
 
 
 def score(cfg: Config, ref: Reference, p, f0):
@@ -280,9 +284,9 @@ def whole_process(model: str) -> float:
 
 def cold_ours(model: str) -> float:
     """Build + solve of ours in a fresh process: everything built from nothing."""
-    code = ("import time, halfcar_opt as hc; from halfcar_opt.study.scenario import Study; "
+    code = ("import time, halfcar_opt as hc; from halfcar_opt.study.study import Study; "
             f"cfg = hc.load_config({str(CONFIG[model])!r}); t = time.perf_counter(); "
-            "st = Study(cfg); b = st.evaluate(cfg.vehicle.design); s = st.optimize(b); "
+            "st = Study(cfg); s = st.optimize(); "
             "print(time.perf_counter() - t)")
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
                          text=True)
@@ -346,7 +350,7 @@ def main() -> None:
               f"{'iters':>7s}{'ms/iter':>9s}{'us/iter/step':>14s}")
         for dt in (2e-2, 1e-2, 5e-3, 1e-3):
             st = Study(with_dt(cfg, dt))
-            base = st.evaluate(cfg.vehicle.design)
+            st.baseline()
             t0 = time.perf_counter()
             try:
                 prob = st.problem()
@@ -354,10 +358,11 @@ def main() -> None:
                 print(f"{dt * 1e3:6.1f}  refused: {exc.reason[:60]}")
                 continue
             b = time.perf_counter() - t0
-            s = st.optimize(base)
-            print(f"{dt * 1e3:6.1f}{st.grid.N:8d}{prob.n_var:10d}{b:9.2f}{s.solve_s:9.2f}"
+            s = st.optimize()
+            N = st.scenarios[cfg.name].grid.N
+            print(f"{dt * 1e3:6.1f}{N:8d}{prob.n_var:10d}{b:9.2f}{s.solve_s:9.2f}"
                   f"{s.iterations:7d}{1e3 * s.solve_s / s.iterations:9.1f}"
-                  f"{1e6 * s.solve_s / s.iterations / st.grid.N:14.2f}")
+                  f"{1e6 * s.solve_s / s.iterations / N:14.2f}")
 
 
 if __name__ == "__main__":

@@ -32,7 +32,8 @@ from affine import AffineRK4
 from halfcar_opt.config.config import load_config
 from halfcar_opt.names import DESIGN_NAMES
 from halfcar_opt.study.pareto import hypervolume, non_dominated
-from halfcar_opt.study.scenario import Study, design_vector
+from halfcar_opt.study.scenario import design_vector
+from halfcar_opt.study.study import Study
 
 REPO = Path(__file__).resolve().parents[1]
 OBJ = ("a_rms", "l_rms", "d_max")
@@ -90,7 +91,7 @@ def rescored_hv(st: Study, X: np.ndarray, f0: np.ndarray) -> tuple[float, int]:
     for p in X:
         m = st.metrics(p)
         if all((lo is None or m[k] >= lo * (1 - 1e-9)) and (hi is None or m[k] <= hi * (1 + 1e-9))
-               for k, (lo, hi) in st.limits.items()):
+               for k, (lo, hi) in st.scenario_limits[0].items()):
             F.append([m[k] for k in OBJ])
     F = np.array(F) / f0 if F else np.zeros((0, 3))
     F = F[non_dominated(F)] if len(F) else F
@@ -113,7 +114,7 @@ def main() -> None:
     hv_o, n_o = rescored_hv(st, X_o, f0)
     hv_n, n_n = rescored_hv(st, X_n, f0)
     print(f"=== {cfg.name}: 3-D front {OBJ}, objectives / vehicle's own, reference 1.1; "
-          f"both re-scored on our {st.dt * 1e3:g} ms grid")
+          f"both re-scored on our {st.scenarios[cfg.name].dt * 1e3:g} ms grid")
     print(f"{'method':44s}{'wall s':>8s}{'evals':>9s}{'front':>7s}{'hypervolume':>13s}")
     print(f"{'ours: halfcar-opt pareto (whole process)':44s}{wall_o:8.1f}"
           f"{pj['points']['total']:>9d}{n_o:7d}{hv_o:13.6g}   (sweep alone "

@@ -7,7 +7,7 @@ The problem: the Avalon (4-DOF) at 100 km/h on a class B road, minimise
 ``x = -0.12 m`` and the RMS dynamic tyre load, both exact stationary values over the
 ISO 8608 band) in the default box under the static-deflection limits.
 
-* ours: ``halfcar_opt.study.scenario.Study`` with ``statistics: exact``; the block of stationary
+* ours: ``halfcar_opt.study.study.Study`` with ``statistics: exact``; the block of stationary
   metrics has no shooting, IPOPT works on the design alone with exact derivatives of the
   frequency integral (:mod:`halfcar_opt.numerics.stationary`). Timed as the NLP's build plus the
   solve from the vehicle's design.
@@ -35,7 +35,8 @@ from scipy.optimize import minimize
 from halfcar_opt.config.config import config_from_dict
 from halfcar_opt.model.iso2631 import WK
 from halfcar_opt.numerics.stationary import DELAY_PANELS, PANELS_PER_DECADE, frequency_rule
-from halfcar_opt.study.scenario import Study, design_vector
+from halfcar_opt.study.scenario import design_vector
+from halfcar_opt.study.study import Study
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -98,9 +99,9 @@ def ours(cfg):
     t0 = time.perf_counter()
     st = Study(cfg)
     t1 = time.perf_counter()
-    base = st.evaluate(cfg.vehicle.design)
+    st.baseline()
     t2 = time.perf_counter()
-    sol = st.optimize(base)
+    sol = st.optimize()
     t3 = time.perf_counter()
     return {"design": design_vector(sol.design), "time": t3 - t2, "setup": t1 - t0,
             "iterations": sol.iterations, "status": sol.status,
@@ -138,7 +139,7 @@ def main() -> None:
     args = ap.parse_args()
     cfg = config(args.speed, args.road)
     st = Study(cfg)
-    n = st.stationary.n
+    n = st.scenarios[cfg.name].stationary.n
     L = cfg.vehicle.Lf + cfg.vehicle.Lr
     n2, w2 = frequency_rule(*cfg.road.band, PANELS_PER_DECADE, DELAY_PANELS / L)
     assert np.allclose(n, n2)

@@ -3,6 +3,9 @@
 # below are ASSUMPTIONS, typical of a mid-size sedan (front corner heavier: brakes,
 # knuckle and driveshaft; radial tyre ~200 kN/m at normal pressure).
 model: tyre
+# timeseries.csv: one row per 10 ms, plus the road's kinks and each column's extremes
+# (the peaks), so the shipped bundles stay small; leave it out for every sample
+series_interval: 0.01
 
 vehicle:
   mass: 1570.0        # kg, sprung body

@@ -3,6 +3,9 @@
 # wheel and tyre data are the ASSUMPTIONS of configs/avalon.yaml (the paper gives none).
 name: avalon_loadcases
 model: tyre
+# timeseries.csv: one row per 10 ms, plus the road's kinks and each column's extremes
+# (the peaks), so the shipped bundles stay small; leave it out for every sample
+series_interval: 0.01
 
 vehicle:                  # curb vehicle (sprung body without occupants)
   mass: 1570.0            # kg

@@ -1,6 +1,9 @@
 # Toyota Avalon XLE 2015 crossing a road hump: exactly the seed paper's case, on the
 # paper's own 2-DOF model (massless wheels), with docs/model.md's sign corrections.
 model: rigid
+# timeseries.csv: one row per 10 ms, plus the road's kinks and each column's extremes
+# (the peaks), so the shipped bundles stay small; leave it out for every sample
+series_interval: 0.01
 
 vehicle:
   mass: 1570.0        # kg, sprung body

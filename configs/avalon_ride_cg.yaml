@@ -4,6 +4,9 @@
 # standards change (README). The seats stay, so the report has the ISO 2631-1 metrics.
 name: avalon_ride_cg
 model: tyre
+# timeseries.csv: one row per 10 ms, plus the road's kinks and each column's extremes
+# (the peaks), so the shipped bundles stay small; leave it out for every sample
+series_interval: 0.01
 
 vehicle:                  # curb vehicle (sprung body without occupants)
   mass: 1570.0            # kg

@@ -3,6 +3,9 @@
 # The example gives no speed; 10 m/s (36 km/h) is our choice, which puts the rear
 # wheel on the step 0.21 s after the front.
 model: rigid
+# timeseries.csv: one row per 10 ms, plus the road's kinks and each column's extremes
+# (the peaks), so the shipped bundles stay small; leave it out for every sample
+series_interval: 0.01
 
 vehicle:
   mass: 1200.0        # kg

@@ -11,7 +11,9 @@ from conftest import one
 from scipy.signal import welch
 
 from halfcar_opt.config.config import ISO8608_CLASSES, ConfigError, config_from_dict
+from halfcar_opt.model.metrics import modal_analysis
 from halfcar_opt.model.road import iso8608_psd, make_profile, road_input
+from halfcar_opt.study.scenario import design_vector
 from halfcar_opt.study.study import Study
 from tests.test_loadcases import BASE
 
@@ -61,7 +63,7 @@ def test_realised_psd_is_iso8608s_by_welch(seed):
 
 
 def test_road_fades_in_from_flat_with_its_slope_and_rear_follows_a_wheelbase_later():
-    cfg = cfg_with()
+    cfg = cfg_with(road={"fade": 10.0})
     prof = make_profile(cfg.road)
     eps = 1e-9
     h, dh = prof(np.array([-1.0, 0.0, eps, cfg.road.fade - eps, cfg.road.fade]))
@@ -96,3 +98,14 @@ def test_bad_random_road_keys_name_their_path(road, path):
     with pytest.raises(ConfigError) as err:
         cfg_with({k: v for k, v in road.items()})
     assert err.value.path == path
+
+
+def test_the_default_fade_is_two_periods_of_the_slowest_body_mode():
+    # the README's road: with the old fixed 10 m the tool warned against its own default
+    st = Study(cfg_with(road={"iso_class": "B", "speed": 22.2, "seed": 0}))
+    sc = one(st)
+    f = min(m["f_Hz"] for m in modal_analysis(sc.model, design_vector(
+        st.cfg.vehicle.design)).values() if m["f_Hz"] > 0)
+    assert sc.cfg.road.fade == pytest.approx(2 * 22.2 / f, rel=1e-12)
+    assert st.cfg.road.fade is None  # the user's config keeps its null
+    assert not [w for w in st.warnings if w.startswith("road.fade")]

@@ -229,7 +229,7 @@ def test_time_domain_optimiser_finds_the_optimal_damper_within_its_statistical_e
     ratios = []
     for seed in (0, 1, 2):
         cfg = _decoupled(optimize=d)
-        # the default 10 m fade-in: a 1 m one is a ramp onto the road's long waves whose
+        # a 10 m fade-in (2 body periods at 5 m/s); a 1 m one is a ramp onto the long waves whose
         # transient biases the record's RMS by +3-6 % (measured), towards more damping
         road = dataclasses.replace(cfg.road, statistics="time", seed=seed, components=5000,
                                    fade=10.0)

@@ -20,7 +20,7 @@ ROAD_KINDS = ("circular_hump", "cosine_hump", "step", "table", "iso8608")
 ISO8608_CLASSES: dict[str, float] = {c: 16e-6 * 4.0**i for i, c in enumerate("ABCDEFGH")}
 #: Keys of a random road and their defaults.
 ISO8608_DEFAULTS: dict[str, Any] = {"waviness": 2.0, "band": (0.011, 2.83), "seed": 0,
-                                    "components": 1000, "fade": 10.0, "statistics": "exact"}
+                                    "components": 1000, "statistics": "exact"}
 STATISTICS = ("exact", "time")
 PARETO_METHODS = ("epsilon", "weighted_sum")
 AGGREGATES = ("weighted_sum", "worst_case")
@@ -76,7 +76,9 @@ class RoadConfig:
     components: int | None = _f(None, doc="sinusoids of the realisation, evenly spaced "
                                 "over the band (iso8608; 1000)", check=">0")
     fade: float | None = _f(None, unit="m", doc="fade-in length from a flat start, so the "
-                            "car starts at rest (iso8608; 10)", check=">0")
+                            "car starts at rest (iso8608; default: two periods of the "
+                            "slowest body mode of the vehicle's design at the speed, which "
+                            "its transient needs to die out)", check=">0")
     statistics: str | None = _f(None, doc="iso8608: how the RMS metrics are computed: "
                                 "exact (default; the stationary values from the frequency "
                                 "response over the band, no sampling noise) or time (the "

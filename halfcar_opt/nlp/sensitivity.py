@@ -37,6 +37,7 @@ from halfcar_opt.config.config import Config, scenario_configs
 from halfcar_opt.model.road import road_input
 from halfcar_opt.names import DESIGN_NAMES, DESIGN_UNITS, metric_info
 from halfcar_opt.nlp.problem import DesignProblem, Solution
+from halfcar_opt.numerics.checks import with_fade
 from halfcar_opt.numerics.integrate import moved_grid
 
 #: A limit row is taken as active where its multiplier exceeds this (the NLP is scaled to
@@ -158,6 +159,7 @@ def _block_data(prob: DesignProblem, cfgs: list[Config], base: list[Config]) -> 
     out = []
     for b, c, c0 in zip(prob.blocks, cfgs, base, strict=True):
         T = c0.scenario.T
+        c, c0 = with_fade(c, b.model), with_fade(c0, b.model)  # as the scenario resolved it
         g = moved_grid(b.grid, road_input(c), road_input(c0).kinks(T), T)
         U, H = b.chunks(g)
         out.append((U, H, b.numbers(c.vehicle, c.road.speed)))

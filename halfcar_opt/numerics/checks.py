@@ -12,15 +12,17 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Iterable
+from dataclasses import replace
 
 import numpy as np
 
-from halfcar_opt.config.config import RoadConfig
+from halfcar_opt.config.config import Config, RoadConfig
 from halfcar_opt.config.roads import MAX_STEPS
 from halfcar_opt.config.schema import ConfigError
 from halfcar_opt.model.metrics import modal_analysis
 from halfcar_opt.model.road import RoadInput
 from halfcar_opt.model.vehicle import HalfCarModel
+from halfcar_opt.names import DESIGN_NAMES
 
 #: RK4's amplification factor over one step, ``R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24``.
 _RK4 = np.polynomial.Polynomial([1.0, 1.0, 1 / 2, 1 / 6, 1 / 24])
@@ -165,19 +167,37 @@ def check_horizon(model: HalfCarModel, road: RoadInput, T: float, p: np.ndarray)
 FADE_PERIODS = 2.0
 
 
+def recommended_fade(model: HalfCarModel, road: RoadConfig, p: np.ndarray) -> float:
+    """The fade-in (m) over which the body can follow a random road onto its long waves:
+    :data:`FADE_PERIODS` periods of the slowest damped mode of design ``p`` at the
+    road's speed."""
+    f = min(m["f_Hz"] for m in modal_analysis(model, p).values() if m["f_Hz"] > 0)
+    return FADE_PERIODS * road.speed / f
+
+
+def with_fade(cfg: Config, model: HalfCarModel) -> Config:
+    """``cfg`` with its random road's fade resolved: the config's, or by default the
+    :func:`recommended_fade` of the vehicle's own design."""
+    if cfg.road.kind != "iso8608" or cfg.road.fade is not None:
+        return cfg
+    fade = recommended_fade(model, cfg.road, np.array([cfg.vehicle.design[k]
+                                                       for k in DESIGN_NAMES]))
+    return replace(cfg, road=replace(cfg.road, fade=float(fade)))
+
+
 def check_fade(model: HalfCarModel, road: RoadConfig, p: np.ndarray) -> list[str]:
     """Warn when a random road fades in faster than the body can follow: the fade is then
     a ramp onto the road's long waves, and its transient biases the run's values (on the
     quarter-car test a 1 m fade at 5 m/s put the RMS 3-6 % high)."""
     if road.kind != "iso8608":
         return []
-    f = min(m["f_Hz"] for m in modal_analysis(model, p).values() if m["f_Hz"] > 0)
-    need = FADE_PERIODS * road.speed / f
+    need = recommended_fade(model, road, p)
     if road.fade < need:
+        f = road.speed * FADE_PERIODS / need
         return [f"road.fade: {road.fade:g} m fades in within {road.fade / road.speed:.2g} s, "
                 f"under {FADE_PERIODS:g} periods of the {f:.2g} Hz body mode: its transient "
                 f"biases the run's values (the exact statistics are not affected); use fade "
-                f">= {need:.3g} m"]
+                f">= {need:.3g} m (the default)"]
     return []
 
 

@@ -36,7 +36,7 @@ LIFTOFF = {"color": "C4", "ls": "-.", "lw": 1.0}
 
 def save(fig: Figure, path: Path) -> Path:
     """Save a figure as PNG (120 dpi); the figure is garbage once unreferenced."""
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, pil_kwargs={"optimize": True})  # ~5 % smaller files
     return path
 
 

@@ -13,6 +13,16 @@ from halfcar_opt.names import DESIGN_NAMES, DESIGN_UNITS, metric_info
 from halfcar_opt.output.plots import LIMIT, STATIC, STYLE, _limit_lines, metric_axis
 
 
+def _one_legend(fig: Figure, axes: Sequence) -> None:
+    """One legend below the panels for every entry of any of them (each once)."""
+    handles = {}
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(lab, h)
+    fig.legend(list(handles.values()), list(handles), loc="outside lower center",
+               ncol=len(handles), fontsize=8)
+
+
 def _labels(names: Sequence[str], labels: Sequence[str] | None) -> list[str]:
     return list(labels) if labels is not None else [metric_axis(n) for n in names]
 
@@ -117,12 +127,7 @@ def pareto_designs(X: np.ndarray, F: np.ndarray, name: str, knee: int,
         ax.ticklabel_format(axis="y", useOffset=False, style="plain")
     for ax in axes[-1]:
         ax.set_xlabel(label or metric_axis(name))
-    handles = {}
-    for ax in axes.ravel():  # one legend for the four panels
-        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
-            handles.setdefault(lab, h)
-    fig.legend(list(handles.values()), list(handles), loc="outside lower center",
-               ncol=len(handles), fontsize=8)
+    _one_legend(fig, axes.ravel())  # one legend for the four panels
     fig.suptitle("Design along the front (per corner)" + (f"\n{title}" if title else ""),
                  fontsize=10)
     return fig
@@ -160,12 +165,7 @@ def scenario_bars(values: dict[str, dict[str, dict[str, float]]], names: Sequenc
         ax.set_title(metric_info(n).description, fontsize=8, loc="left")
         ax.grid(alpha=0.3, axis="y")
     axes[-1].set_xticks(x, scen, rotation=15, fontsize=8)
-    handles = {}
-    for ax in axes:
-        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
-            handles.setdefault(lab, h)
-    fig.legend(list(handles.values()), list(handles), loc="outside lower center",
-               ncol=len(handles), fontsize=8)
+    _one_legend(fig, axes)
     fig.suptitle("Metrics per load case, baseline vs optimum" + (f"\n{title}" if title else ""),
                  fontsize=10)
     return fig

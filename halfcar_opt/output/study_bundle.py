@@ -90,7 +90,7 @@ def _scenario_entry(base: Simulation, opt: Simulation, key: str, J: tuple[float,
     r = i["road"]
     return {"payload": i["payload"], "weight": i["weight"], "vehicle": i["vehicle"],
             "road": {"kind": r.kind, "speed": r.speed, "height": r.height,
-                     "class": r.iso_class},
+                     "class": r.iso_class, "fade": r.fade},
             "moment": {"M0": i["moment"].M0, "t_on": i["moment"].t_on}, "T": i["T"],
             "limits": i["limits"],
             "baseline": {"metrics": base.metrics, "static": base.static, "J": J[0]},

@@ -31,6 +31,7 @@ from halfcar_opt.numerics.checks import (
     check_run_size,
     check_step,
     largest_stable_step,
+    with_fade,
 )
 from halfcar_opt.numerics.integrate import Grid, Simulator, Trajectory
 from halfcar_opt.numerics.stationary import Stationary
@@ -126,6 +127,7 @@ class Scenario:
         self.cfg, self.name, self.used_metrics = cfg, name, tuple(metrics)
         self.model: HalfCarModel = model or build_model(cfg.vehicle, cfg.model,
                                                          comfort_seats(cfg))
+        cfg = self.cfg = with_fade(cfg, self.model)  # a random road's default fade-in
         self.road: RoadInput = road_input(cfg)
         #: The exact stationary statistics of a random road (``statistics: exact``): the
         #: RMS metrics come from them, the peaks and the VDV from the run.
@@ -269,7 +271,10 @@ class Scenario:
         return cols
 
     def event_window(self) -> tuple[float, float] | None:
-        """Time window (s) around the road event, for zoomed figures (``None``: no event)."""
+        """Time window (s) around the road event, for zoomed figures (``None``: no event,
+        as on a random road, which is all event)."""
+        if self.cfg.road.kind == "iso8608":
+            return None
         k = self.road.kinks(self.cfg.scenario.T)
         k = k[k != self.cfg.moment.t_on] if self.cfg.moment.M0 else k
         if not len(k):
