@@ -84,9 +84,10 @@ def test_pareto_config_errors():
 
 
 # ----------------------------------------------------------------------------- Avalon sweeps
-def sweep_config(objectives, method="epsilon", points=6, name="sweep"):
+def sweep_config(objectives, method="epsilon", points=6, name="sweep", dt=0.02):
     d = config_dict("avalon_paper")
-    d["scenario"]["dt"] = 0.005  # the NLP and simulator share the grid at any step
+    # the NLP and simulator share the grid at any step; 20 ms is what dt: auto chooses
+    d["scenario"]["dt"] = dt
     d["name"] = name
     d["pareto"] = {"objectives": list(objectives), "method": method, "points": points}
     return config_from_dict(d)
@@ -201,8 +202,9 @@ def read_csv(path):
         return list(csv.DictReader(fh))
 
 
-def test_killed_sweep_resumes_to_the_same_pareto_csv(eps2, tmp_path):
-    cfg, _ = eps2
+def test_killed_sweep_resumes_to_the_same_pareto_csv(tmp_path):
+    # on a 5 ms step a point takes long enough for the kill to land in mid-sweep
+    cfg = sweep_config(("a_rms", "d_max"), dt=0.005)
     path = tmp_path / "sweep.yaml"
     path.write_text(yaml.safe_dump(config_to_dict(cfg)))
     cmd = [sys.executable, "-m", "halfcar_opt.cli", "pareto", str(path), "--workers", "1",

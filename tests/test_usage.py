@@ -34,23 +34,18 @@ from halfcar_opt.config.config import ParetoConfig
 """
 
 
-@pytest.mark.parametrize("guarded", [False, True])
-def test_a_script_that_starts_sweep_workers(tmp_path, guarded):
-    # the README's API block saved as a script: unguarded, its workers re-import it, run
-    # its studies again and cannot start their own; that must stop at once, saying why
-    guard = 'if __name__ == "__main__":' if guarded else "if True:"
+def test_an_unguarded_script_that_starts_sweep_workers_stops_at_once(tmp_path):
+    # the README's API block saved as a script without its guard: the workers re-import
+    # it, run its studies again and cannot start their own; that must stop at once,
+    # saying why (the guarded block itself runs in test_the_readme_api_block_runs_...)
     path = tmp_path / "script.py"
-    path.write_text(SCRIPT.format(guard=guard, config=str(CONFIGS / "avalon_paper.yaml")))
+    path.write_text(SCRIPT.format(guard="if True:", config=str(CONFIGS / "avalon_paper.yaml")))
     r = subprocess.run([sys.executable, str(path)], capture_output=True, text=True,
                        cwd=tmp_path, timeout=300)
-    if guarded:
-        assert r.returncode == 0, r.stderr
-        assert r.stdout.count("a_rms") == 1 and "hypervolume" in r.stdout
-    else:
-        assert r.returncode == 1
-        assert "SweepError" in r.stderr and '__name__ == "__main__"' in r.stderr
-        assert r.stdout.count("a_rms") == 1  # the workers stopped before any study
-        assert "BrokenProcessPool" not in r.stderr
+    assert r.returncode == 1
+    assert "SweepError" in r.stderr and '__name__ == "__main__"' in r.stderr
+    assert r.stdout.count("a_rms") == 1  # the workers stopped before any study
+    assert "BrokenProcessPool" not in r.stderr
 
 
 @pytest.mark.parametrize("Kf", [1e7, 1e9])
