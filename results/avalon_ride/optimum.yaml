@@ -1,4 +1,4 @@
-# avalon_ride: optimum over 3 load cases, halfcar-opt 0.1.0.
+# avalon_ride: optimum over 3 load cases, halfcar-opt 0.2.0.
 # Per-corner springs (N/m) and dampers (N s/m); merge into a config's vehicle:.
 vehicle:
   Kf: 30715.859382500203

@@ -1,4 +1,4 @@
-# sldemo: optimum, halfcar-opt 0.1.0.
+# sldemo: optimum, halfcar-opt 0.2.0.
 # Per-corner springs (N/m) and dampers (N s/m); merge into a config's vehicle:.
 vehicle:
   Kf: 22422.857146427115
