@@ -221,13 +221,16 @@ class Study:
             self._base = self.evaluate(self.cfg.vehicle.design)
         return self._base
 
-    def aggregate_of(self, per: dict[str, dict[str, float]]) -> dict[str, float]:
+    def aggregate_of(self, per: dict[str, dict[str, float]],
+                     base: dict[str, dict[str, float]] | None = None) -> dict[str, float]:
         """The aggregate of each metric of the scenarios' metrics ``per``: with load cases
         :func:`~halfcar_opt.model.metrics.aggregate` of the metrics that can be objectives
-        (not sags or floors); with one plain scenario, all of its metrics."""
+        (not sags or floors), normalised by ``base`` (default: the baseline's); with one
+        plain scenario, all of its metrics."""
         if not self.relative:
             return dict(per[self.names[0]])
-        base = {n: e.metrics for n, e in self.baseline().scenarios.items()}
+        if base is None:
+            base = {n: e.metrics for n, e in self.baseline().scenarios.items()}
         names = [k for k in per[self.names[0]] if metric_info(k).objective]
         return aggregate([per[n] for n in self.names], [base[n] for n in self.names],
                          self.scenario_weights, self.aggregate, names)
@@ -238,8 +241,8 @@ class Study:
         p = design_dict(design_vector(design))
         per = {n: r.metrics for n, r in runs.items()}
         if self._base is None and p == design_dict(design_vector(self.cfg.vehicle.design)):
-            self._base = Evaluation(p, {}, runs)  # the vehicle's design normalises itself
-            self._base = Evaluation(p, self.aggregate_of(per), runs)
+            # the vehicle's design normalises itself: it is the baseline
+            self._base = Evaluation(p, self.aggregate_of(per, base=per), runs)
             return self._base
         return Evaluation(design=p, metrics=self.aggregate_of(per), scenarios=runs)
 
