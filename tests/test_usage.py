@@ -5,7 +5,7 @@ command line's small refusals."""
 
 import copy
 import json
-import resource
+import os
 import subprocess
 import sys
 import textwrap
@@ -60,10 +60,15 @@ def test_a_design_the_step_cannot_take_is_refused(Kf):
 
 
 def _peak_rss_mb_of(cmd):
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    after = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    return r, max(before, after) / 1024
+    """Run ``cmd``; its exit code, stderr and its own peak memory (MB), from ``wait4``
+    (the rusage of that child alone, not of every child this process has had)."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    _, status, usage = os.wait4(proc.pid, 0)  # its stderr is one line: no pipe stall
+    err = proc.stderr.read()
+    proc.stderr.close()
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    return subprocess.CompletedProcess(cmd, proc.returncode, "", err), usage.ru_maxrss / 1024
 
 
 @pytest.mark.parametrize(("key", "path"), [("components", "road.components"),
