@@ -35,9 +35,10 @@ class MetricInfo:
         SI unit of the value.
     description : str
         One line for tables and the README.
-    kind : {"rms", "dose", "peak", "floor", "design", "ratio"}
+    kind : {"rms", "dose", "time", "peak", "floor", "design", "ratio"}
         ``rms``: ``sqrt(1/T integral c dt)`` of the single term ``c`` (an RK4 quadrature);
         ``dose``: ``(integral c dt)^(1/4)`` (the vibration dose value, ``c = a_w^4``);
+        ``time``: ``integral c dt`` of an indicator ``c`` (the airborne time);
         ``peak``: ``max |s|`` over every sample of every term ``s``; ``floor``: ``min s``
         over them; ``design``: a function of the design alone (no simulation);
         ``ratio``: the quotient of the two metrics ``of`` (reported, not optimised).
@@ -106,6 +107,9 @@ METRICS: dict[str, MetricInfo] = {
     "min_tyre_load": MetricInfo("N", "smallest total tyre load of an axle (< 0: lift-off)",
                                 "floor", _load, objective=False,
                                 label="smallest axle tyre load"),
+    "t_air": MetricInfo("s", "airborne time, summed over both axles (time with no tyre "
+                        "load at the front plus at the rear; unilateral tyre)", "time",
+                        lambda y, W: [y["air_f"] + y["air_r"]], label="airborne time"),
     "static_defl_f": MetricInfo("m", "static front spring deflection W_f / (2 Kf)", "design",
                                 label="static deflection front"),
     "static_defl_r": MetricInfo("m", "static rear spring deflection W_r / (2 Kr)", "design",

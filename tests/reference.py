@@ -5,6 +5,12 @@ the inputs are not smooth.
 It shares no code with the CasADi model, road or integrator (only the validated config),
 so the tests and benchmarks use it as the accurate judge of our RK4 results. Needs
 scipy (the ``test`` extra). Supports the circular and cosine humps and the step roads.
+
+The car's non-linear parts (unilateral tyre, asymmetric dampers with a knee, bump stops)
+are integrated by *modes*: each part's law is fixed on a segment (the smooth branch,
+continued past its switch), scipy's event location stops the segment where a switching
+function crosses zero in the direction that leaves the mode, and the next segment
+starts there in the other mode. The footprint uses the profiles' closed-form integrals.
 """
 
 from __future__ import annotations
@@ -19,6 +25,8 @@ from scipy.signal import tf2ss
 from halfcar_opt.config.config import Config, config_to_dict
 
 G = 9.81
+#: Offset of the event functions (in the switching function's unit: N, m/s, m).
+EPS = 1e-12
 
 
 def hump(s, piece, Lh, H):
@@ -44,6 +52,26 @@ def ramp_step(s, piece, Hs, ramp):
     if piece == 1:
         return Hs * s / ramp, Hs / ramp + 0.0 * s
     return Hs + 0.0 * s, 0.0 * s
+
+
+def hump_integral(s, Lh, H):
+    """``int_0^s h`` of the circular hump (closed form of the circle's area)."""
+    R = (Lh**2 / 4 + H**2) / (2 * H)
+    x = np.clip(s, 0.0, Lh) - Lh / 2
+
+    def F(x):
+        return 0.5 * (x * np.sqrt(R**2 - x**2) + R**2 * np.arcsin(x / R)) - (R - H) * x
+    return F(x) - F(-Lh / 2)
+
+
+def cosine_integral(s, Lh, H):
+    x, w = np.clip(s, 0.0, Lh), 2 * np.pi / Lh
+    return H / 2 * (x - np.sin(w * x) / w)
+
+
+def step_integral(s, Hs, ramp):
+    x = np.clip(s, 0.0, ramp)
+    return Hs * x**2 / (2 * ramp) + Hs * np.maximum(s - ramp, 0.0)
 
 
 def iso_weighting(f1, f2, f3, f4, Q4, f5=None, Q5=None, f6=None, Q6=None):
@@ -92,15 +120,31 @@ class Reference:
         if r["kind"] == "circular_hump":
             self.breaks = [0.0, r["length"]]
             self.prof = lambda s, k: hump(s, k, r["length"], r["height"])
+            self.integral = lambda s: hump_integral(s, r["length"], r["height"])
         elif r["kind"] == "cosine_hump":
             self.breaks = [0.0, r["length"]]
             self.prof = lambda s, k: cosine(s, k, r["length"], r["height"])
+            self.integral = lambda s: cosine_integral(s, r["length"], r["height"])
         elif r["kind"] == "step":
             ramp = r["ramp"]
             self.breaks = [0.0, ramp]
             self.prof = lambda s, k: ramp_step(s, k, r["height"], ramp)
+            self.integral = lambda s: step_integral(s, r["height"], ramp)
         else:
             raise NotImplementedError(r["kind"])
+        # the parts (docs/model.md): per axle, absent ones neutral
+        self.a = (v.get("contact_length") or 0.0) / 2
+        self.unilateral = self.kind == "tyre" and v.get("contact") != "linear"
+        dm = cfg.get("dampers") or {}
+        bs = cfg.get("bump_stops") or {}
+        self.rho, self.knee, self.blow, self.stop = [], [], [], []
+        for axle in ("front", "rear"):
+            d = dm.get(axle) or {}
+            self.rho.append(d.get("rebound_ratio", 1.0))
+            self.knee.append(d.get("knee"))
+            self.blow.append(d.get("blowoff") or 1.0)
+            b = bs.get(axle)
+            self.stop.append(None if b is None else (b["gap"], b["k1"], b.get("k3", 0.0)))
         self.M0, self.tM = m["M0"], m["t_on"]
         self.seats = [(st["name"], st["x"]) for st in cfg.get("seats") or ()]
         self.wk, self.we = iso_weighting(**WK_CONSTANTS), iso_weighting(**WE_CONSTANTS)
@@ -116,8 +160,10 @@ class Reference:
             self.Tsf, self.Tsr = self.Wf, self.Wr
 
     def kinks(self):
-        t = [self.t0 + b / self.speed for b in self.breaks]
-        t += [self.t0 + (b + self.L) / self.speed for b in self.breaks]
+        bb = ([b + e for b in self.breaks for e in (-self.a, self.a)] if self.a
+              else self.breaks)
+        t = [self.t0 + b / self.speed for b in bb]
+        t += [self.t0 + (b + self.L) / self.speed for b in bb]
         if self.M0:
             t.append(self.tM)
         return sorted(x for x in set(t) if 0 < x < self.T)
@@ -127,15 +173,37 @@ class Reference:
         for shift in (0.0, self.L):
             s = self.speed * (t - self.t0) - shift
             sref = self.speed * (tref - self.t0) - shift
-            piece = int(np.searchsorted(self.breaks, sref, side="right"))
-            h, dh = self.prof(s, piece)
+            if self.a:  # the footprint's mean: closed-form integral, ends on their pieces
+                a = self.a
+                hi = self.prof(s + a, int(np.searchsorted(self.breaks, sref + a, side="right")))
+                lo = self.prof(s - a, int(np.searchsorted(self.breaks, sref - a, side="right")))
+                h = (self.integral(s + a) - self.integral(s - a)) / (2 * a)
+                dh = (hi[0] - lo[0]) / (2 * a)
+            else:
+                piece = int(np.searchsorted(self.breaks, sref, side="right"))
+                h, dh = self.prof(s, piece)
             out += [h, self.speed * dh]
         M = self.M0 if tref >= self.tM else 0.0
         return out, M
 
-    def forces(self, X, t, tref, p):
+    def damper(self, j, C, vel, mode):
+        """Axle ``j``'s damper force in ``mode`` (compression?, above the knee?, below
+        minus the knee?), its law continued past the switches."""
+        comp, above, below = mode
+        rho, knee, b = self.rho[j], self.knee[j], self.blow[j]
+        c = 4 * C / (1 + rho) if comp else 4 * C * rho / (1 + rho)
+        if knee is not None and above:
+            g = knee + b * (vel - knee)
+        elif knee is not None and below:
+            g = -knee + b * (vel + knee)
+        else:
+            g = vel
+        return c * g
+
+    def forces(self, X, t, tref, p, modes=None):
         v = self.v
         Kf, Kr, Cf, Cr = p
+        modes = modes or self.modes0
         (hf, hdf, hr, hdr), M = self.road(t, tref)
         z, zd, th, thd = X[0], X[1], X[2], X[3]
         zbf, zbr = z - v["Lf"] * th, z + v["Lr"] * th
@@ -144,8 +212,14 @@ class Reference:
             wf, wdf, wr, wdr = hf, hdf, hr, hdr
         else:
             wf, wdf, wr, wdr = X[4], X[5], X[6], X[7]
-        Ff = 2 * Kf * (wf - zbf) + 2 * Cf * (wdf - zdbf)
-        Fr = 2 * Kr * (wr - zbr) + 2 * Cr * (wdr - zdbr)
+        df, dr = wf - zbf, wr - zbr
+        Ff = 2 * Kf * df + self.damper(0, Cf, wdf - zdbf, modes["damper"][0])
+        Fr = 2 * Kr * dr + self.damper(1, Cr, wdr - zdbr, modes["damper"][1])
+        for j, d in enumerate((df, dr)):
+            if self.stop[j] is not None and modes["stop"][j]:
+                gap, k1, k3 = self.stop[j]
+                force = 2 * (k1 * (d - gap) + k3 * (d - gap) ** 3)
+                Ff, Fr = (Ff + force, Fr) if j == 0 else (Ff, Fr + force)
         zdd = (Ff + Fr) / v["mass"]
         thdd = (-v["Lf"] * Ff + v["Lr"] * Fr + M) / v["Iyy"]
         if self.kind == "rigid":
@@ -154,8 +228,15 @@ class Reference:
             ct = v["ct"]
             Tf = 2 * v["kt"] * (hf - wf) + 2 * ct * (hdf - wdf)
             Tr = 2 * v["kt"] * (hr - wr) + 2 * ct * (hdr - wdr)
-        return dict(zdd=zdd, thdd=thdd, Ff=Ff, Fr=Fr, Tf=Tf, Tr=Tr, df=wf - zbf, dr=wr - zbr,
-                    wdf=wdf, wdr=wdr)
+            if self.unilateral:  # no contact: no load (T = N - W_t = -W_t)
+                Tf = Tf if modes["contact"][0] else -self.Tsf + 0 * Tf
+                Tr = Tr if modes["contact"][1] else -self.Tsr + 0 * Tr
+        return dict(zdd=zdd, thdd=thdd, Ff=Ff, Fr=Fr, Tf=Tf, Tr=Tr, df=df, dr=dr,
+                    wdf=wdf, wdr=wdr, vf=wdf - zdbf, vr=wdr - zdbr,
+                    argf=None if self.kind == "rigid" else self.Tsf + 2 * v["kt"] * (hf - wf)
+                    + 2 * v.get("ct", 0.0) * (hdf - wdf),
+                    argr=None if self.kind == "rigid" else self.Tsr + 2 * v["kt"] * (hr - wr)
+                    + 2 * v.get("ct", 0.0) * (hdr - wdr))
 
     @property
     def nx(self) -> int:
@@ -179,8 +260,68 @@ class Reference:
         dots.append(A @ w + np.multiply.outer(B, f["thdd"]))
         return out, C @ w + D * f["thdd"], dots
 
-    def rhs(self, t, X, tref, p):
-        f = self.forces(X, t, tref, p)
+    def switches(self):
+        """The active switching functions ``(name, axle, f -> sigma)``: each changes sign
+        where a part switches (the names are the package's)."""
+        out = []
+        for j, a in enumerate("fr"):
+            if self.unilateral:
+                out.append(("tyre", j, lambda f, a=a: f[f"arg{a}"]))
+            if self.rho[j] != 1.0:
+                out.append(("v", j, lambda f, a=a: f[f"v{a}"]))
+            if self.knee[j] is not None and self.blow[j] != 1.0:
+                k = self.knee[j]
+                out.append(("knee+", j, lambda f, a=a, k=k: f[f"v{a}"] - k))
+                out.append(("knee-", j, lambda f, a=a, k=k: -f[f"v{a}"] - k))
+            if self.stop[j] is not None:
+                g = self.stop[j][0]
+                out.append(("stop", j, lambda f, a=a, g=g: f[f"d{a}"] - g))
+        return out
+
+    def modes_at(self, t, X, tref, p, modes):
+        """Each part's mode at ``(t, X)``: the sign of its switching function, or where
+        that is 0 the sign it takes just after (a look-ahead along the motion)."""
+        f0 = self.forces(X, t, tref, p, modes)
+        X1 = X + 1e-7 * self.rhs(t, X, tref, p, modes)[:len(X)]
+        f1 = self.forces(X1, t + 1e-7, tref, p, modes)
+        m = {k: [list(x) if isinstance(x, tuple | list) else x for x in v]
+             for k, v in modes.items()}
+        for name, j, sig in self.switches():
+            s0, s1 = sig(f0), sig(f1)
+            on = (s0 > 0) if abs(s0) > 10 * abs(s1 - s0) else (s1 > 0)
+            self._set(m, name, j, bool(on))
+        return self._freeze(m)
+
+    @staticmethod
+    def _set(m, name, j, on):
+        if name == "tyre":
+            m["contact"][j] = on
+        elif name == "stop":
+            m["stop"][j] = on
+        else:
+            m["damper"][j][{"v": 0, "knee+": 1, "knee-": 2}[name]] = on
+
+    @staticmethod
+    def _get(m, name, j):
+        if name == "tyre":
+            return m["contact"][j]
+        if name == "stop":
+            return m["stop"][j]
+        return m["damper"][j][{"v": 0, "knee+": 1, "knee-": 2}[name]]
+
+    @staticmethod
+    def _freeze(m):
+        return {"contact": tuple(m["contact"]), "stop": tuple(m["stop"]),
+                "damper": tuple(tuple(x) for x in m["damper"])}
+
+    @property
+    def modes0(self):
+        """The modes at rest: tyres on the road, stops free, dampers low-speed."""
+        return {"contact": (True, True), "stop": (False, False),
+                "damper": ((True, False, False), (True, False, False))}
+
+    def rhs(self, t, X, tref, p, modes=None):
+        f = self.forces(X, t, tref, p, modes)
         d = [X[1], f["zdd"], X[3], f["thdd"]]
         if self.kind == "tyre":
             d += [X[5], (f["Tf"] - f["Ff"]) / (2 * self.v["muf"]),
@@ -225,25 +366,62 @@ class Reference:
         edges = [0.0, *self.kinks(), self.T]
         d_max, peak_zdd, peak_thdd, min_load = 0.0, 0.0, 0.0, np.inf
         peak_a, peak_aw = np.zeros(ns), np.zeros(ns)
+        modes, t_air = self.modes0, 0.0
+        self.switch_times: dict[str, list[float]] = {}
         for a, b in itertools.pairwise(edges):
-            tref = (a + b) / 2
-            sol = solve_ivp(self.rhs, (a, b), X, method="DOP853", rtol=1e-11, atol=1e-13,
-                            dense_output=True, args=(tref, p))
-            ts = np.linspace(a, b, max(3, int((b - a) * samples_per_s)))
-            f = self.forces(sol.sol(ts), ts, tref, p)
-            d_max = max(d_max, np.abs(f["df"]).max(), np.abs(f["dr"]).max())
-            peak_zdd = max(peak_zdd, np.abs(f["zdd"]).max())
-            peak_thdd = max(peak_thdd, np.abs(f["thdd"]).max())
-            min_load = min(min_load, (self.Tsf + f["Tf"]).min(), (self.Tsr + f["Tr"]).min())
-            if ns:
-                seats, _, _ = self.comfort(sol.sol(ts), f)
-                peak_a = np.maximum(peak_a, [np.abs(a).max() for a, _ in seats])
-                peak_aw = np.maximum(peak_aw, [np.abs(aw).max() for _, aw in seats])
-            X = sol.y[:, -1]
+            tref, t = (a + b) / 2, a
+            modes = self.modes_at(t, X, tref, p, modes)  # a kink: each part's mode anew
+            while t < b:
+                evs, names = [], []
+                for name, j, sig in self.switches():
+                    on = self._get(modes, name, j)
+
+                    # leaving the mode: sigma crosses -EPS downwards (mode sigma > 0) or
+                    # +EPS upwards; the offset keeps a sigma resting on 0 (a damper at
+                    # rest, a switch just taken) from firing at once
+                    def ev(tt, XX, tr_, p_, modes_, sig=sig, off=EPS if on else -EPS):
+                        return sig(self.forces(XX, tt, tr_, p_, modes_)) + off
+                    ev.terminal, ev.direction = True, (-1 if on else 1)
+                    evs.append(ev)
+                    names.append((name, j))
+                sol = solve_ivp(self.rhs, (t, b), X, method="DOP853", rtol=1e-12,
+                                atol=1e-14, dense_output=True, args=(tref, p, modes),
+                                events=evs or None)
+                end = sol.t[-1]
+                ts = np.linspace(t, end, max(3, int((end - t) * samples_per_s)))
+                f = self.forces(sol.sol(ts), ts, tref, p, modes)
+                d_max = max(d_max, np.abs(f["df"]).max(), np.abs(f["dr"]).max())
+                peak_zdd = max(peak_zdd, np.abs(f["zdd"]).max())
+                peak_thdd = max(peak_thdd, np.abs(f["thdd"]).max())
+                # a segment ends on its event to rounding: a unilateral load is >= 0
+                lo = min((self.Tsf + f["Tf"]).min(), (self.Tsr + f["Tr"]).min())
+                min_load = min(min_load, max(lo, 0.0) if self.unilateral else lo)
+                if self.unilateral:
+                    t_air += (end - t) * ((not modes["contact"][0]) + (not modes["contact"][1]))
+                if ns:
+                    seats, _, _ = self.comfort(sol.sol(ts), f)
+                    peak_a = np.maximum(peak_a, [np.abs(a).max() for a, _ in seats])
+                    peak_aw = np.maximum(peak_aw, [np.abs(aw).max() for _, aw in seats])
+                X = sol.y[:, -1]
+                hit = [i for i, te in enumerate(sol.t_events or []) if len(te)]
+                if sol.status == 1 and hit:
+                    name, j = names[hit[0]]
+                    self.switch_times.setdefault(f"{name}_{'fr'[j]}", []).append(end)
+                    m = {k: [list(x) if isinstance(x, tuple) else x for x in v]
+                         for k, v in modes.items()}
+                    self._set(m, name, j, not self._get(modes, name, j))
+                    modes = self._freeze(m)
+                    t = end
+                    if b - t < 1e-13:
+                        break
+                    continue
+                break
         rms = {n: float(np.sqrt(X[nx + i] / self.T))
                for i, n in enumerate(("a_rms", "l_rms", "rms_thetadd", "rms_defl"))}
         out = {**rms, "d_max": d_max, "peak_zdd": peak_zdd, "peak_thetadd": peak_thdd,
                "min_tyre_load": min_load, **self.design_metrics(p)}
+        if self.unilateral:
+            out["t_air"] = float(t_air)
         for i, (name, _) in enumerate(self.seats):
             q = X[nx + 4 + 3 * i:nx + 7 + 3 * i]
             tag = "" if i == 0 else f"@{name}"

@@ -11,6 +11,7 @@ from reference import Reference
 
 import halfcar_opt as hc
 from halfcar_opt.config.config import load_config
+from halfcar_opt.model.metrics import metric_set, metrics_from_samples
 from halfcar_opt.nlp.problem import DesignProblem
 from halfcar_opt.numerics.accuracy import StepReport
 from halfcar_opt.study.scenario import design_vector
@@ -77,7 +78,11 @@ def test_an_explicit_step_is_kept_checked_and_reported():
 
 @pytest.fixture(scope="module")
 def tyre_study():
+    # the screening of peak rows, on the linear tyre: with the parts the fixed-grid NLP's
+    # J(p) has ripples of the size of its kink error (a stage point crossing a switch),
+    # so two solves agree to that (~1e-4), not to IPOPT's 1e-8
     cfg = load_config(CONFIGS / "avalon.yaml")
+    cfg = dataclasses.replace(cfg, vehicle=dataclasses.replace(cfg.vehicle, contact="linear"))
     st = Study(cfg)
     return st, st.evaluate(cfg.vehicle.design)
 
@@ -89,7 +94,7 @@ def _solve_with_rows(st, base, rows_at):
     p = design_vector(st.cfg.vehicle.design)
     return st.solve(full, weights=st.cfg.optimize.weights, f_norm=base.metrics,
                     limits={}, bounds=st.cfg.optimize.bounds,
-                    w0=full.initial_guess(one(st).simulator.run(p), p))
+                    w0=full.initial_guess(one(st).nlp_simulator.run(p), p))
 
 
 def test_screened_nlp_finds_the_full_nlps_optimum(tyre_study):
@@ -110,7 +115,9 @@ def test_a_peak_outside_the_screened_rows_is_found_and_the_solve_repeated(tyre_s
     wrong[0] = True  # rows only where nothing happens: the NLP's d_max bound is blind
     sol = _solve_with_rows(st, base, wrong)
     assert sol.screen_rounds >= 1 and sol.success
-    m = st.metrics(design_vector(sol.design))
-    assert m["d_max"] == pytest.approx(sol.metrics["d_max"], rel=1e-7)  # no sample above S
+    tr = one(st).nlp_simulator.run(design_vector(sol.design))  # the NLP's discretisation
+    d_max = metrics_from_samples(metric_set(one(st).nlp_simulator.model), tr.q, tr.s_samples,
+                                 tr.design_values, st.cfg.scenario.T)["d_max"]
+    assert d_max == pytest.approx(sol.metrics["d_max"], rel=1e-7)  # no sample above S
     ref = st.optimize()
     assert sol.J == pytest.approx(ref.J, rel=1e-8)

@@ -12,6 +12,7 @@ from halfcar_opt.config.config import ConfigError, config_from_dict, scenario_co
 from halfcar_opt.model.iso2631 import WD, WE, WK
 from halfcar_opt.model.metrics import metric_set, metrics_from_samples
 from halfcar_opt.numerics.checks import rk4_stable_radius
+from halfcar_opt.numerics.integrate import Simulator
 from halfcar_opt.study.scenario import design_vector
 from halfcar_opt.study.study import Study
 
@@ -196,7 +197,10 @@ def test_the_nlp_carries_only_the_filters_its_metrics_read():
     tr = sim.run(p)
     lm = metrics_from_samples(metric_set(lean), tr.q, tr.s_samples, tr.design_values,
                               st.cfg.scenario.T)
-    full = st.metrics(p)
+    # the full model on the same grid at the lean one's smoothing width
+    whole = Simulator(st.model.with_width(lean.delta), one(st).grid).run(p)
+    full = metrics_from_samples(metric_set(st.model), whole.q, whole.s_samples,
+                                whole.design_values, st.cfg.scenario.T)
     for k in ("vdv", "a_wz", "peak_awz", "crest", "a_rms@rear", "d_max", "l_rms"):
         assert lm[k] == pytest.approx(full[k], rel=1e-12), k
     assert "vdv@rear" not in lm

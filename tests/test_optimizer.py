@@ -16,8 +16,9 @@ from conftest import CONFIGS, config_dict, one
 
 from halfcar_opt.cli import main
 from halfcar_opt.config.config import load_config
-from halfcar_opt.model.metrics import objective_value
+from halfcar_opt.model.metrics import metric_set, metrics_from_samples, objective_value
 from halfcar_opt.names import DESIGN_NAMES
+from halfcar_opt.study.optimum import solve
 from halfcar_opt.study.scenario import design_vector
 from halfcar_opt.study.study import Study
 
@@ -60,13 +61,26 @@ def test_success_and_resimulation_reproduces_the_nlp(name):
     st = study_at(name)
     base, sol = solved(st)
     assert sol.success, sol.status
-    resim = st.metrics(design_vector(sol.design))
-    # the same RK4 discretisation, gaps closed to IPOPT's tolerance
-    J = objective_value(resim, st.cfg.optimize.weights, base.metrics)
+    p = design_vector(sol.design)
+    sc = one(st)
+    tr = sc.nlp_simulator.run(p)
+    same = metrics_from_samples(metric_set(sc.nlp_simulator.model), tr.q, tr.s_samples,
+                                tr.design_values, st.cfg.scenario.T)
+    # the NLP's own discretisation (the smoothed parts on its grid), gaps closed to
+    # IPOPT's tolerance
+    J = objective_value(same, st.cfg.optimize.weights, base.metrics)
     assert J == pytest.approx(sol.J, rel=1e-6)
     for k, v in sol.metrics.items():
-        assert resim[k] == pytest.approx(v, rel=1e-6), k
-    assert feasible(st, resim, design_vector(sol.design))
+        assert same[k] == pytest.approx(v, rel=1e-6), k
+    assert feasible(st, same, p)
+    # the exact simulator (every switch on a node): the homotopy shrinks the smoothing
+    # until the NLP's metrics at its optimum are the exact ones within tol
+    opt, st2 = solve(st, sensitivity=False)
+    resim, nlp = st2.metrics(design_vector(opt.optimum.design)), opt.solution.metrics
+    rep = one(st2).step
+    for k, v in nlp.items():
+        assert resim[k] == pytest.approx(v, rel=st.cfg.scenario.tol, abs=1e-12), k
+    assert rep.smoothing_worst <= rep.tol or one(st2).delta == 0.0
     # docs/model.md: over a hump, softer is better until the static-deflection limit stops it
     assert "static_defl_f <= 0.15" in sol.active and "static_defl_r <= 0.15" in sol.active
     assert sol.J < 1.0
@@ -127,7 +141,7 @@ def test_nlp_gradient_matches_finite_differences_of_the_simulation(coarse):
     fixed = {k: (v, v) for k, v in st.cfg.vehicle.design.items()}
     sol = prob.solve(weights=st.cfg.optimize.weights, f_norm=base.metrics, limits={},
                      scenario_limits=st.scenario_limits, bounds=fixed,
-                     w0=prob.initial_guess(one(st).simulator.run(p), p))
+                     w0=prob.initial_guess(one(st).nlp_simulator.run(p), p))
     assert sol.success
     b = prob.blocks[0]
     ip = b.nx + b.nq

@@ -65,7 +65,7 @@ def _agree(cfg, rel=1e-3):
     ref = Reference(cfg).metrics(design_vector(cfg.vehicle.design))
     ours = Study(cfg).metrics(design_vector(cfg.vehicle.design))
     assert set(ref) == set(ours)
-    for k in COMPARED:
+    for k in (k for k in COMPARED if k in ref):
         assert ours[k] == pytest.approx(ref[k], rel=rel), k
 
 

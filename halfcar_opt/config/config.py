@@ -17,13 +17,16 @@ import yaml
 from halfcar_opt.config.schema import ConfigError, build, choice
 from halfcar_opt.config.sections import (
     AGGREGATES,
+    CONTACTS,
     ISO8608_CLASSES,
     ISO8608_DEFAULTS,
     MODEL_KINDS,
     PARETO_METHODS,
     ROAD_KINDS,
     STATISTICS,
+    BumpStopsConfig,
     Config,
+    DampersConfig,
     Limit,
     MomentConfig,
     OptimizeConfig,
@@ -89,11 +92,40 @@ MAX_POINTS = 1000
 # --------------------------------------------------------------------------- semantics
 
 
-def _validate_vehicle(v: VehicleConfig, model: str) -> None:
+def _validate_vehicle(v: VehicleConfig, model: str) -> VehicleConfig:
+    """The vehicle checked for ``model``, with the tyre model's default contact."""
     if model == "tyre":
         for key in ("muf", "mur", "kt"):
             if getattr(v, key) is None:
                 raise ConfigError(f"vehicle.{key}", "missing required key for model tyre")
+        choice(v.contact or CONTACTS[0], CONTACTS, "vehicle.contact")
+        return replace(v, contact=v.contact or CONTACTS[0])
+    if v.contact is not None:
+        raise ConfigError("vehicle.contact", "the rigid model has no wheel to lift off "
+                          "(its wheel is massless, on the road); use model: tyre or drop "
+                          "the key")
+    return v
+
+
+def validate_parts(dampers: DampersConfig | None, stops: BumpStopsConfig | None,
+                   at: str = "") -> None:
+    """The damper laws and bump stops of a config (or of a load case, ``at`` its key
+    path prefix): a knee needs a blow-off slope and the reverse, a stop needs a rate."""
+    pre = f"{at}." if at else ""
+    for axle in ("front", "rear"):
+        d = getattr(dampers, axle) if dampers is not None else None
+        if d is not None:
+            key = f"{pre}dampers.{axle}"
+            if d.knee is not None and d.blowoff is None:
+                raise ConfigError(f"{key}.knee", "a knee needs blowoff (the slope beyond it "
+                                  "over the low-speed one; 1 would change nothing)")
+            if d.blowoff is not None and d.knee is None:
+                raise ConfigError(f"{key}.blowoff", "blowoff needs a knee (the suspension "
+                                  "speed, m/s, beyond which it applies)")
+        b = getattr(stops, axle) if stops is not None else None
+        if b is not None and not (b.k1 > 0 or b.k3 > 0):
+            raise ConfigError(f"{pre}bump_stops.{axle}", "a stop with k1 = k3 = 0 exerts "
+                              "no force; give k1 and/or k3 > 0, or leave the axle out")
 
 
 def _validate_scenarios(cfg: Config, base: Path | None, cons: dict[str, Limit]
@@ -127,6 +159,7 @@ def _validate_scenarios(cfg: Config, base: Path | None, cons: dict[str, Limit]
             raise ConfigError(f"{at}.T", f"horizon {sc.T:g} s is shorter than the step "
                               f"scenario.dt = {cfg.scenario.dt:g} s")
         sc = replace(sc, dt=None if sc.dt is None else check_step_key(sc.dt, sc.T, at))
+        validate_parts(sc.dampers, sc.bump_stops, at)
         # checked as merged; kept as given (a change to optimize.constraints, null a
         # removal), so a resolved config validates to itself
         merge_limits(cons, sc.constraints, f"{at}.constraints", legal_metrics(cfg.seats))
@@ -289,7 +322,8 @@ def config_from_dict(data: Any, base: Path | None = None, name: str = "study",
     choice(cfg.model, MODEL_KINDS, "model")
     if not re.fullmatch(r"[A-Za-z0-9_.-]+", cfg.name):
         raise ConfigError("name", f"use letters, digits, '_', '-', '.' only, got {cfg.name!r}")
-    _validate_vehicle(cfg.vehicle, cfg.model)
+    cfg = replace(cfg, vehicle=_validate_vehicle(cfg.vehicle, cfg.model))
+    validate_parts(cfg.dampers, cfg.bump_stops)
     road = validate_road(cfg.road, base)
     cfg = replace(cfg, scenario=replace(cfg.scenario, dt=check_step_key(cfg.scenario.dt,
                                                                cfg.scenario.T, "scenario")))

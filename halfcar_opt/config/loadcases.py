@@ -130,6 +130,14 @@ def resolve_scenarios(data: dict) -> dict:
             sc["moment"] = {**top_moment, **moment} if isinstance(moment, dict) else moment
             if "T" not in sc and top_T is not None:
                 sc["T"] = top_T
+            for key in ("dampers", "bump_stops"):  # a case's parts, axle by axle
+                top, own = data.get(key), sc.get(key)
+                if isinstance(top, dict) and isinstance(own, dict):
+                    sc[key] = {a: {**top[a], **own[a]} if isinstance(top.get(a), dict)
+                               and isinstance(own.get(a), dict) else own.get(a, top.get(a))
+                               for a in dict.fromkeys([*top, *own])}
+                elif key not in sc and top is not None:
+                    sc[key] = top
         out.append(sc)
     return {**data, "scenarios": out}
 
@@ -140,6 +148,8 @@ def scenario_configs(cfg: Config) -> list[tuple[ScenarioSpec, Config]]:
     out = []
     for sc in cfg.scenarios or ():
         v = laden(cfg.vehicle, cfg.payloads[sc.payload] if sc.payload else ())
+        if sc.contact_length is not None:
+            v = replace(v, contact_length=sc.contact_length)
         own = merge_limits(cfg.optimize.constraints, sc.constraints, "",
                             legal_metrics(cfg.seats))
         # the seats stay where they are on the body; measured from the laden CG
@@ -152,5 +162,7 @@ def scenario_configs(cfg: Config) -> list[tuple[ScenarioSpec, Config]]:
                                     cfg.scenario, T=sc.T,
                                     dt=cfg.scenario.dt if sc.dt is None else sc.dt),
                                 optimize=opt, pareto=None, scenarios=None, payloads={},
-                                seats=seats)))
+                                seats=seats, dampers=sc.dampers if sc.dampers is not None
+                                else cfg.dampers, bump_stops=sc.bump_stops
+                                if sc.bump_stops is not None else cfg.bump_stops)))
     return out

@@ -14,6 +14,9 @@ from halfcar_opt.names import (
 )
 
 MODEL_KINDS = ("rigid", "tyre")
+#: Tyre contact laws (docs/model.md, "Where the real car is not linear"); the tyre
+#: model's default is the first.
+CONTACTS = ("unilateral", "linear")
 ROAD_KINDS = ("circular_hump", "cosine_hump", "step", "table", "iso8608")
 #: ISO 8608 road classes and their displacement PSD at n0 = 0.1 cycles/m (m^3): the
 #: geometric mean of each class, 16e-6 m^3 for A and 4x per class.
@@ -45,11 +48,57 @@ class VehicleConfig:
                            check=">0")
     kt: float | None = _f(None, unit="N/m", doc="tyre vertical stiffness, per corner", check=">0")
     ct: float = _f(0.0, unit="N s/m", doc="tyre vertical damping, per corner", check=">=0")
+    contact: str | None = _f(None, doc="tyre contact (tyre model): unilateral (default; the "
+                             "tyre only pushes, the wheel may fly) or linear (the old "
+                             "two-sided spring)")
+    contact_length: float = _f(0.0, unit="m", doc="tyre footprint length 2a: the tyre sees "
+                               "the profile's mean over it (0: point contact)", check=">=0")
 
     @property
     def design(self) -> dict[str, float]:
         """The vehicle's own suspension design ``{Kf, Kr, Cf, Cr}`` (per corner, SI)."""
         return {k: float(getattr(self, k)) for k in DESIGN_NAMES}
+
+
+@dataclass(frozen=True)
+class DamperConfig:
+    """One axle's damper law per corner: the design's ``C`` is its mean low-speed
+    coefficient, split into compression ``2C/(1+rho)`` and rebound ``2C rho/(1+rho)``;
+    beyond ``|v| = knee`` the slope is ``blowoff`` times the low-speed one."""
+
+    rebound_ratio: float = _f(1.0, doc="rebound / compression coefficient rho (road cars "
+                              "2-3)", check=">0")
+    knee: float | None = _f(None, unit="m/s", doc="suspension speed where the damper blows "
+                            "off (road cars 0.1-0.3; default none: linear)", check=">0")
+    blowoff: float | None = _f(None, doc="slope beyond the knee over the low-speed slope "
+                               "(road cars 0.3-0.6; needs knee)", check=">0")
+
+
+@dataclass(frozen=True)
+class DampersConfig:
+    """Front and rear damper laws (each defaults to linear, symmetric)."""
+
+    front: DamperConfig = _f(factory=DamperConfig, doc="front axle's dampers")
+    rear: DamperConfig = _f(factory=DamperConfig, doc="rear axle's dampers")
+
+
+@dataclass(frozen=True)
+class BumpStopConfig:
+    """A bump stop per corner, in parallel with the spring: beyond ``gap`` of compression
+    the force ``k1 e + k3 e^3``, ``e = d - gap``."""
+
+    gap: float = _f(unit="m", doc="compression travel before the stop is touched (from "
+                    "static equilibrium)", check=">=0")
+    k1: float = _f(unit="N/m", doc="linear rate of the stop", check=">=0")
+    k3: float = _f(0.0, unit="N/m^3", doc="cubic rate of the stop", check=">=0")
+
+
+@dataclass(frozen=True)
+class BumpStopsConfig:
+    """Front and rear bump stops (an axle left out has none)."""
+
+    front: BumpStopConfig | None = _f(None, doc="front axle's stops")
+    rear: BumpStopConfig | None = _f(None, doc="rear axle's stops")
 
 
 @dataclass(frozen=True)
@@ -202,6 +251,12 @@ class ScenarioSpec:
     constraints: dict[str, Limit | None] = _f(factory=dict, doc="limits on this scenario "
                                               "alone, merged onto optimize.constraints; null "
                                               "removes one here")
+    dampers: DampersConfig | None = _f(None, doc="this case's damper laws (merged axle by "
+                                       "axle onto the top-level dampers)")
+    bump_stops: BumpStopsConfig | None = _f(None, doc="this case's bump stops (merged "
+                                            "axle by axle onto the top-level ones)")
+    contact_length: float | None = _f(None, unit="m", doc="this case's tyre footprint "
+                                      "(default vehicle.contact_length)", check=">=0")
 
 
 @dataclass(frozen=True)
@@ -225,6 +280,9 @@ class Config:
                                                       "each a list of point masses")
     scenarios: tuple[ScenarioSpec, ...] | None = _f(None, doc="load cases (optional): one "
                                                     "design for all of them")
+    dampers: DampersConfig | None = _f(None, doc="asymmetric dampers with a knee "
+                                       "(optional; default linear and symmetric)")
+    bump_stops: BumpStopsConfig | None = _f(None, doc="bump stops (optional; default none)")
     seats: tuple[SeatConfig, ...] | None = _f(None, doc="seats for the ISO 2631-1 comfort "
                                               "metrics (optional; without it a comfort "
                                               "metric in use is measured at the CG)")

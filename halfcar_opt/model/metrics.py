@@ -68,9 +68,12 @@ class MetricSet:
 
     def value(self, name: str, q: float, T: float) -> float:
         """A quadrature metric's value from its integral ``q`` over ``[0, T]``: ``sqrt(q /
-        T)`` (rms) or ``q^(1/4)`` (dose)."""
+        T)`` (rms), ``q^(1/4)`` (dose) or ``q`` itself (time)."""
         q = max(q, 0.0)
-        return float(q ** 0.25 if self.info[name].kind == "dose" else np.sqrt(q / T))
+        kind = self.info[name].kind
+        if kind == "time":
+            return float(q)
+        return float(q ** 0.25 if kind == "dose" else np.sqrt(q / T))
 
 
 def metric_names(seats: tuple[str, ...]) -> tuple[str, ...]:
@@ -106,7 +109,7 @@ def metric_set(model: HalfCarModel) -> MetricSet:
         for k in kind("peak") + kind("floor"):  # the order sample_signals stacks them
             n = len(info[k].terms(zeros, (1.0, 1.0)))
             rows[k], n0 = slice(n0, n0 + n), n0 + n
-        model.cache[key] = MetricSet(kind("rms", "dose"), kind("peak"), kind("floor"),
+        model.cache[key] = MetricSet(kind("rms", "dose", "time"), kind("peak"), kind("floor"),
                                      kind("design"), kind("ratio"), info, rows)
     return model.cache[key]
 
@@ -185,7 +188,8 @@ def design_metrics(model: HalfCarModel) -> ca.Function:
     ``K11/m < K22/Iyy``, else the upper.
     """
     p = ca.SX.sym("p", model.n_par)
-    v = dict(zip(VEHICLE_PARAMS, ca.vertsplit(p[N_DESIGN:]), strict=True))
+    v = dict(zip(VEHICLE_PARAMS, ca.vertsplit(p[N_DESIGN:N_DESIGN + len(VEHICLE_PARAMS)]),
+                 strict=True))
     mass, Iyy, Lf, Lr = v["mass"], v["Iyy"], v["Lf"], v["Lr"]
     Kf, Kr = _ride_rate(p[0], v["kt"], model), _ride_rate(p[1], v["kt"], model)
     Wf, Wr = mass * G * Lr / (Lf + Lr), mass * G * Lf / (Lf + Lr)

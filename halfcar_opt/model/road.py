@@ -64,7 +64,8 @@ class CircularHump(Profile):
         # clip: at the chord ends the radicand is 0 up to rounding
         root = np.sqrt(np.clip(R**2 - (s - c) ** 2, 0.0, None))
         h = np.where(on, root - (R - self.height), 0.0)
-        dh = np.where(on, -(s - c) / np.where(on, root, 1.0), 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):  # past the chord ends
+            dh = np.where(on, -(s - c) / np.where(on & (root > 0), root, 1.0), 0.0)
         return h, dh
 
 
@@ -167,6 +168,63 @@ class Iso8608(Profile):
     def n_max(self) -> float:
         """Highest spatial frequency of the realisation (cycles/m)."""
         return float(self.n.max())
+
+
+@dataclass(frozen=True)
+class Footprint(Profile):
+    """The profile as a tyre of footprint ``2a`` sees it (docs/model.md, "Tyre
+    enveloping"): ``h_e(s) = 1/(2a) int_{s-a}^{s+a} h(x) dx`` and ``h_e'(s) = (h(s+a) -
+    h(s-a)) / (2a)``. Its breaks are the base profile's moved by ``-a`` and ``+a``: the
+    road velocity no longer jumps at a slope break, it ramps over the footprint.
+
+    The mean is a Gauss-Legendre rule on each smooth piece of the base profile inside
+    the window (:data:`FOOTPRINT_NODES` nodes: every shipped profile's pieces are
+    analytic there, so the rule is exact to rounding).
+    """
+
+    base: Profile
+    a: float
+
+    def eval_on(self, s: np.ndarray, piece: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        s = np.asarray(s, dtype=float)
+        a, b = self.a, self.base.breaks
+        # a point inside the piece stands for it: its window's ends lie on known pieces
+        B = self.breaks
+        ref = np.where(piece == 0, B[0] - 1.0, np.where(
+            piece >= len(B), B[-1] + 1.0,
+            (B[np.clip(piece - 1, 0, len(B) - 1)] + B[np.clip(piece, 0, len(B) - 1)]) / 2))
+        lo_p, hi_p = self.base.piece(ref - a), self.base.piece(ref + a)
+        h_hi, _ = self.base.eval_on(s + a, hi_p)
+        h_lo, _ = self.base.eval_on(s - a, lo_p)
+        # the window's integral, piece by piece of the base (cuts at its breaks inside)
+        x, wq = _GAUSS
+        total = np.zeros_like(s)
+        for j in range(len(b) + 1):
+            left = np.maximum(s - a, b[j - 1] if j else -np.inf)
+            right = np.minimum(s + a, b[j] if j < len(b) else np.inf)
+            on = right > left
+            if not on.any():
+                continue
+            lf, rt = np.where(on, left, s), np.where(on, right, s)
+            mid, half = (lf + rt) / 2, (rt - lf) / 2
+            nodes = mid[..., None] + half[..., None] * x
+            h, _ = self.base.eval_on(nodes, np.full(nodes.shape, j))
+            total += np.where(on, half * (h @ wq), 0.0)
+        return total / (2 * a), (h_hi - h_lo) / (2 * a)
+
+
+#: Gauss-Legendre nodes per smooth piece of a footprint's window.
+FOOTPRINT_NODES = 16
+_GAUSS = np.polynomial.legendre.leggauss(FOOTPRINT_NODES)
+
+
+def footprint(profile: Profile, length: float) -> Profile:
+    """``profile`` seen through a footprint of ``length`` ``2a`` (m; 0: itself)."""
+    if not length > 0:
+        return profile
+    a = length / 2
+    return Footprint(np.unique(np.concatenate([profile.breaks - a, profile.breaks + a])),
+                     profile, a)
 
 
 def iso8608_psd(n: np.ndarray, Gd0: float, waviness: float) -> np.ndarray:
@@ -300,5 +358,5 @@ class RoadInput:
 
 def road_input(cfg: Config) -> RoadInput:
     """The :class:`RoadInput` of a validated config."""
-    return RoadInput(make_profile(cfg.road), cfg.road.speed, cfg.road.t_start,
-                     cfg.wheelbase, cfg.moment)
+    return RoadInput(footprint(make_profile(cfg.road), cfg.vehicle.contact_length or 0.0),
+                     cfg.road.speed, cfg.road.t_start, cfg.wheelbase, cfg.moment)

@@ -28,6 +28,16 @@ import numpy as np
 
 from halfcar_opt.config.config import VehicleConfig
 from halfcar_opt.model.iso2631 import WE, WK
+from halfcar_opt.model.parts import (
+    PART_PARAMS,
+    WIDTH_SCALES,
+    Parts,
+    Structure,
+    airborne,
+    damper_force,
+    smax,
+    stop_force,
+)
 from halfcar_opt.names import N_DESIGN
 
 G = 9.81  # m/s^2, docs/model.md
@@ -46,7 +56,10 @@ OUTPUT_NAMES: tuple[tuple[str, str], ...] = (
 #: The vehicle's numbers in the parameter vector, after the design (SI; a rigid model
 #: ignores the wheel and tyre entries).
 VEHICLE_PARAMS: tuple[str, ...] = ("mass", "Iyy", "Lf", "Lr", "muf", "mur", "kt", "ct")
-NV = len(VEHICLE_PARAMS)
+#: Every number of the parameter vector after the design: the vehicle's, then its
+#: parts' (:data:`~halfcar_opt.model.parts.PART_PARAMS`).
+NUMBER_NAMES: tuple[str, ...] = (*VEHICLE_PARAMS, *PART_PARAMS)
+NV = len(NUMBER_NAMES)
 NU = len(INPUT_NAMES)
 NY = len(OUTPUT_NAMES)
 
@@ -109,6 +122,16 @@ class HalfCarModel:
     #: The vehicle the model was built for (the seats' positions are measured from its
     #: CG), kept by :meth:`with_vehicle`.
     base_vehicle: VehicleConfig | None = None
+    #: The parts it carries symbolically (the union over a study's scenarios) and this
+    #: scenario's numbers of them, at the smoothing width ``delta`` (0: the exact laws).
+    structure: Structure = Structure()
+    parts: Parts = Parts()
+    delta: float = 0.0
+    #: The names of :attr:`switches`' rows (``tyre_f``, ``v_f``, ``knee+_f``, ...).
+    switch_names: tuple[str, ...] = ()
+    #: ``(x, p, u) -> sigma``: the parts' switching functions, each changing sign where
+    #: a part switches (all affine in ``x`` and ``u``).
+    switches: ca.Function | None = None
     #: Functions built from this model (the NLP's interval functions), shared by every
     #: copy of it :meth:`with_vehicle` makes.
     cache: dict = dataclasses.field(default_factory=dict, compare=False, repr=False)
@@ -130,21 +153,51 @@ class HalfCarModel:
 
     @property
     def numbers(self) -> np.ndarray:
-        """The vehicle's numbers :data:`VEHICLE_PARAMS` (SI; absent wheel data as 0)."""
-        return vehicle_numbers(self.vehicle)
+        """The numbers :data:`NUMBER_NAMES`: the vehicle's (SI; absent wheel data as 0)
+        and its parts' at the model's width."""
+        return self.numbers_of(self.vehicle)
+
+    def numbers_of(self, v: VehicleConfig) -> np.ndarray:
+        """:data:`NUMBER_NAMES` of vehicle ``v`` with this model's parts and width."""
+        return np.concatenate([vehicle_numbers(v), self.parts.numbers(self.delta)])
+
+    def active_switches(self) -> list[int]:
+        """Rows of :attr:`switches` of the parts this scenario's car has (a row of a part
+        that another load case has, here at its neutral numbers, never switches)."""
+        pa, out = self.parts, []
+        for i, name in enumerate(self.switch_names):
+            kind, a = name.rsplit("_", 1)
+            j = 0 if a == "f" else 1
+            if (kind == "tyre" and pa.unilateral) or (kind == "v" and pa.rho[j] != 1.0) \
+                    or (kind.startswith("knee") and pa.knee[j] is not None
+                        and pa.blowoff[j] != 1.0) \
+                    or (kind == "stop" and pa.stops[j] is not None):
+                out.append(i)
+        return out
+
+    def with_width(self, delta: float) -> HalfCarModel:
+        """The same model (no rebuild) with the parts smoothed at width ``delta``."""
+        return dataclasses.replace(self, delta=float(delta))
 
     def params(self, design: np.ndarray) -> np.ndarray:
         """The parameter vector of a design ``[Kf, Kr, Cf, Cr]`` on this vehicle."""
         return np.concatenate([np.asarray(design, dtype=float).ravel(), self.numbers])
 
-    def with_vehicle(self, v: VehicleConfig) -> HalfCarModel:
+    def with_vehicle(self, v: VehicleConfig, parts: Parts | None = None) -> HalfCarModel:
         """The same model (the same CasADi functions, no rebuild) for other vehicle
-        numbers, say the vehicle with a payload."""
+        numbers, say the vehicle with a payload, and (optionally) other parts' numbers
+        within the model's :attr:`structure`."""
+        parts = self.parts if parts is None else parts
+        if (parts.structure | self.structure) != self.structure:
+            raise ValueError("the parts need a model built with them")
         return dataclasses.replace(self, vehicle=v, static_tyre_load=static_tyre_load(v,
-                                   self.kind), sprung_weight=sprung_axle_weights(v))
+                                   self.kind), sprung_weight=sprung_axle_weights(v),
+                                   parts=parts)
 
     def state_matrix(self, p: np.ndarray) -> np.ndarray:
-        """``A = d xdot / d x`` of design ``p`` (the model is linear, so this is exact)."""
+        """``A = d xdot / d x`` of design ``p`` at rest: the linear model's, with each
+        damper's mean coefficient (every part is linear about the static equilibrium,
+        where no wheel flies and no stop is touched)."""
         x = ca.SX.sym("x", self.nx)
         A = ca.Function("A", [x], [ca.jacobian(self.ode(x, self.params(p), np.zeros(NU)), x)])
         return np.array(A(np.zeros(self.nx)))
@@ -191,7 +244,8 @@ def comfort_names(seats: tuple[tuple[str, float], ...], filtered: tuple[str, ...
 
 
 def build_model(v: VehicleConfig, kind: str, seats: tuple[tuple[str, float], ...] = (),
-                filtered: tuple[str, ...] | None = None, pitch_filter: bool | None = None
+                filtered: tuple[str, ...] | None = None, pitch_filter: bool | None = None,
+                parts: Parts | None = None, structure: Structure | None = None
                 ) -> HalfCarModel:
     """Build the symbolic half-car model.
 
@@ -215,12 +269,19 @@ def build_model(v: VehicleConfig, kind: str, seats: tuple[tuple[str, float], ...
         states at every node.
     pitch_filter : bool, optional
         Whether the We filter is built (default: when there are seats).
+    parts : Parts, optional
+        The car's non-linear parts (default none: the linear model).
+    structure : Structure, optional
+        The parts built symbolically (default those of ``parts``; a study builds the
+        union of its load cases' parts once).
 
     Returns
     -------
     HalfCarModel
     """
     states = {"rigid": RIGID_STATES, "tyre": TYRE_STATES}[kind]
+    parts = Parts() if parts is None else parts
+    st = parts.structure if structure is None else structure | parts.structure
     seats = tuple(seats)
     filtered = tuple(n for n, _ in seats) if filtered is None else tuple(filtered)
     pitch_filter = bool(seats) if pitch_filter is None else pitch_filter
@@ -230,7 +291,8 @@ def build_model(v: VehicleConfig, kind: str, seats: tuple[tuple[str, float], ...
     p = ca.SX.sym("p", N_DESIGN + NV)
     u = ca.SX.sym("u", NU)
     Kf, Kr, Cf, Cr = ca.vertsplit(p[:N_DESIGN])
-    mass, Iyy, Lf, Lr, muf, mur, kt, ct = ca.vertsplit(p[N_DESIGN:])
+    nums = dict(zip(NUMBER_NAMES, ca.vertsplit(p[N_DESIGN:]), strict=True))
+    mass, Iyy, Lf, Lr, muf, mur, kt, ct = (nums[k] for k in VEHICLE_PARAMS)
     h_f, hd_f, h_r, hd_r, M = ca.vertsplit(u)
     z, zd, th, thd = x[0], x[1], x[2], x[3]
     z_bf, z_br = z - Lf * th, z + Lr * th
@@ -242,8 +304,23 @@ def build_model(v: VehicleConfig, kind: str, seats: tuple[tuple[str, float], ...
         w_f, wd_f, w_r, wd_r = h_f, hd_f, h_r, hd_r
     else:
         w_f, wd_f, w_r, wd_r = x[4], x[5], x[6], x[7]
-    F_f = 2 * Kf * (w_f - z_bf) + 2 * Cf * (wd_f - zd_bf)
-    F_r = 2 * Kr * (w_r - z_br) + 2 * Cr * (wd_r - zd_br)
+    d_f, d_r, v_f, v_r = w_f - z_bf, w_r - z_br, wd_f - zd_bf, wd_r - zd_br
+    w_v, w_d = (nums["delta"] * WIDTH_SCALES[k][0] for k in ("damper", "stop"))
+    switch: list[tuple[str, ca.SX]] = []
+    F = []
+    for a, K, C, d, vel in (("f", Kf, Cf, d_f, v_f), ("r", Kr, Cr, d_r, v_r)):
+        force = 2 * K * d + damper_force(C, vel, nums[f"rho_{a}"], nums[f"knee_{a}"],
+                                         nums[f"blow_{a}"], w_v, st)
+        if st.stops:
+            force += stop_force(d, nums[f"gap_{a}"], nums[f"k1_{a}"], nums[f"k3_{a}"], w_d)
+            switch.append((f"stop_{a}", d - nums[f"gap_{a}"]))
+        if st.asymmetric:
+            switch.append((f"v_{a}", vel))
+        if st.knee:
+            switch += [(f"knee+_{a}", vel - nums[f"knee_{a}"]),
+                       (f"knee-_{a}", -vel - nums[f"knee_{a}"])]
+        F.append(force)
+    F_f, F_r = F
     zdd = (F_f + F_r) / mass
     thdd = (-Lf * F_f + Lr * F_r + M) / Iyy
     xdot = [zd, zdd, thd, thdd]
@@ -252,12 +329,25 @@ def build_model(v: VehicleConfig, kind: str, seats: tuple[tuple[str, float], ...
         T_f, T_r = F_f, F_r  # a massless wheel passes the suspension force to the road
         static = (W_f, W_r)
     else:
+        static = (W_f + 2 * muf * G, W_r + 2 * mur * G)
         T_f = 2 * kt * (h_f - w_f) + 2 * ct * (hd_f - wd_f)
         T_r = 2 * kt * (h_r - w_r) + 2 * ct * (hd_r - wd_r)
+        air = []
+        if st.unilateral:  # the tyre only pushes: N = max(0, W_t + T_linear)
+            T, u_on = [], nums["unil"]
+            for a, Wt, Tl in (("f", static[0], T_f), ("r", static[1], T_r)):
+                arg, w_N = Wt + Tl, nums["delta"] * WIDTH_SCALES["tyre"][0] * Wt
+                T.append(u_on * (smax(arg, w_N) - Wt) + (1 - u_on) * Tl)
+                air.append(u_on * airborne(arg, w_N))
+                switch.insert(0, (f"tyre_{a}", arg))
+            T_f, T_r = T
         xdot += [wd_f, (T_f - F_f) / (2 * muf), wd_r, (T_r - F_r) / (2 * mur)]
-        static = (W_f + 2 * muf * G, W_r + 2 * mur * G)
 
-    y = [zdd, thdd, F_f, F_r, T_f, T_r, w_f - z_bf, w_r - z_br]
+    y = [zdd, thdd, F_f, F_r, T_f, T_r, d_f, d_r]
+    extra_outputs = (*((("air_f", "-"), ("air_r", "-")) if kind == "tyre" and st.unilateral
+                       else ()), *extra_outputs)
+    if kind == "tyre" and st.unilateral:
+        y += air
     if seats:
         xdot_f, y_f = _comfort(x[len(xdot):], zdd, thdd, Lf - v.Lf, seats, filtered,
                                pitch_filter)
@@ -267,6 +357,9 @@ def build_model(v: VehicleConfig, kind: str, seats: tuple[tuple[str, float], ...
     ode = ca.Function("halfcar_ode", [x, p, u], [ca.vertcat(*xdot)], ["x", "p", "u"], ["xdot"])
     outputs = ca.Function("halfcar_outputs", [x, p, u], [y], ["x", "p", "u"], ["y"])
     loads = ca.Function("static_load", [p], [ca.vertcat(*static)], ["p"], ["W"])
+    switches = ca.Function("switches", [x, p, u], [ca.vertcat(*(e for _, e in switch))
+                                                   if switch else ca.SX(0, 1)],
+                           ["x", "p", "u"], ["sigma"])
     return HalfCarModel(
         kind=kind, vehicle=v,
         state_names=tuple(n for n, _ in states), state_units=tuple(s for _, s in states),
@@ -276,7 +369,8 @@ def build_model(v: VehicleConfig, kind: str, seats: tuple[tuple[str, float], ...
         ode=ode, outputs=outputs, static_load=loads,
         static_tyre_load=static_tyre_load(v, kind), sprung_weight=sprung_axle_weights(v),
         unladen_weight=sprung_axle_weights(v), seats=seats, filtered=filtered,
-        pitch_filter=pitch_filter, base_vehicle=v)
+        pitch_filter=pitch_filter, base_vehicle=v, structure=st, parts=parts,
+        switch_names=tuple(n for n, _ in switch), switches=switches)
 
 
 def _comfort(w: ca.SX, zdd: ca.SX, thdd: ca.SX, shift: ca.SX,
@@ -317,5 +411,5 @@ def lean_model(model: HalfCarModel, filtered: tuple[str, ...], pitch: bool
     key = ("lean", tuple(filtered), pitch)
     if key not in model.cache:
         model.cache[key] = build_model(model.base_vehicle, model.kind, model.seats,
-                                       filtered, pitch)
-    return model.cache[key].with_vehicle(model.vehicle)
+                                       filtered, pitch, structure=model.structure)
+    return model.cache[key].with_vehicle(model.vehicle, model.parts).with_width(model.delta)

@@ -19,7 +19,7 @@ from halfcar_opt.model.metrics import (
     metric_set,
     sample_signals,
 )
-from halfcar_opt.model.vehicle import NU, NV, HalfCarModel, vehicle_numbers
+from halfcar_opt.model.vehicle import NU, NV, HalfCarModel
 from halfcar_opt.names import DESIGN_NAMES
 from halfcar_opt.numerics.integrate import INTERIOR, Grid, Trajectory, interior_signals, rk4_step
 from halfcar_opt.numerics.stationary import Stationary
@@ -313,7 +313,7 @@ class ShootingBlock:
         """The block's numbers in its data: the vehicle's :data:`~halfcar_opt.model.vehicle.
         VEHICLE_PARAMS`, then (with stationary statistics) the speed, which they depend on
         outside the grid."""
-        v = vehicle_numbers(vehicle)
+        v = self.model.numbers_of(vehicle)
         return np.append(v, speed) if self.stationary is not None else v
 
     def rows(self, W: ca.MX, threads: int, data: tuple | None = None
@@ -356,7 +356,9 @@ class ShootingBlock:
             elif name in ms.quadrature:
                 qi = q[self.q_idx.index(ms.quadrature.index(name))]
                 # the one value of docs/model.md's metric (MetricSet.value), symbolically
-                out[name] = qi ** 0.25 if ms.info[name].kind == "dose" else ca.sqrt(qi / self.T)
+                kind = ms.info[name].kind
+                out[name] = (qi if kind == "time" else qi ** 0.25 if kind == "dose"
+                             else ca.sqrt(qi / self.T))
             elif name in ms.peak:
                 out[name] = s[self.peaks.index(name)]
             elif name in ms.design:

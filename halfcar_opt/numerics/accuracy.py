@@ -18,6 +18,7 @@ import numpy as np
 from halfcar_opt.model.metrics import DESIGN, metric_set, metrics_from_samples
 from halfcar_opt.model.road import RoadInput
 from halfcar_opt.model.vehicle import HalfCarModel
+from halfcar_opt.numerics.events import EventSimulator
 from halfcar_opt.numerics.integrate import Simulator, make_grid
 
 #: Step-doubling factor 2^q / (2^q - 1) for the slowest-converging metrics (q = 2).
@@ -46,6 +47,14 @@ class StepReport:
         Which design ``errors`` belong to (``start`` or ``optimum``).
     refinements : int
         Grid halvings after a solve whose optimum failed the check.
+    delta : float, optional
+        The smoothing width of the parts in the NLP (dimensionless; ``None``: the
+        scenario's first, or no parts that switch).
+    smoothing : dict
+        The check of the smoothed NLP against the exact simulator at the optimum:
+        ``{metric: relative difference}`` (:func:`smoothing_check`).
+    shrinks : int
+        Times the width was divided by :data:`SHRINK` after the check failed.
     """
 
     dt: float
@@ -55,6 +64,14 @@ class StepReport:
     errors: dict[str, float] = field(default_factory=dict)
     checked_at: str = "start"
     refinements: int = 0
+    delta: float | None = None
+    smoothing: dict[str, float] = field(default_factory=dict)
+    shrinks: int = 0
+
+    @property
+    def smoothing_worst(self) -> float:
+        """The largest NLP-vs-exact difference of the check (0 if none)."""
+        return max(self.smoothing.values(), default=0.0)
 
     @property
     def worst(self) -> float:
@@ -68,10 +85,44 @@ class StepReport:
                 "worst_error": self.worst, "meets_tol": self.worst <= self.tol,
                 "refinements": self.refinements}
 
+    def smoothing_dict(self) -> dict | None:
+        """The smoothing's record for result files (``None``: no parts that switch)."""
+        if self.delta is None:
+            return None
+        return {"delta": self.delta, "nlp_vs_exact": self.smoothing,
+                "worst": self.smoothing_worst, "meets_tol": self.smoothing_worst <= self.tol,
+                "shrinks": self.shrinks}
 
-def _scale(name: str, value: float, model: HalfCarModel) -> float:
+
+#: The factor the smoothing width shrinks by when the optimum's check misses ``tol``.
+SHRINK = 10.0
+#: Metrics left out of the smoothing check: the airborne time's NLP value is an RK4
+#: quadrature of an indicator (first order in the step whatever the width); its limit
+#: is judged on the exact run.
+UNCHECKED = ("t_air",)
+
+
+def smoothing_check(nlp: dict[str, float], exact: dict[str, float],
+                    model: HalfCarModel) -> dict[str, float]:
+    """The relative difference of each metric the NLP computed (``nlp``) from the exact
+    simulator's value at the same design and step (design metrics are the same)."""
+    return {k: float(abs(v - exact[k]) / error_scale(k, exact[k], model))
+            for k, v in nlp.items() if k not in DESIGN and k not in UNCHECKED
+            and k in exact}
+
+
+#: The airborne time's error is relative to at least this (s): a wheel that flies for
+#: microseconds is not a result to a relative tolerance.
+T_AIR_SCALE = 0.01
+
+
+def error_scale(name: str, value: float, model: HalfCarModel) -> float:
+    """What a metric's error is relative to: its own size, the static tyre load (the
+    smallest tyre load, which may be 0) or :data:`T_AIR_SCALE` (the airborne time)."""
     if name == "min_tyre_load":
         return min(model.static_tyre_load)
+    if name == "t_air":
+        return max(abs(value), T_AIR_SCALE)
     return max(abs(value), 1e-300)
 
 
@@ -82,10 +133,13 @@ class Ladder:
         self.model, self.road, self.T = model, road, T
         self._sims: dict[float, Simulator] = {}
 
-    def simulator(self, dt: float) -> Simulator:
-        """The simulator on step ``dt`` (built once)."""
+    def simulator(self, dt: float) -> Simulator | EventSimulator:
+        """The exact simulator on step ``dt`` (built once): with parts that switch, the
+        one that puts every switch on a node."""
         if dt not in self._sims:
-            self._sims[dt] = Simulator(self.model, make_grid(self.road, self.T, dt))
+            grid = make_grid(self.road, self.T, dt)
+            self._sims[dt] = (EventSimulator(self.model, self.road, grid)
+                              if self.model.active_switches() else Simulator(self.model, grid))
         return self._sims[dt]
 
     def metrics(self, dt: float, p: np.ndarray) -> dict[str, float]:
@@ -98,7 +152,7 @@ class Ladder:
         """Estimated relative discretisation error of each of ``names`` on step ``dt``
         (design metrics, which need no grid, have none)."""
         a, b = self.metrics(dt, p), self.metrics(dt / 2, p)
-        return {k: float(DOUBLING * abs(a[k] - b[k]) / _scale(k, b[k], self.model))
+        return {k: float(DOUBLING * abs(a[k] - b[k]) / error_scale(k, b[k], self.model))
                 for k in names if k not in DESIGN}
 
 

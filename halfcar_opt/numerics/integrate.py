@@ -208,6 +208,11 @@ class Trajectory:
         points of every step.
     design_values : ndarray (4,)
         Design metrics of the simulated design.
+    grid : Grid, optional
+        The grid of the run where it is not the simulator's own (the exact simulator's,
+        with every switch of the parts on a node).
+    switches : dict, optional
+        The exact simulator's switching instants ``{switch name: times (s)}``.
     """
 
     t: np.ndarray
@@ -215,11 +220,39 @@ class Trajectory:
     q: np.ndarray
     s_samples: np.ndarray
     design_values: np.ndarray
+    grid: Grid | None = None
+    switches: dict | None = None
 
 
 def model_outputs(model: HalfCarModel, x: np.ndarray, p: ca.DM, u: np.ndarray) -> np.ndarray:
     """The model's outputs at many points at once: states ``x`` (nx, n), inputs ``u``."""
     return np.array(model.outputs.map(x.shape[1])(x, p, u))
+
+
+def _kernels(model: HalfCarModel, N: int) -> tuple[ca.Function, ...]:
+    """The simulator's functions for ``N`` steps (built once per model family and ``N``:
+    the exact simulator re-grids every design, and most of its grids repeat a size)."""
+    key = ("simulator", N)
+    if key in model.cache:
+        return model.cache[key]
+    nx, nq = model.nx, len(metric_set(model).quadrature)
+    step = rk4_step(model)
+    xa = ca.SX.sym("xa", nx + nq)
+    p = ca.SX.sym("p", model.n_par)
+    u = ca.SX.sym("u", 3 * NU)
+    h = ca.SX.sym("h")
+    xf, dq = step(xa[:nx], p, u, h)
+    aug = ca.Function("aug", [xa, p, u, h], [ca.vertcat(xf, xa[nx:] + dq)])
+    yu = ca.SX.sym("u", NU)
+    xs = ca.SX.sym("x", nx)
+    y = model.outputs(xs, p, yu)
+    signals = ca.Function("signals", [xs, p, yu], [sample_signals(model)(
+        y, model.static_load(p))])
+    out = (aug.mapaccum("rollout", N), signals.map(N), interior_signals(model).map(N),
+           interior_states(model).map(N))
+    if len(model.cache) < 200:  # a long random road re-grids to many sizes: bounded
+        model.cache[key] = out
+    return out
 
 
 class Simulator:
@@ -232,23 +265,9 @@ class Simulator:
 
     def __init__(self, model: HalfCarModel, grid: Grid) -> None:
         self.model, self.grid = model, grid
-        nx, N = model.nx, grid.N
         self.nq = len(metric_set(model).quadrature)
-        step = rk4_step(model)
-        xa = ca.SX.sym("xa", nx + self.nq)
-        p = ca.SX.sym("p", model.n_par)
-        u = ca.SX.sym("u", 3 * NU)
-        h = ca.SX.sym("h")
-        xf, dq = step(xa[:nx], p, u, h)
-        aug = ca.Function("aug", [xa, p, u, h], [ca.vertcat(xf, xa[nx:] + dq)])
-        self._roll = aug.mapaccum("rollout", N)
-        yu = ca.SX.sym("u", NU)
-        xs = ca.SX.sym("x", nx)
-        y = model.outputs(xs, p, yu)
-        self._signals = ca.Function("signals", [xs, p, yu], [sample_signals(model)(
-            y, model.static_load(p))]).map(N)
-        self._inner = interior_signals(model).map(N)
-        self._states_between = interior_states(model).map(N)
+        k = _kernels(model, grid.N)
+        self._roll, self._signals, self._inner, self._states_between = k
         self._design = design_metrics(model)
         self._U = ca.DM(grid.U)
         self._V = ca.DM(grid.V)
@@ -283,6 +302,8 @@ class Simulator:
         sampled on, so a series' extreme is the metric (at a node: the right-hand limit,
         at the last node the left one).
         """
+        if tr.grid is not None and tr.grid is not self.grid:
+            return Simulator(self.model, tr.grid).dense(tr, p)
         g, m = self.grid, len(INTERIOR)
         p = ca.DM(self.model.params(p))
         Xi = np.array(self._states_between(tr.x[:, :-1], tr.x[:, 1:], p, g.u_start, g.u_end,

@@ -131,7 +131,8 @@ class Stationary:
         want = np.hstack([np.eye(nx)[[i + 1 for i in rows]], np.zeros((len(rows), NU))])
         if ca.depends_on(top, p) or not np.allclose(np.array(ca.evalf(top)), want):
             raise AssertionError("the states must be (position, velocity) pairs")
-        lv = dict(zip(VEHICLE_PARAMS, ca.vertsplit(p[N_DESIGN:]), strict=True))
+        lv = dict(zip(VEHICLE_PARAMS, ca.vertsplit(p[N_DESIGN:N_DESIGN + len(VEHICLE_PARAMS)]),
+                      strict=True))
         nk, gk, v = ca.SX.sym("n"), ca.SX.sym("g"), ca.SX.sym("v")
         wk = 2 * np.pi * v * nk
         tau = (lv["Lf"] + lv["Lr"]) / v  # the rear wheel's delay, exactly

@@ -13,11 +13,14 @@ from collections.abc import Callable
 
 from halfcar_opt.nlp.problem import DesignProblem, Solution
 from halfcar_opt.nlp.sensitivity import sensitivities
+from halfcar_opt.numerics.accuracy import SHRINK
 from halfcar_opt.study.results import Optimization, design_run
 from halfcar_opt.study.study import Study
 
 #: Grid halvings after an optimum fails the accuracy check.
 MAX_REFINEMENTS = 3
+#: Shrinks of the parts' smoothing width after the optimum's smoothing check fails.
+MAX_SHRINKS = 3
 
 
 def problem_size(prob: DesignProblem) -> dict:
@@ -61,19 +64,28 @@ def solve(study: Study, sensitivity: bool = True,
     sol = study.optimize()
     say("checking the optimum on half the step")
     reports = study.estimate_error(sol.design, "optimum")
+    study.check_smoothing(sol)
     while sol.success:
         coarse = {n: r for n, r in reports.items()
                   if r.auto and r.worst > r.tol and r.refinements < MAX_REFINEMENTS}
-        if not coarse:
+        sharp = {n: r for n, r in reports.items() if r.delta is not None
+                 and r.smoothing_worst > r.tol and r.shrinks < MAX_SHRINKS}
+        if not coarse and not sharp:
             break
-        steps = {**reports, **{n: dataclasses.replace(r, dt=r.dt / 2,
-                                                      refinements=r.refinements + 1)
-                               for n, r in coarse.items()}}
-        say("refining: " + ", ".join(f"{n} dt {r.dt * 1e3:g} ms" for n, r in steps.items()
-                                     if n in coarse) + " (the optimum missed tol)")
+        steps = {n: dataclasses.replace(
+            r, dt=r.dt / 2 if n in coarse else r.dt,
+            refinements=r.refinements + (n in coarse),
+            delta=r.delta / SHRINK if n in sharp else r.delta, shrinks=r.shrinks + (n in sharp))
+            for n, r in reports.items()}
+        say("refining: " + ", ".join(
+            f"{n}" + (f" dt {r.dt * 1e3:g} ms" if n in coarse else "")
+            + (f" width {r.delta:.0e}" if n in sharp else "")
+            for n, r in steps.items() if n in coarse or n in sharp)
+            + " (the optimum missed tol)")
         study = Study(study.cfg, study.threads, steps=steps, progress=study.progress)
-        sol = study.optimize(start=sol.design)  # warm: from the coarse optimum
+        sol = study.optimize(start=sol.design)  # warm: from the previous optimum
         reports = study.estimate_error(sol.design, "optimum")
+        study.check_smoothing(sol)
     say("simulating the optimum")
     opt = study.evaluate(sol.design)
     if sensitivity and sol.success:

@@ -18,6 +18,7 @@ from halfcar_opt.model.metrics import (
     needed_filters,
     static_loads,
 )
+from halfcar_opt.model.parts import parts_of
 from halfcar_opt.model.road import RoadInput, road_input
 from halfcar_opt.model.vehicle import HalfCarModel, build_model, lean_model
 from halfcar_opt.names import DESIGN_NAMES
@@ -35,6 +36,26 @@ from halfcar_opt.numerics.checks import (
 )
 from halfcar_opt.numerics.integrate import Grid, Simulator, Trajectory
 from halfcar_opt.numerics.stationary import Stationary
+
+#: The parts' first smoothing width in the NLP (dimensionless, :data:`~halfcar_opt.
+#: model.parts.WIDTH_SCALES`) at most; else ``scenario.tol``. The smoothing moves a
+#: metric by about 0.4 delta (relative) on the Avalon over the hump, so ``tol`` is
+#: usually met at once; where not, the homotopy shrinks it.
+DELTA0 = 1e-3
+
+def nonlinear_reason(model: HalfCarModel, tr: Trajectory) -> str | None:
+    """Why a run is outside the linear range that exact stationary statistics need
+    (docs/model.md): asymmetric or knee dampers, a wheel that lifts off, a bump stop
+    reached; ``None`` if it is inside."""
+    st, sw = model.parts.structure, tr.switches or {}
+    if st.asymmetric or st.knee:
+        return "the dampers are asymmetric or have a knee"
+    if any(len(v) for k, v in sw.items() if k.startswith("tyre_")):
+        return "a wheel lifts off"
+    if any(len(v) for k, v in sw.items() if k.startswith("stop_")):
+        return "a bump stop is reached"
+    return None
+
 
 #: ``{name: (min, max)}`` limits on metrics, ``None`` for no bound.
 Limits = dict[str, tuple[float | None, float | None]]
@@ -83,6 +104,9 @@ class ScenarioRun:
     time_domain : dict
         With exact stationary statistics: the time-domain estimates of the metrics taken
         from them (the run over the realisation), to compare.
+    notes : list of str
+        What the reader must know about these metrics (a run outside the linear range
+        where exact statistics were asked).
     """
 
     design: dict[str, float]
@@ -91,6 +115,7 @@ class ScenarioRun:
     modes: dict[str, dict[str, float]]
     trajectory: Trajectory = field(repr=False)
     time_domain: dict[str, float] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
 
 
 class Scenario:
@@ -126,7 +151,8 @@ class Scenario:
                  model: HalfCarModel | None = None) -> None:
         self.cfg, self.name, self.used_metrics = cfg, name, tuple(metrics)
         self.model: HalfCarModel = model or build_model(cfg.vehicle, cfg.model,
-                                                         comfort_seats(cfg))
+                                                         comfort_seats(cfg),
+                                                         parts=parts_of(cfg))
         cfg = self.cfg = with_fade(cfg, self.model)  # a random road's default fade-in
         self.road: RoadInput = road_input(cfg)
         #: The exact stationary statistics of a random road (``statistics: exact``): the
@@ -143,6 +169,19 @@ class Scenario:
         # the size, before anything of it is allocated (auto: at the ladder's longest step)
         first = LADDER[0] if auto and dt is None else float(dt or cfg.scenario.dt)
         check_run_size(int(T / first), cfg.road)
+        #: Why the RMS metrics come from the run although ``statistics: exact`` was asked
+        #: (a part outside its linear range), else ``None``.
+        self.statistics_note: str | None = None
+        if self.stationary is not None and self.model.parts.structure.any:
+            probe = min(first, self.road.max_step)  # coarse: only whether a part switches
+            check_run_size(int(T / probe), cfg.road)
+            why = nonlinear_reason(self.model, self.ladder.simulator(float(probe)).run(p0))
+            if why:
+                self.stationary = None
+                self.statistics_note = (f"road.statistics: exact holds for a linear car "
+                                        f"only; {why} for the vehicle's design, so the RMS "
+                                        f"metrics come from the run")
+                self.warnings.append(self.statistics_note)
         if dt is None and auto:
             # stable for every design the optimiser may visit, then as coarse as tol allows
             corners = box_corners(cfg.optimize.bounds, DESIGN_NAMES)
@@ -167,7 +206,15 @@ class Scenario:
                     f"scenario.dt: {self.dt:g} s does not resolve the road's highest "
                     f"frequency (8 steps a period need dt <= {self.road.max_step:.3g} s)")
         self._nlp_sims: dict = {}
-        self.nlp_simulator: Simulator = self.simulator
+        #: The smoothing width of the parts in the NLP (dimensionless, :data:`~halfcar_opt.
+        #: model.parts.WIDTH_SCALES`); the homotopy of :mod:`~halfcar_opt.study.optimum`
+        #: shrinks it. Without switching parts it is 0 (the model is smooth).
+        self.delta: float = 0.0
+        if self.model.active_switches():
+            self.delta = (self.step.delta if self.step.delta is not None
+                          else min(DELTA0, cfg.scenario.tol))
+            self.step.delta = self.delta
+        self.nlp_simulator: Simulator = self.nlp_model(())[1]
         self._box_checked = auto  # an automatic step is stable over the whole box
 
     @property
@@ -205,10 +252,9 @@ class Scenario:
         """The model an NLP over ``metrics`` needs and its simulator on this grid: the
         scenario's model with only the comfort filters those metrics read (a filter the
         report alone needs is 8 states at every node of the NLP for nothing)."""
-        m = lean_model(self.model, *needed_filters(self.model, metrics))
-        if m is self.model:
-            return m, self.simulator
-        key = (m.filtered, m.pitch_filter)
+        m = lean_model(self.model, *needed_filters(self.model, metrics)).with_width(
+            self.delta)
+        key = (m.filtered, m.pitch_filter, self.delta)
         if key not in self._nlp_sims:
             self._nlp_sims[key] = Simulator(m, self.grid)
         return m, self._nlp_sims[key]
@@ -225,8 +271,7 @@ class Scenario:
             self._box_checked = True
         p0 = design_vector(self.cfg.vehicle.design)
         model, self.nlp_simulator = self.nlp_model(metrics)
-        st = (None if self.stationary is None else self.stationary if model is self.model
-              else Stationary(model, self.cfg.road))
+        st = (None if self.stationary is None else Stationary(model, self.cfg.road))
         return ShootingBlock(model, self.grid, self.cfg.scenario.T, metrics,
                              self.nlp_simulator.run(p0), p0, self.cfg.optimize.shooting_steps,
                              name=self.name, stationary=st, speed=self.cfg.road.speed)
@@ -245,14 +290,17 @@ class Scenario:
         tr = self.simulator.run(p)
         met = metrics_from_samples(metric_set(self.model), tr.q, tr.s_samples,
                                    tr.design_values, self.cfg.scenario.T)
-        timed = {}
-        if self.stationary is not None:
+        timed, notes = {}, []
+        why = nonlinear_reason(self.model, tr) if self.stationary is not None else None
+        if why:  # the frequency response does not hold for this run: the run's values
+            notes.append(f"RMS metrics from the run, not the exact statistics: {why}")
+        elif self.stationary is not None:
             exact = self.stationary.metrics(p)
             timed = {k: met[k] for k in exact}
             met.update(exact)
         return ScenarioRun(design=design_dict(p), metrics=met, static=static_loads(self.model),
                            modes=modal_analysis(self.model, p), trajectory=tr,
-                           time_domain=timed)
+                           time_domain=timed, notes=notes)
 
     def columns(self, run: ScenarioRun) -> dict[str, tuple[str, np.ndarray]]:
         """Columns for ``timeseries.csv`` and the figures: ``{name: (unit, values)}``.

@@ -13,6 +13,8 @@ limit on its scenario's metrics.
 from __future__ import annotations
 
 import dataclasses
+import functools
+import operator
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -27,10 +29,11 @@ from halfcar_opt.config.config import (
     validate,
 )
 from halfcar_opt.model.metrics import aggregate, objective_value
+from halfcar_opt.model.parts import parts_of
 from halfcar_opt.model.vehicle import HalfCarModel, build_model
 from halfcar_opt.names import metric_info
 from halfcar_opt.nlp.problem import DesignProblem, Solution
-from halfcar_opt.numerics.accuracy import StepReport
+from halfcar_opt.numerics.accuracy import StepReport, smoothing_check
 from halfcar_opt.study.scenario import (
     Limits,
     Scenario,
@@ -148,10 +151,14 @@ class Study:
         #: Load cases: metrics relative to the vehicle's own in each (else SI, one case).
         self.relative = bool(cfg.scenarios)
         #: The model of the vehicle as configured; each scenario uses it with its numbers.
-        self.model: HalfCarModel = build_model(cfg.vehicle, cfg.model, comfort_seats(cfg))
         cases = (scenario_configs(cfg) if self.relative
                  else [(ScenarioSpec(name=cfg.name, road=cfg.road, T=cfg.scenario.T,
                                      moment=cfg.moment), cfg)])
+        parts = [parts_of(sub) for _, sub in cases]
+        # one model carries every load case's parts; each case sets their numbers
+        self.model: HalfCarModel = build_model(
+            cfg.vehicle, cfg.model, comfort_seats(cfg), parts=parts_of(cfg),
+            structure=functools.reduce(operator.or_, (pa.structure for pa in parts)))
         self.specs: list[ScenarioSpec] = [spec for spec, _ in cases]
         self.aggregate = cfg.optimize.aggregate if self.relative else "weighted_sum"
         #: ``{name: Scenario}`` in config order.
@@ -163,7 +170,7 @@ class Study:
             try:
                 self.scenarios[spec.name] = Scenario(
                     sub, spec.name, used, dt=None if given is None else given.dt, step=given,
-                    model=self.model.with_vehicle(sub.vehicle))
+                    model=self.model.with_vehicle(sub.vehicle, parts[i]))
             except ConfigError as exc:  # name the scenario's own key where it has one
                 raise (_in_scenario(exc, i, spec.name) if self.relative else exc) from None
         self.names = list(self.scenarios)
@@ -361,6 +368,16 @@ class Study:
         prob = self.problem(tuple(weights) + tuple(limits))
         return self.solve(prob, weights=weights, f_norm=self.baseline().metrics,
                           limits=limits, bounds=o.bounds, w0=self.initial_guess(prob, start))
+
+    def check_smoothing(self, sol: Solution) -> None:
+        """Record in each scenario's step report how far the smoothed NLP's metrics at
+        the solution are from the exact simulator's (:func:`~halfcar_opt.numerics.
+        accuracy.smoothing_check`); scenarios without switching parts have nothing to
+        check."""
+        p = design_vector(sol.design)
+        for sc, nlp in zip(self.scenarios.values(), sol.scenario_metrics, strict=True):
+            if sc.step.delta is not None:
+                sc.step.smoothing = smoothing_check(nlp, sc.metrics(p), sc.model)
 
     def estimate_error(self, design: dict[str, float], label: str) -> dict[str, StepReport]:
         """Each scenario's discretisation error at ``design``

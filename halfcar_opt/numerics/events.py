@@ -1,0 +1,188 @@
+"""The exact simulator of a car with non-linear parts: every switch located on a node.
+
+A part switches where its switching function ``sigma`` (:attr:`~halfcar_opt.model.
+vehicle.HalfCarModel.switches`: the tyre's load argument, the suspension speed, the
+deflection beyond a stop's gap) changes sign. There the right-hand side has a kink, and
+an RK4 step across it falls to low order, as across a kink of the road. So, as the grid
+already does for the road's kinks, the simulator puts a node on every switch:
+
+1. run on the grid, at width 0 (the parts' exact laws);
+2. find each step where an active ``sigma`` changes sign between the samples of its
+   cubic Hermite interpolant (both ends and the :data:`~halfcar_opt.numerics.integrate.
+   INTERIOR` points), and locate the root on that interpolant by bisection (it is
+   accurate to O(h^4), as the nodes are);
+3. re-grid: the base grid (the road's kinks) plus every root, and run again;
+
+until the roots stop moving (:data:`ROOT_TOL`). Each step then lies on one smooth piece
+of every part, so RK4 keeps its order (``tests/test_parts.py`` measures it). The
+airborne time is the sum of the steps on which a tyre carries no load, exactly.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from halfcar_opt.model.metrics import metric_set
+from halfcar_opt.model.road import RoadInput
+from halfcar_opt.model.vehicle import NU, HalfCarModel
+from halfcar_opt.numerics.integrate import INTERIOR, Grid, Simulator, Trajectory, grid_on
+
+#: Roots closer than this (s) to a node of the base grid are on it.
+ROOT_TOL = 1e-10
+#: Passes stop when no root moves by more than this fraction of the grid's step. A node
+#: ``e`` off the true switch costs ``O(J e^2)`` in the states (``J`` the jump of the
+#: right-hand side's slope), and each pass shrinks ``e`` by about ``(h/tau)^2`` (the
+#: interpolant's end slope is taken on the wrong side of the switch for ``e``): from
+#: ~1e-5 s to ~2e-7 s at 2 ms, where ``J e^2`` is below 1e-10 of the states.
+MOVE_TOL = 1e-4
+#: Passes of run-locate-regrid at most.
+MAX_PASSES = 6
+#: Illinois (regula falsi) iterations on a bracket, and the bracket width (fraction of
+#: the step) where they stop.
+ROOT_ITERATIONS = 40
+THETA_TOL = 1e-13
+
+
+def _hermite(theta: np.ndarray, h: np.ndarray, x0: np.ndarray, x1: np.ndarray,
+             f0: np.ndarray, f1: np.ndarray) -> np.ndarray:
+    """The step's cubic Hermite interpolant of the states at fractions ``theta``."""
+    t2, t3 = theta**2, theta**3
+    return ((2 * t3 - 3 * t2 + 1) * x0 + (t3 - 2 * t2 + theta) * h * f0
+            + (3 * t2 - 2 * t3) * x1 + (t3 - t2) * h * f1)
+
+
+class EventSimulator:
+    """The exact forward simulation of a model with parts, on ``grid`` plus its switches.
+
+    Parameters
+    ----------
+    model : HalfCarModel
+        The model (its width is ignored: the exact laws are width 0).
+    road : RoadInput
+        The inputs (a root's input is evaluated on the road's own piece).
+    grid : Grid
+        The base grid (the road's kinks on nodes).
+    """
+
+    def __init__(self, model: HalfCarModel, road: RoadInput, grid: Grid) -> None:
+        self.model, self.road, self.grid = model.with_width(0.0), road, grid
+        self.rows = model.active_switches()
+        self.names = [model.switch_names[i] for i in self.rows]
+        self.base = Simulator(self.model, grid)
+        nx = self.model.nx
+        x, p, u = ca.SX.sym("x", nx), ca.SX.sym("p", self.model.n_par), ca.SX.sym("u", NU)
+        sig = self.model.switches(x, p, u)[self.rows]
+        # sigma is affine in x and u: its coefficients are functions of p alone
+        self._affine = ca.Function("sigma_affine", [p], [
+            ca.jacobian(sig, x), ca.jacobian(sig, u),
+            ca.substitute(sig, ca.vertcat(x, u), ca.DM.zeros(nx + NU))])
+        self._ode = self.model.ode
+        ms = metric_set(self.model)
+        self._t_air = ms.quadrature.index("t_air") if "t_air" in ms.quadrature else None
+        self._tyres = [i for i, n in enumerate(self.names) if n.startswith("tyre_")]
+
+    def run(self, p: np.ndarray, x0: np.ndarray | None = None) -> Trajectory:
+        """Simulate design ``p`` exactly: every switch on a node.
+
+        Returns
+        -------
+        Trajectory
+            On its own grid (``Trajectory.grid``), with the switching instants
+            (``Trajectory.switches``) and the exact airborne time in its quadratures.
+        """
+        if not self.rows:
+            return self.base.run(p, x0)
+        P = self.model.params(p)
+        Sx, Su, s0 = (np.array(a) for a in self._affine(P))
+        sim, roots = self.base, None
+        move = MOVE_TOL * float(np.median(self.grid.h))
+        for _ in range(MAX_PASSES):
+            tr = sim.run(p, x0)
+            found = self._locate(sim.grid, tr, P, Sx, Su, s0.ravel())
+            t_new = np.sort(np.concatenate([r for r in found.values()]))
+            if roots is not None and len(t_new) == len(roots) and (
+                    not len(t_new) or np.max(np.abs(t_new - roots)) <= move):
+                break
+            roots = t_new
+            sim = Simulator(self.model, grid_on(self.road, self._merge(roots)))
+        else:
+            tr = sim.run(p, x0)
+        q = tr.q.copy()
+        if self._t_air is not None:
+            q[self._t_air] = self._airborne(sim.grid, tr, P, Sx, Su, s0.ravel())
+        return Trajectory(t=tr.t, x=tr.x, q=q, s_samples=tr.s_samples,
+                          design_values=tr.design_values, grid=sim.grid,
+                          switches={k: v for k, v in found.items()})
+
+    def dense(self, tr: Trajectory, p: np.ndarray) -> tuple[np.ndarray, ...]:
+        """:meth:`Simulator.dense` of a run on its own grid."""
+        return self.base.dense(tr, p)
+
+    # ---------------------------------------------------------------- the roots
+    def _merge(self, roots: np.ndarray) -> np.ndarray:
+        """The base grid's nodes with the roots that are not already on one."""
+        t = self.grid.t
+        i = np.clip(np.searchsorted(t, roots), 1, len(t) - 1)
+        near = np.minimum(np.abs(roots - t[i - 1]), np.abs(roots - t[i])) <= ROOT_TOL
+        return np.unique(np.concatenate([t, roots[~near]]))
+
+    def _samples(self, g: Grid, tr: Trajectory, P: np.ndarray, Sx: np.ndarray,
+                 Su: np.ndarray, s0: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``sigma`` at each step's ends and interior points, shape (rows, N, 2 + m),
+        and the steps' end states and derivatives for the interpolant."""
+        x0, x1 = tr.x[:, :-1], tr.x[:, 1:]
+        f0 = np.array(self._ode(x0, P, g.u_start))
+        f1 = np.array(self._ode(x1, P, g.u_end))
+        theta = np.array([0.0, *INTERIOR, 1.0])
+        m, N = len(INTERIOR), g.N
+        X = _hermite(theta[None, None, :], g.h[None, :, None], x0[..., None], x1[..., None],
+                     f0[..., None], f1[..., None])  # (nx, N, 2 + m)
+        V = g.V.reshape(m, NU, N).transpose(1, 2, 0)  # inputs at the interior points
+        U = np.concatenate([g.u_start[..., None], V, g.u_end[..., None]], axis=2)
+        sig = (np.einsum("rx,xnk->rnk", Sx, X) + np.einsum("ru,unk->rnk", Su, U)
+               + s0[:, None, None])
+        return sig, theta, x0, x1, f0, f1
+
+    def _locate(self, g: Grid, tr: Trajectory, P: np.ndarray, Sx: np.ndarray,
+                Su: np.ndarray, s0: np.ndarray) -> dict[str, np.ndarray]:
+        """Every sign change of an active ``sigma`` inside a step, located on the step's
+        interpolant: ``{switch name: times}``."""
+        sig, theta, x0, x1, f0, f1 = self._samples(g, tr, P, Sx, Su, s0)
+        pos = sig > 0
+        r, k, j = np.nonzero(pos[:, :, 1:] != pos[:, :, :-1])  # row, step, sub-bracket
+        t0, h, tm = g.t[k], g.h[k], g.t[k] + g.h[k] / 2
+
+        def sigma(th: np.ndarray) -> np.ndarray:
+            xm = _hermite(th, h, x0[:, k], x1[:, k], f0[:, k], f1[:, k])
+            um = self.road.evaluate(t0 + th * h, tm)
+            return np.einsum("nx,xn->n", Sx[r], xm) + np.einsum("nu,un->n", Su[r], um) + s0[r]
+
+        # Illinois: regula falsi that halves the stale end's value, superlinear on the
+        # smooth bracket (the root of sigma on the step's interpolant)
+        a, b = theta[j].copy(), theta[j + 1].copy()
+        fa, fb = sig[r, k, j].copy(), sig[r, k, j + 1].copy()
+        side = np.zeros(len(a))
+        for _ in range(ROOT_ITERATIONS):
+            if not len(a) or np.max(b - a) <= THETA_TOL:
+                break
+            c = np.clip((a * fb - b * fa) / np.where(fb != fa, fb - fa, 1.0), a, b)
+            c = np.where((c <= a) | (c >= b) | (fb == fa), (a + b) / 2, c)
+            fc = sigma(c)
+            left = (fc > 0) == (fa > 0)  # the root lies in [c, b]
+            a, fa, b, fb = (np.where(left, c, a), np.where(left, fc, fa),
+                            np.where(left, b, c), np.where(left, fb, fc))
+            # the end that stayed twice running has its value halved
+            fb = np.where(left & (side == 1), fb / 2, fb)
+            fa = np.where(~left & (side == -1), fa / 2, fa)
+            side = np.where(left, 1, -1)
+        t = t0 + (a + b) / 2 * h
+        return {name: np.sort(t[r == i]) for i, name in enumerate(self.names)}
+
+    def _airborne(self, g: Grid, tr: Trajectory, P: np.ndarray, Sx: np.ndarray,
+                  Su: np.ndarray, s0: np.ndarray) -> float:
+        """The airborne time (s), summed over the axles: the steps (each on one side of
+        every switch) whose tyre load argument is negative at the midpoint."""
+        sig = self._samples(g, tr, P, Sx, Su, s0)[0]
+        mid = 1 + INTERIOR.index(0.5)
+        return float(sum(g.h[sig[i, :, mid] < 0].sum() for i in self._tyres))
