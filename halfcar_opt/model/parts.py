@@ -125,29 +125,34 @@ def parts_of(cfg: Config) -> Parts:
 
 # ----------------------------------------------------------------- smooth switches
 def smax(x: ca.SX, w: ca.SX) -> ca.SX:
-    """``max(0, x)``, C1 on ``|x| < w`` (the quadratic ``(x + w)^2 / (4w)``) and exact
-    outside; exactly ``max(0, x)`` at ``w = 0``."""
+    """``max(0, x)``, C1 on ``|x| < w`` and exact outside; exactly ``max(0, x)`` at
+    ``w = 0``.
+
+    On the band it is the quadratic ``w t^2`` (``t = (x + w) / (2w)``) less the bump
+    ``2.5 w t^2 (1-t)^2``, which cancels the quadratic's excess area ``w^2/6``: the
+    smoothing moves an integral over a crossing by O(w^3), not O(w^2), so a metric's
+    error falls with the square of the width.
+    """
     xm = ca.fmin(ca.fmax(x, -w), w)
-    return ca.if_else(x >= w, x, (xm + w) ** 2 / (4 * ca.fmax(w, _TINY)))
-
-
-def smax_right(x: ca.SX, w: ca.SX) -> ca.SX:
-    """``max(0, x)``, exactly 0 for ``x <= 0`` and C1 on ``0 < x < w`` (``x^2 / (2w)``,
-    then ``x - w/2``): a stop exerts no force at all before it is touched."""
-    xm = ca.fmin(ca.fmax(x, 0), w)
-    return ca.if_else(x >= w, x - w / 2, xm**2 / (2 * ca.fmax(w, _TINY)))
+    t = (xm + w) / (2 * ca.fmax(w, _TINY))
+    return ca.if_else(x >= w, x, w * t**2 * (1 - 2.5 * (1 - t) ** 2))
 
 
 def sabs(x: ca.SX, w: ca.SX) -> ca.SX:
-    """``|x|``, C1 and 0 at 0 on ``|x| < w`` (``x^2 (2w - |x|) / w^2``), exact outside."""
+    """``|x|``, C1 and 0 at 0 on ``|x| < w`` and exact outside: ``w (u^2 (2 - |u|) +
+    (105/96) u^2 (1 - u^2)^2)``, ``u = x / w``; the second term (0 at 0 and at the band's
+    ends, with its slope) restores the first's missing area ``w^2/6``."""
     xm = ca.fmin(ca.fmax(x, -w), w)
+    u = xm / ca.fmax(w, _TINY)
+    au = ca.fabs(u)
     return ca.if_else(ca.fabs(x) >= w, ca.fabs(x),
-                      xm**2 * (2 * w - ca.fabs(xm)) / ca.fmax(w, _TINY) ** 2)
+                      w * (u**2 * (2 - au) + 105 / 96 * u**2 * (1 - u**2) ** 2))
 
 
 def airborne(x: ca.SX, w: ca.SX) -> ca.SX:
     """The indicator of ``x < 0`` (the tyre's load argument: the wheel flies), a C1
-    cubic step over ``|x| < w``; exactly the indicator at ``w = 0``."""
+    cubic step over ``|x| < w`` (odd about 0: no bias); exactly the indicator at
+    ``w = 0``."""
     xm = ca.fmin(ca.fmax(x, -w), w)
     t = (xm + w) / (2 * ca.fmax(w, _TINY))
     return ca.if_else(x >= w, 0.0, 1 - t**2 * (3 - 2 * t))
@@ -165,8 +170,9 @@ def damper_force(C: ca.SX, v: ca.SX, rho: ca.SX, knee: ca.SX, blow: ca.SX, w: ca
     the half-difference of the two coefficients, ``f = 2C (g + (1-rho)/(1+rho) |g|)``.
     """
     g = v
-    if s.knee:
-        g = v - (1 - blow) * (smax(v - knee, w) - smax(-v - knee, w))
+    if s.knee:  # the band stays clear of v = 0, so the damper is exact at rest
+        wk = ca.fmin(w, knee / 2)
+        g = v - (1 - blow) * (smax(v - knee, wk) - smax(-v - knee, wk))
     if s.asymmetric:
         return 2 * C * (g + (1 - rho) / (1 + rho) * sabs(g, w))
     return 2 * C * g
@@ -174,6 +180,8 @@ def damper_force(C: ca.SX, v: ca.SX, rho: ca.SX, knee: ca.SX, blow: ca.SX, w: ca
 
 def stop_force(d: ca.SX, gap: ca.SX, k1: ca.SX, k3: ca.SX, w: ca.SX) -> ca.SX:
     """An axle's bump-stop force (N, on the body, up) at deflection ``d`` (m,
-    compression positive): ``2 (k1 e + k3 e^3)``, ``e = max(0, d - gap)``."""
-    e = smax_right(d - gap, w)
+    compression positive): ``2 (k1 e + k3 e^3)``, ``e = max(0, d - gap)``; the band is at
+    most the gap, so a stop clear of the wheel at rest exerts no force there (a gap of 0:
+    the exact kink)."""
+    e = smax(d - gap, ca.fmin(w, gap))
     return 2 * (k1 * e + k3 * e**3)

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from halfcar_opt.model.metrics import DESIGN, metric_set, metrics_from_samples
+from halfcar_opt.model.parts import WIDTH_SCALES
 from halfcar_opt.model.road import RoadInput
 from halfcar_opt.model.vehicle import HalfCarModel
 from halfcar_opt.numerics.events import EventSimulator
@@ -53,6 +54,10 @@ class StepReport:
     smoothing : dict
         The check of the smoothed NLP against the exact simulator at the optimum:
         ``{metric: relative difference}`` (:func:`smoothing_check`).
+    smoothing_parts : dict
+        That difference's worst part due to the width (the NLP's grid at width 0 against
+        the width) and due to the NLP's grid (a switch inside a step, against the exact
+        simulator): ``{"width": ..., "grid": ...}``.
     shrinks : int
         Times the width was divided by :data:`SHRINK` after the check failed.
     """
@@ -66,6 +71,7 @@ class StepReport:
     refinements: int = 0
     delta: float | None = None
     smoothing: dict[str, float] = field(default_factory=dict)
+    smoothing_parts: dict[str, float] = field(default_factory=dict)
     shrinks: int = 0
 
     @property
@@ -83,15 +89,18 @@ class StepReport:
         return {"dt": self.dt, "auto": self.auto, "tol": self.tol, "trials": self.trials,
                 "estimated_error": self.errors, "checked_at": self.checked_at,
                 "worst_error": self.worst, "meets_tol": self.worst <= self.tol,
-                "refinements": self.refinements}
+                "refinements": self.refinements, "smoothing": self.smoothing_dict()}
 
     def smoothing_dict(self) -> dict | None:
         """The smoothing's record for result files (``None``: no parts that switch)."""
         if self.delta is None:
             return None
-        return {"delta": self.delta, "nlp_vs_exact": self.smoothing,
-                "worst": self.smoothing_worst, "meets_tol": self.smoothing_worst <= self.tol,
-                "shrinks": self.shrinks}
+        return {"delta": self.delta, "widths": widths(self.delta),
+                "nlp_vs_exact": self.smoothing, "worst": self.smoothing_worst,
+                "worst_due_to_width": self.smoothing_parts.get("width"),
+                "worst_due_to_nlp_grid": self.smoothing_parts.get("grid"),
+                "meets_tol": self.smoothing_worst <= self.tol, "shrinks": self.shrinks,
+                "sensitivities": "of the smoothed NLP at this width"}
 
 
 #: The factor the smoothing width shrinks by when the optimum's check misses ``tol``.
@@ -100,6 +109,11 @@ SHRINK = 10.0
 #: quadrature of an indicator (first order in the step whatever the width); its limit
 #: is judged on the exact run.
 UNCHECKED = ("t_air",)
+
+
+def widths(delta: float) -> dict[str, str]:
+    """The parts' smoothing widths at ``delta`` in their own units, for result files."""
+    return {part: f"{delta * scale:g} {unit}" for part, (scale, unit) in WIDTH_SCALES.items()}
 
 
 def smoothing_check(nlp: dict[str, float], exact: dict[str, float],

@@ -66,10 +66,15 @@ def solve(study: Study, sensitivity: bool = True,
     reports = study.estimate_error(sol.design, "optimum")
     study.check_smoothing(sol)
     while sol.success:
+        # the NLP's error at the optimum has two parts besides the step's own: the
+        # smoothing width (shrink it) and a switch inside one of its steps (halve them)
         coarse = {n: r for n, r in reports.items()
-                  if r.auto and r.worst > r.tol and r.refinements < MAX_REFINEMENTS}
+                  if r.auto and r.refinements < MAX_REFINEMENTS and (
+                      r.worst > r.tol or (r.smoothing_worst > r.tol and r.smoothing_parts[
+                          "grid"] >= r.smoothing_parts["width"]))}
         sharp = {n: r for n, r in reports.items() if r.delta is not None
-                 and r.smoothing_worst > r.tol and r.shrinks < MAX_SHRINKS}
+                 and r.smoothing_parts.get("width", 0.0) > r.tol / 2
+                 and r.shrinks < MAX_SHRINKS}
         if not coarse and not sharp:
             break
         steps = {n: dataclasses.replace(

@@ -38,10 +38,11 @@ from halfcar_opt.numerics.integrate import Grid, Simulator, Trajectory
 from halfcar_opt.numerics.stationary import Stationary
 
 #: The parts' first smoothing width in the NLP (dimensionless, :data:`~halfcar_opt.
-#: model.parts.WIDTH_SCALES`) at most; else ``scenario.tol``. The smoothing moves a
-#: metric by about 0.4 delta (relative) on the Avalon over the hump, so ``tol`` is
-#: usually met at once; where not, the homotopy shrinks it.
-DELTA0 = 1e-3
+#: model.parts.WIDTH_SCALES`). The smoothing keeps each law's area, so it moves a
+#: metric by O(delta^2): below 1e-5 on the Avalon over the hump at 1e-2, where the
+#: NLP's grid (a switch inside a step) costs more; where the check at the optimum
+#: finds the width's part above tol/2, the homotopy shrinks it.
+DELTA0 = 1e-2
 
 def nonlinear_reason(model: HalfCarModel, tr: Trajectory) -> str | None:
     """Why a run is outside the linear range that exact stationary statistics need
@@ -212,7 +213,7 @@ class Scenario:
         self.delta: float = 0.0
         if self.model.active_switches():
             self.delta = (self.step.delta if self.step.delta is not None
-                          else min(DELTA0, cfg.scenario.tol))
+                          else DELTA0)
             self.step.delta = self.delta
         self.nlp_simulator: Simulator = self.nlp_model(())[1]
         self._box_checked = auto  # an automatic step is stable over the whole box
@@ -280,6 +281,16 @@ class Scenario:
         """All metrics of design ``p`` by forward simulation (cheap: no modal analysis);
         with exact statistics, the RMS metrics are the stationary ones."""
         out = self.ladder.metrics(self.dt, p)
+        if self.stationary is not None:
+            out.update(self.stationary.metrics(p))
+        return out
+
+    def nlp_grid_metrics(self, p: np.ndarray) -> dict[str, float]:
+        """Every metric of ``p`` on the NLP's grid with the exact laws (width 0): what the
+        NLP's discretisation gives without the smoothing."""
+        tr = Simulator(self.model.with_width(0.0), self.grid).run(p)
+        out = metrics_from_samples(metric_set(self.model), tr.q, tr.s_samples,
+                                   tr.design_values, self.cfg.scenario.T)
         if self.stationary is not None:
             out.update(self.stationary.metrics(p))
         return out

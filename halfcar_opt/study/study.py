@@ -377,7 +377,12 @@ class Study:
         p = design_vector(sol.design)
         for sc, nlp in zip(self.scenarios.values(), sol.scenario_metrics, strict=True):
             if sc.step.delta is not None:
-                sc.step.smoothing = smoothing_check(nlp, sc.metrics(p), sc.model)
+                exact, sharp = sc.metrics(p), sc.nlp_grid_metrics(p)
+                sc.step.smoothing = smoothing_check(nlp, exact, sc.model)
+                sc.step.smoothing_parts = {
+                    "width": max(smoothing_check(nlp, sharp, sc.model).values(), default=0.0),
+                    "grid": max(smoothing_check({k: sharp[k] for k in nlp}, exact,
+                                                sc.model).values(), default=0.0)}
 
     def estimate_error(self, design: dict[str, float], label: str) -> dict[str, StepReport]:
         """Each scenario's discretisation error at ``design``
