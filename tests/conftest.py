@@ -18,3 +18,16 @@ def one(study):
     """The one scenario of a study of a config without ``scenarios:``."""
     (sc,) = study.scenarios.values()
     return sc
+
+
+def linear_car(d: dict) -> dict:
+    """A config dict's car without its non-linear parts (the linear tyre, symmetric
+    linear dampers, no stops, point contact), for tests of the linear machinery: exact
+    stationary statistics, closed forms."""
+    d = {k: v for k, v in d.items() if k not in ("dampers", "bump_stops")}
+    d["vehicle"] = {**d["vehicle"], "contact_length": 0.0}
+    if d.get("model") == "tyre":
+        d["vehicle"]["contact"] = "linear"
+    else:
+        d["vehicle"].pop("contact", None)
+    return d

@@ -49,7 +49,8 @@ def test_a_horizon_too_short_to_settle_is_a_warning_kept_in_the_study():
     cfg = load_config(CONFIGS / "avalon.yaml")
     short = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, T=7.5))
     w = Study(short).warnings
-    assert len(w) == 1 and w[0].startswith("scenario.T: 7.5 s leaves 0.593 s")
+    # the rear tyre's footprint leaves the hump at 6.929 s (a = 0.09 m after its axle)
+    assert len(w) == 1 and w[0].startswith("scenario.T: 7.5 s leaves 0.571 s")
     assert Study(cfg).warnings == []  # the shipped horizon lets the response settle
 
 

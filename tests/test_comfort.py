@@ -102,6 +102,8 @@ def _seated(model="tyre", **extra):
     d = config_dict("avalon")
     d.pop("pareto")
     d["model"] = model
+    if model == "rigid":  # no wheel to lift: the rigid model takes no contact law
+        d["vehicle"].pop("contact")
     d["seats"] = SEATS
     d["scenario"]["dt"] = 0.001
     d.update(extra)

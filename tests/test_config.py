@@ -63,13 +63,14 @@ BAD = [
      "optimize.constraints.d_max.maxx: unknown key, expected one of min, max"),
     ("optimize.bounds", {"Kf": [40000, 80000]}, "vehicle.Kf: 36400 outside optimize.bounds.Kf"),
     # physically impossible: RK4 cannot take the step (the 11.5 Hz wheel hop), or the
-    # horizon ends before the rear axle has crossed the hump (6.907 s)
+    # horizon ends before the rear axle has crossed the hump (6.907 s, and the tyre's
+    # footprint its half-length a = 0.09 m later: 6.929 s)
     ("scenario.dt", 0.05, "scenario.dt: 0.05 s is beyond RK4's stability limit for the "
      "vehicle's design"),
     ("scenario.dt", 0.02, "scenario.dt: 0.02 s is beyond RK4's stability limit for the "
      "design box"),
     ("scenario.T", 5.0, "scenario.T: the horizon 5 s ends before the last input event at "
-     "6.907 s"),
+     "6.929 s"),
     ("scenario.T", 6.1, "scenario.T: the horizon 6.1 s ends before the last input event"),
 ]
 

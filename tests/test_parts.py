@@ -15,6 +15,7 @@ from reference import Reference
 from halfcar_opt.config.config import ConfigError, config_from_dict
 from halfcar_opt.model.metrics import metric_set, metrics_from_samples
 from halfcar_opt.numerics.integrate import Simulator, make_grid
+from halfcar_opt.study.optimum import solve
 from halfcar_opt.study.scenario import design_vector
 from halfcar_opt.study.study import Study
 
@@ -71,7 +72,7 @@ def test_each_part_and_all_agree_with_an_event_located_reference(case):
     # at 2 ms, with every switch on a node, RK4 keeps its order: the integrals agree with
     # DOP853 at 1e-12 to ~1e-6; a peak to its samples' spacing (quarter steps: ~5e-5 of
     # a peak that sits between them), which tol's step doubling bounds
-    name, cfg, st, p, ref, want = case
+    name, _, st, p, ref, want = case
     got = st.metrics(p)
     for k in COMPARED:
         rel = 1e-4 if k in ("d_max", "peak_zdd", "peak_thetadd") else 2e-5
@@ -143,7 +144,7 @@ def test_a_car_whose_parts_never_switch_is_the_linear_car():
     p = design_vector(lin.vehicle.design)
     a, b = Study(lin).metrics(p), Study(real).metrics(p)
     assert b["t_air"] == 0.0
-    for k in COMPARED + ("min_tyre_load",):
+    for k in (*COMPARED, "min_tyre_load"):
         assert b[k] == pytest.approx(a[k], rel=1e-12, abs=1e-15), k
 
 
@@ -183,3 +184,26 @@ def test_bad_part_keys_are_refused_with_their_key_path(edit, path):
     with pytest.raises(ConfigError) as exc:
         config_from_dict(d)
     assert exc.value.path == path, exc.value
+
+
+def test_the_airborne_time_needs_a_tyre_that_can_lift():
+    d = car()  # the linear tyre
+    d["optimize"]["constraints"]["t_air"] = {"max": 0.0}
+    with pytest.raises(ConfigError) as exc:
+        config_from_dict(d)
+    assert exc.value.path == "optimize.constraints.t_air"
+
+
+def test_a_no_lift_off_limit_is_met_on_the_exact_run():
+    # t_air <= 0 on the shipped hump: the NLP keeps every tyre loaded by at least its
+    # band; the exact re-simulation of the optimum flies for no time at all
+    d = car(contact="unilateral")
+    d["optimize"]["constraints"]["t_air"] = {"max": 0.0}
+    d["scenario"]["dt"] = "auto"
+    cfg = config_from_dict(d)
+    opt, _ = solve(Study(cfg), sensitivity=False)
+    if opt.success:
+        assert opt.optimum.metrics["t_air"] == 0.0
+        assert opt.optimum.metrics["min_tyre_load"] > 0.0
+    else:  # infeasible is an answer too, if IPOPT proves it
+        assert opt.status in ("Infeasible_Problem_Detected", "Restoration_Failed")

@@ -8,7 +8,7 @@ import itertools
 import casadi as ca
 import numpy as np
 import pytest
-from conftest import config_dict, one
+from conftest import config_dict, linear_car, one
 from reference import WE_CONSTANTS, WK_CONSTANTS, iso_weighting
 from scipy.integrate import quad
 
@@ -28,7 +28,7 @@ GD0 = 64e-6  # class B
 
 
 def _decoupled(v=5.0, band=(0.004, 40.0), **extra):
-    d = config_dict("avalon")
+    d = linear_car(config_dict("avalon"))
     d.pop("pareto")
     d["vehicle"]["Iyy"] = M * LF * LR
     d["moment"] = {"M0": 0.0, "t_on": 0.0}
@@ -147,7 +147,7 @@ def _independent(cfg, p, speed, weights=True):
 def test_exact_statistics_agree_with_an_independent_computation(speed):
     # the Avalon on a class C road: both wheels, a wheelbase apart, pitch coupled (the
     # delay matters), the weighted seat and pitch values; to 1e-6 (issue 10: 0.1 %)
-    d = config_dict("avalon")
+    d = linear_car(config_dict("avalon"))
     d.pop("pareto")
     d["moment"] = {"M0": 0.0, "t_on": 0.0}
     d["road"] = {"kind": "iso8608", "class": "C", "speed": speed}
@@ -182,7 +182,7 @@ def test_time_domain_estimate_agrees_within_its_statistical_error():
     # a 600 m realisation (40 s at 15 m/s): its RMS values against the exact ones; the
     # fade-in alone removes 10/600 of the mean square (-0.8 %), the finite sum of
     # sinusoids and the record length leave about as much again
-    base = config_dict("avalon")
+    base = linear_car(config_dict("avalon"))
     base.pop("pareto")
     base["moment"] = {"M0": 0.0, "t_on": 0.0}
     base["road"] = {"kind": "iso8608", "class": "C", "speed": 15.0, "components": 2000}
@@ -207,7 +207,7 @@ def test_time_domain_estimate_agrees_within_its_statistical_error():
     ({"kind": "iso8608", "class": "B", "iso_class": "B", "speed": 20.0}, "road.class"),
 ])
 def test_bad_statistics_keys_name_their_path(road, path):
-    d = config_dict("avalon")
+    d = linear_car(config_dict("avalon"))
     d.pop("pareto")
     d["road"] = road
     with pytest.raises(ConfigError) as exc:

@@ -24,9 +24,7 @@ from halfcar_opt.config.sections import (
     PARETO_METHODS,
     ROAD_KINDS,
     STATISTICS,
-    BumpStopsConfig,
     Config,
-    DampersConfig,
     Limit,
     MomentConfig,
     OptimizeConfig,
@@ -84,6 +82,7 @@ from halfcar_opt.config.loadcases import (
     resolve_scenarios,
     scenario_configs,
 )
+from halfcar_opt.config.parts import airborne_needs_contact, validate_parts
 from halfcar_opt.config.roads import check_repeat, check_step_key, validate_road
 
 #: Most points of one Pareto sweep.
@@ -105,27 +104,6 @@ def _validate_vehicle(v: VehicleConfig, model: str) -> VehicleConfig:
                           "(its wheel is massless, on the road); use model: tyre or drop "
                           "the key")
     return v
-
-
-def validate_parts(dampers: DampersConfig | None, stops: BumpStopsConfig | None,
-                   at: str = "") -> None:
-    """The damper laws and bump stops of a config (or of a load case, ``at`` its key
-    path prefix): a knee needs a blow-off slope and the reverse, a stop needs a rate."""
-    pre = f"{at}." if at else ""
-    for axle in ("front", "rear"):
-        d = getattr(dampers, axle) if dampers is not None else None
-        if d is not None:
-            key = f"{pre}dampers.{axle}"
-            if d.knee is not None and d.blowoff is None:
-                raise ConfigError(f"{key}.knee", "a knee needs blowoff (the slope beyond it "
-                                  "over the low-speed one; 1 would change nothing)")
-            if d.blowoff is not None and d.knee is None:
-                raise ConfigError(f"{key}.blowoff", "blowoff needs a knee (the suspension "
-                                  "speed, m/s, beyond which it applies)")
-        b = getattr(stops, axle) if stops is not None else None
-        if b is not None and not (b.k1 > 0 or b.k3 > 0):
-            raise ConfigError(f"{pre}bump_stops.{axle}", "a stop with k1 = k3 = 0 exerts "
-                              "no force; give k1 and/or k3 > 0, or leave the axle out")
 
 
 def _validate_scenarios(cfg: Config, base: Path | None, cons: dict[str, Limit]
@@ -350,6 +328,7 @@ def config_from_dict(data: Any, base: Path | None = None, name: str = "study",
         raise ConfigError("pareto.method", "weighted_sum does not combine with "
                           "optimize.aggregate: worst_case; use epsilon")
     scenarios = _validate_scenarios(cfg, base, opt.constraints)
+    airborne_needs_contact(cfg, opt, scenarios)
     return replace(cfg, road=road, optimize=opt, scenarios=scenarios)
 
 

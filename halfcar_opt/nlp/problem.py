@@ -61,6 +61,15 @@ DEFAULT_IPOPT: dict[str, Any] = {
     "linear_solver": "mumps", "mu_strategy": "adaptive", "nlp_scaling_method": "none",
     "bound_relax_factor": 0.0, "expect_infeasible_problem": "yes",
 }
+#: Added where the car has parts that switch. On the NLP's fixed grid a switch inside a
+#: step makes ``J(p)`` ripple at the size of the grid's error there (~1e-5): IPOPT may
+#: crawl on the ripples for hundreds of iterations without its 1e-9. These options stop
+#: it once it has stayed within 1e-6 of optimality for 8 iterations, with the limits
+#: still met to 1e-9 (the optimum is then as good as the grid can tell).
+ROUGH_IPOPT: dict[str, Any] = {
+    "acceptable_tol": 1e-6, "acceptable_iter": 8, "acceptable_constr_viol_tol": 1e-9,
+    "acceptable_compl_inf_tol": 1e-6, "acceptable_dual_inf_tol": 1e-4,
+}
 #: Added for a warm start from a neighbouring solution: start from its primal-dual point
 #: and a small barrier parameter instead of pushing it back into the interior.
 WARM_IPOPT: dict[str, Any] = {

@@ -32,6 +32,7 @@ STYLE = {"baseline": {"color": "0.45", "lw": 1.2}, "optimum": {"color": "C3", "l
 LIMIT = {"color": "k", "ls": ":", "lw": 1.0}
 STATIC = {"color": "C2", "ls": "--", "lw": 1.0}
 LIFTOFF = {"color": "C4", "ls": "-.", "lw": 1.0}
+STOP = {"color": "C1", "ls": "--", "lw": 1.0}
 
 
 def save(fig: Figure, path: Path) -> Path:
@@ -171,24 +172,49 @@ def _finish(axes, ylabels: Sequence[str]) -> None:
     axes[-1].set_xlabel("time t [s]")
 
 
-def inputs(cols: Columns, title: str = "") -> Figure:
-    """Road height under each axle and the pitch moment (paper Figs. 4-5)."""
+def inputs(cols: Columns, title: str = "", point: np.ndarray | None = None) -> Figure:
+    """Road height under each axle and the pitch moment (paper Figs. 4-5); with a tyre
+    footprint, the road as the tyre sees it (its mean over the footprint) beside the
+    profile itself (``point``: rows front, rear)."""
     fig, (a1, a2) = _figure(2, "Inputs: road profile under each axle and pitch moment", title)
     t = cols["t"][1]
-    a1.plot(t, cols["h_f"][1] * 1e3, label="front axle h_f")
-    a1.plot(t, cols["h_r"][1] * 1e3, "--", label="rear axle h_r")
+    seen = " as the tyre sees it" if point is not None else ""
+    a1.plot(t, cols["h_f"][1] * 1e3, label=f"front axle h_f{seen}")
+    a1.plot(t, cols["h_r"][1] * 1e3, "--", label=f"rear axle h_r{seen}")
+    if point is not None:
+        a1.plot(t, point[0] * 1e3, color="C0", lw=0.7, alpha=0.5, label="profile (front)")
+        a1.plot(t, point[1] * 1e3, "--", color="C1", lw=0.7, alpha=0.5,
+                label="profile (rear)")
     a2.plot(t, cols["M"][1], color="C2", label="pitch moment M (+ nose down)")
     _finish((a1, a2), ("road height [mm]", "pitch moment M [N m]"))
     return fig
 
 
-def wheel_forces(runs: dict[str, Columns], static: tuple[float, float], title: str = ""
-                 ) -> Figure:
+def _airborne(ax, air: dict[str, dict | None], side: str, T: float) -> None:
+    """Shade each run's intervals with no load on the axle (the wheel flies), from its
+    exact switching instants (``air``: ``{run: {tyre_f: times, ...}}``; lift-off and
+    landing alternate, from contact at rest)."""
+    for run, sw in air.items():
+        times = list((sw or {}).get(f"tyre_{side}", ()))
+        if len(times) % 2:
+            times.append(T)  # still flying at the end of the window
+        for i, (a, b) in enumerate(zip(times[::2], times[1::2], strict=True)):
+            ax.axvspan(a, b, alpha=0.25, lw=0, color=STYLE.get(run, {}).get("color"),
+                       label=f"{run} airborne ({sum(times[1::2]) - sum(times[::2]):.3f} s)"
+                       if i == 0 else None)
+
+
+def wheel_forces(runs: dict[str, Columns], static: tuple[float, float], title: str = "",
+                 air: dict[str, dict | None] | None = None) -> Figure:
     """Total tyre load of each axle (both tyres): static load plus the dynamic load
-    (paper Figs. 7-8 show the dynamic part). Below zero the axle has left the road."""
+    (paper Figs. 7-8 show the dynamic part). A linear tyre's load below zero means the
+    axle has left the road; a unilateral tyre's load stays at 0 while the wheel flies,
+    and those intervals are shaded."""
     fig, axes = _figure(2, "Tyre load of each axle (both tyres, road on wheels)", title)
     for ax, side, W in zip(axes, ("f", "r"), static, strict=True):
         _series(ax, runs, f"T_{side}", 1e-3, offset=W)
+        if air:
+            _airborne(ax, air, side, float(next(iter(runs.values()))["t"][1][-1]))
         _limit_lines(ax, [W * 1e-3], f"static load {W * 1e-3:.2f} kN", STATIC)
         _limit_lines(ax, [0.0], "lift-off (load 0)", LIFTOFF)
     _finish(axes, ("front axle load [kN]", "rear axle load [kN]"))
@@ -211,16 +237,19 @@ def body_rates(runs: dict[str, Columns], title: str = "") -> Figure:
                  ("bounce rate (+ up) [m/s]", "pitch rate (+ nose down) [rad/s]"))
 
 
-def deflections(runs: dict[str, Columns], limit: float | None = None, title: str = ""
-                ) -> Figure:
-    """Suspension deflection at each axle, with the deflection limit if any."""
+def deflections(runs: dict[str, Columns], limit: float | None = None, title: str = "",
+                gaps: tuple[float | None, float | None] = (None, None)) -> Figure:
+    """Suspension deflection at each axle, with the deflection limit if any and each
+    axle's bump-stop gap (where the stop is touched) if it has one."""
     fig, axes = _figure(2, "Suspension deflection (wheel minus body point, + compression)",
                         title)
-    for ax, side in zip(axes, ("f", "r"), strict=True):
+    for ax, side, gap in zip(axes, ("f", "r"), gaps, strict=True):
         _series(ax, runs, f"d_{side}", 1e3)
         if limit is not None:
             _limit_lines(ax, [limit * 1e3, -limit * 1e3], f"limit d_max <= {limit * 1e3:g} mm",
                          LIMIT)
+        if gap is not None:
+            _limit_lines(ax, [gap * 1e3], f"bump stop touched at {gap * 1e3:g} mm", STOP)
     _finish(axes, ("front deflection d_f [mm]", "rear deflection d_r [mm]"))
     return fig
 

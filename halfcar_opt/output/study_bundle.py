@@ -22,7 +22,7 @@ import numpy as np
 
 from halfcar_opt.config.config import Config
 from halfcar_opt.names import DESIGN_NAMES, DESIGN_UNITS, metric_info
-from halfcar_opt.output import plots, result_plots
+from halfcar_opt.output import part_plots, plots, result_plots
 from halfcar_opt.output.bundle import write_json, write_table, write_timeseries, write_yaml
 from halfcar_opt.study.results import DesignRun, Optimization, Simulation
 
@@ -166,12 +166,24 @@ def scenario_figures(folder: Path, sims: dict[str, Simulation], title: str,
     runs = {label: s.columns for label, s in sims.items()}
     i = first.info
     d_lim, static = i["limits"].get("d_max", (None, None))[1], i["static_tyre_load"]
+    parts = i["parts"]
+    air = {label: s.info["switches"] for label, s in sims.items()}
+    gaps = tuple(s[0] if s is not None else None for s in parts.stops)
     figures += [
-        (plots.inputs, (first.columns, title), folder / "inputs.png"),
+        (plots.inputs, (first.columns, title, i["road_point"]), folder / "inputs.png"),
         (plots.body_acceleration, (runs, title), folder / "compare_body_acceleration.png"),
         (plots.body_rates, (runs, title), folder / "compare_body_rates.png"),
-        (plots.wheel_forces, (runs, static, title), folder / "compare_wheel_forces.png"),
-        (plots.deflections, (runs, d_lim, title), folder / "compare_deflections.png")]
+        (plots.wheel_forces, (runs, static, title, air), folder / "compare_wheel_forces.png"),
+        (plots.deflections, (runs, d_lim, title, gaps), folder / "compare_deflections.png")]
+    m = i["moment"]
+    road_kinks = [k for k in i["kinks"] if not (m.M0 and k == m.t_on)]
+    if i["road_point"] is not None and road_kinks:  # the footprint at the event
+        t0 = float(road_kinks[0])
+        figures.append((plots.zoomed, (plots.inputs, t0 - 0.05, t0 + 0.4, first.columns,
+                                       title, i["road_point"]), folder / "inputs_zoom.png"))
+    if parts.structure.asymmetric or parts.structure.knee:
+        figures.append((part_plots.damper_curves, ({k: s.design for k, s in sims.items()},
+                                                   parts, title), folder / "dampers.png"))
     if i["seat"] is not None:  # the first seat: the one the metrics name
         figures.append((plots.seat_acceleration, (runs, i["seat"], title),
                         folder / "compare_seat_acceleration.png"))
@@ -179,9 +191,9 @@ def scenario_figures(folder: Path, sims: dict[str, Simulation], title: str,
         win = i["window"]
         figures += [(plots.zoomed, (plots.body_acceleration, *win, runs, title),
                      folder / "compare_body_acceleration_zoom.png"),
-                    (plots.zoomed, (plots.wheel_forces, *win, runs, static, title),
+                    (plots.zoomed, (plots.wheel_forces, *win, runs, static, title, air),
                      folder / "compare_wheel_forces_zoom.png"),
-                    (plots.zoomed, (plots.deflections, *win, runs, d_lim, title),
+                    (plots.zoomed, (plots.deflections, *win, runs, d_lim, title, gaps),
                      folder / "compare_deflections_zoom.png")]
 
 

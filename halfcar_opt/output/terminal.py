@@ -11,7 +11,7 @@ from halfcar_opt.config.config import Config
 from halfcar_opt.names import DESIGN_UNITS, is_metric, metric_info
 from halfcar_opt.study.results import ParetoRun
 
-REPORTED = ("a_rms", "l_rms", "d_max", "peak_zdd", "peak_thetadd", "min_tyre_load",
+REPORTED = ("a_rms", "l_rms", "d_max", "peak_zdd", "peak_thetadd", "min_tyre_load", "t_air",
             "static_defl_f", "static_defl_r", "f_bounce", "f_pitch")
 
 

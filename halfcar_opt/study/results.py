@@ -224,13 +224,14 @@ def simulation(sc: Scenario, run: ScenarioRun, spec: ScenarioSpec, weight: float
             "vehicle": {k: getattr(v, k) for k in ("mass", "Iyy", "Lf", "Lr")},
             "road": sc.cfg.road, "moment": sc.cfg.moment, "T": sc.cfg.scenario.T,
             "statistics": sc.statistics(), "name": sc.cfg.name,
-            "payload": spec.payload, "weight": float(weight)}
+            "payload": spec.payload, "weight": float(weight), "parts": sc.model.parts,
+            "road_point": sc.point_road(cols["t"][1]), "switches": run.trajectory.switches}
     return Simulation(scenario=sc.name, design=run.design, metrics=run.metrics,
                       static=run.static, modes=run.modes,
                       series={k: v for k, (_, v) in cols.items()},
                       series_units={k: u for k, (u, _) in cols.items()},
-                      warnings=list(sc.warnings), accuracy=sc.step.as_dict(),
-                      time_domain=dict(run.time_domain), info=info)
+                      warnings=list(sc.warnings) + list(run.notes),
+                      accuracy=sc.step.as_dict(), time_domain=dict(run.time_domain), info=info)
 
 
 def design_run(study: Study, ev: Evaluation) -> DesignRun:

@@ -6,6 +6,7 @@ shooting block; the study (:mod:`halfcar_opt.study.study`) combines one or more 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -19,7 +20,7 @@ from halfcar_opt.model.metrics import (
     static_loads,
 )
 from halfcar_opt.model.parts import parts_of
-from halfcar_opt.model.road import RoadInput, road_input
+from halfcar_opt.model.road import RoadInput, make_profile, road_input
 from halfcar_opt.model.vehicle import HalfCarModel, build_model, lean_model
 from halfcar_opt.names import DESIGN_NAMES
 from halfcar_opt.nlp.problem import ShootingBlock
@@ -328,6 +329,14 @@ class Scenario:
                                      (m.output_names, m.output_units, y)):
             cols.update({n: (un, v) for n, un, v in zip(names, units, values, strict=True)})
         return cols
+
+    def point_road(self, t: np.ndarray) -> np.ndarray | None:
+        """The profile itself under each axle at ``t`` (rows ``h_f, h_r``, m), where the
+        tyre sees it through a footprint (``None``: point contact, the input is it)."""
+        if not self.model.parts.contact_length:
+            return None
+        point = dataclasses.replace(self.road, profile=make_profile(self.cfg.road))
+        return point.evaluate(t)[[0, 2]]
 
     def event_window(self) -> tuple[float, float] | None:
         """Time window (s) around the road event, for zoomed figures (``None``: no event,

@@ -32,7 +32,7 @@ from halfcar_opt.model.metrics import aggregate, objective_value
 from halfcar_opt.model.parts import parts_of
 from halfcar_opt.model.vehicle import HalfCarModel, build_model
 from halfcar_opt.names import metric_info
-from halfcar_opt.nlp.problem import DesignProblem, Solution
+from halfcar_opt.nlp.problem import ROUGH_IPOPT, DesignProblem, Solution
 from halfcar_opt.numerics.accuracy import StepReport, smoothing_check
 from halfcar_opt.study.scenario import (
     Limits,
@@ -305,7 +305,9 @@ class Study:
                 norms = [{k: base.scenarios[n].metrics[k] if metric_info(k).objective
                           else 1.0 for k in b.valued}
                          for n, b in zip(self.names, blocks, strict=True)]
-            self._problem = DesignProblem(blocks, self.cfg.optimize.ipopt, self.threads,
+            rough = any(sc.model.active_switches() for sc in self.scenarios.values())
+            ipopt = {**(ROUGH_IPOPT if rough else {}), **self.cfg.optimize.ipopt}
+            self._problem = DesignProblem(blocks, ipopt, self.threads,
                                           [spec.weight for spec in self.specs], norms,
                                           self.aggregate, self.progress)
         return self._problem
