@@ -6,11 +6,11 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import CONFIGS, one
+from conftest import CONFIGS, config_dict, linear_car, one
 from reference import Reference
 
 import halfcar_opt as hc
-from halfcar_opt.config.config import load_config
+from halfcar_opt.config.config import config_from_dict, load_config
 from halfcar_opt.model.metrics import metric_set, metrics_from_samples
 from halfcar_opt.nlp.problem import DesignProblem
 from halfcar_opt.numerics.accuracy import StepReport
@@ -47,7 +47,9 @@ def test_auto_step_meets_tol_against_the_adaptive_reference(name):
 def test_peaks_between_samples_match_the_reference_on_a_coarse_step(name, dt):
     # peaks are sampled on each step's Hermite interpolant, not only at the nodes: on
     # these steps node samples alone missed d_max by 0.2 % (tyre, 5 ms)
-    cfg = load_config(CONFIGS / f"{name}.yaml")
+    # (on the linear car: the real car's peaks are checked against the reference at 2 ms
+    # in tests/test_parts.py)
+    cfg = config_from_dict(linear_car(config_dict(name)), name=name)
     cfg = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, dt=dt))
     st = Study(cfg)
     p = design_vector(cfg.vehicle.design)

@@ -89,7 +89,9 @@ def test_a_run_too_big_to_fit_is_refused_before_it_allocates(tmp_path, key, path
                              "--out", str(tmp_path / "out")])
     assert r.returncode == 2 and r.stderr.startswith(f"halfcar-opt: error: {path}:"), r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
-    assert mb < 450  # the interpreter, numpy and CasADi (~400 MB); nothing of the run
+    # the interpreter, numpy, CasADi and the model's functions (400-480 MB); the run
+    # itself would take gigabytes
+    assert mb < 600
     assert not (tmp_path / "out").exists()
 
 
