@@ -207,3 +207,13 @@ def test_a_no_lift_off_limit_is_met_on_the_exact_run():
         assert opt.optimum.metrics["min_tyre_load"] > 0.0
     else:  # infeasible is an answer too, if IPOPT proves it
         assert opt.status in ("Infeasible_Problem_Detected", "Restoration_Failed")
+
+
+def test_a_footprint_keeps_a_random_roads_step_bound():
+    # the footprint only smooths the road: the step that resolves its highest
+    # frequency (8 steps a period) is the road's own
+    d = car(contact_length=0.18)
+    d["road"] = {"kind": "iso8608", "class": "B", "speed": 27.78, "seed": 1, "fade": 50.0}
+    d["moment"] = {"M0": 0.0}
+    sc = one(Study(config_from_dict(d)))
+    assert sc.road.max_step == pytest.approx(1 / (8 * 27.78 * 2.83), rel=1e-3)

@@ -317,8 +317,9 @@ class RoadInput:
     def max_step(self) -> float:
         """The longest RK4 step (s) that resolves the road: 8 steps per period of its
         highest temporal frequency (a random road's ``speed * n_max``); inf otherwise."""
-        if isinstance(self.profile, Iso8608):
-            return 1.0 / (8 * self.speed * self.profile.n_max)
+        base = self.profile.base if isinstance(self.profile, Footprint) else self.profile
+        if isinstance(base, Iso8608):  # a footprint only smooths it: the same bound holds
+            return 1.0 / (8 * self.speed * base.n_max)
         return np.inf
 
     def kinks(self, T: float) -> np.ndarray:
