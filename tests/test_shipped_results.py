@@ -7,6 +7,7 @@ import pytest
 from conftest import CONFIGS, REPO
 
 from halfcar_opt.config.config import config_to_dict, load_config
+from halfcar_opt.numerics.accuracy import StepReport
 from halfcar_opt.output.study_bundle import thin
 from halfcar_opt.study.results import design_run
 from halfcar_opt.study.study import Study
@@ -59,8 +60,11 @@ def test_shipped_series_are_what_the_config_writes(name):
     # each column's extremes), on the step that dt: auto chooses today
     cfg = load_config(CONFIGS / f"{name}.yaml")
     summary = json.loads((REPO / "results" / name / "summary.json").read_text())
-    st = Study(cfg)
-    assert summary["accuracy"]["dt"] == st.scenarios[cfg.name].dt
+    acc = summary["accuracy"]
+    # the step dt: auto chooses today, halved by each refinement after the optimum's check
+    auto = Study(cfg).scenarios[cfg.name].dt
+    assert acc["dt"] == auto / 2 ** acc["refinements"]
+    st = Study(cfg, steps={cfg.name: StepReport(dt=acc["dt"], auto=True, tol=cfg.scenario.tol)})
     with open(REPO / "results" / name / "baseline" / "timeseries.csv", newline="") as fh:
         rows = sum(1 for _ in csv.reader(fh)) - 1
     sim = design_run(st, st.baseline()).only
