@@ -7,10 +7,11 @@ an RK4 step across it falls to low order, as across a kink of the road. So, as t
 already does for the road's kinks, the simulator puts a node on every switch:
 
 1. run on the grid, at width 0 (the parts' exact laws);
-2. find each step where an active ``sigma`` changes sign between the samples of its
-   cubic Hermite interpolant (both ends and the :data:`~halfcar_opt.numerics.integrate.
-   INTERIOR` points), and locate the root on that interpolant by bisection (it is
-   accurate to O(h^4), as the nodes are);
+2. find each step where an active ``sigma`` changes sign between its samples on the
+   step's cubic Hermite interpolant (both ends and the :data:`~halfcar_opt.numerics.
+   integrate.INTERIOR` points), and locate the root of the quartic through those five
+   samples (exact for the states' part, which is cubic; O(h^5) for the input's) by
+   regula falsi;
 3. re-grid: the base grid (the road's kinks) plus every root, and run again;
 
 until the roots stop moving (:data:`ROOT_TOL`). Each step then lies on one smooth piece
@@ -50,6 +51,16 @@ def _hermite(theta: np.ndarray, h: np.ndarray, x0: np.ndarray, x1: np.ndarray,
     t2, t3 = theta**2, theta**3
     return ((2 * t3 - 3 * t2 + 1) * x0 + (t3 - 2 * t2 + theta) * h * f0
             + (3 * t2 - 2 * t3) * x1 + (t3 - t2) * h * f1)
+
+
+def _lagrange(th: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """The Lagrange basis of ``nodes`` at the points ``th``, shape (len(th), len(nodes))."""
+    out = np.ones((len(th), len(nodes)))
+    for j, xj in enumerate(nodes):
+        for m, xm in enumerate(nodes):
+            if m != j:
+                out[:, j] *= (th - xm) / (xj - xm)
+    return out
 
 
 class EventSimulator:
@@ -148,15 +159,17 @@ class EventSimulator:
                 Su: np.ndarray, s0: np.ndarray) -> dict[str, np.ndarray]:
         """Every sign change of an active ``sigma`` inside a step, located on the step's
         interpolant: ``{switch name: times}``."""
-        sig, theta, x0, x1, f0, f1 = self._samples(g, tr, P, Sx, Su, s0)
+        sig, theta = self._samples(g, tr, P, Sx, Su, s0)[:2]
         pos = sig > 0
         r, k, j = np.nonzero(pos[:, :, 1:] != pos[:, :, :-1])  # row, step, sub-bracket
-        t0, h, tm = g.t[k], g.h[k], g.t[k] + g.h[k] / 2
+        t0, h = g.t[k], g.h[k]
+        # sigma on the step as the quartic through its five samples: exact for the states'
+        # part (the interpolant is cubic), O(h^5) for the input's (smooth on the step),
+        # and no road evaluations (a random road's under a footprint is costly)
+        samples = sig[r, k, :]
 
         def sigma(th: np.ndarray) -> np.ndarray:
-            xm = _hermite(th, h, x0[:, k], x1[:, k], f0[:, k], f1[:, k])
-            um = self.road.evaluate(t0 + th * h, tm)
-            return np.einsum("nx,xn->n", Sx[r], xm) + np.einsum("nu,un->n", Su[r], um) + s0[r]
+            return np.einsum("nk,nk->n", _lagrange(th, theta), samples)
 
         # Illinois: regula falsi that halves the stale end's value, superlinear on the
         # smooth bracket (the root of sigma on the step's interpolant)
