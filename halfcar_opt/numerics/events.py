@@ -27,7 +27,7 @@ import numpy as np
 from halfcar_opt.model.metrics import metric_set
 from halfcar_opt.model.road import RoadInput
 from halfcar_opt.model.vehicle import NU, HalfCarModel
-from halfcar_opt.numerics.integrate import INTERIOR, Grid, Simulator, Trajectory, grid_on
+from halfcar_opt.numerics.integrate import INTERIOR, Grid, Simulator, Trajectory
 
 #: Roots closer than this (s) to a node of the base grid are on it.
 ROOT_TOL = 1e-10
@@ -116,7 +116,7 @@ class EventSimulator:
                     not len(t_new) or np.max(np.abs(t_new - roots)) <= move):
                 break
             roots = t_new
-            sim = Simulator(self.model, grid_on(self.road, self._merge(roots)))
+            sim = Simulator(self.model, self._regrid(self._merge(roots)))
         else:
             tr = sim.run(p, x0)
         q = tr.q.copy()
@@ -137,6 +137,24 @@ class EventSimulator:
         i = np.clip(np.searchsorted(t, roots), 1, len(t) - 1)
         near = np.minimum(np.abs(roots - t[i - 1]), np.abs(roots - t[i])) <= ROOT_TOL
         return np.unique(np.concatenate([t, roots[~near]]))
+
+    def _regrid(self, t: np.ndarray) -> Grid:
+        """The grid on nodes ``t`` (the base grid's and the roots): the steps of the base
+        grid keep their stage inputs, only the split ones are evaluated anew (on their
+        base step's piece of the road)."""
+        base = self.grid
+        j = np.clip(np.searchsorted(base.t, t[:-1], side="right") - 1, 0, base.N - 1)
+        whole = (t[:-1] == base.t[j]) & (t[1:] == base.t[j + 1])
+        U, V = base.U[:, j].copy(), base.V[:, j].copy()
+        split = np.flatnonzero(~whole)
+        if len(split):
+            t0, t1 = t[split], t[split + 1]
+            tm = (t0 + t1) / 2
+            U[:, split] = np.vstack([self.road.evaluate(t0, tm), self.road.evaluate(tm, tm),
+                                     self.road.evaluate(t1, tm)])
+            V[:, split] = np.vstack([self.road.evaluate(t0 + f * (t1 - t0), tm)
+                                     for f in INTERIOR])
+        return Grid(t, U, V)
 
     def _samples(self, g: Grid, tr: Trajectory, P: np.ndarray, Sx: np.ndarray,
                  Su: np.ndarray, s0: np.ndarray) -> tuple[np.ndarray, ...]:
