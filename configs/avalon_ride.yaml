@@ -22,29 +22,13 @@ vehicle:                  # curb vehicle (sprung body without occupants)
   mur: 40.0
   kt: 200000.0            # N/m per tyre, ASSUMED
   ct: 0.0
-  contact: unilateral # the tyre only pushes: the wheel may leave the road
-  contact_length: 0.18 # m, tyre footprint 2a, ASSUMED (sedan tyre 0.15-0.2 m): the
-                       # tyre sees the road's mean over it, not a point
+  contact: linear         # the linear tyre (the ride study is not yet the real car: its
+                          # random roads under a footprint are too slow to simulate
+                          # exactly, see the README's Limitations)
 
 # Seats, x ahead of the curb CG (ASSUMED, as configs/avalon_loadcases.yaml: front hip
 # points 1.35 m behind the front axle, the rear bench 2.25 m). The first seat's metrics
 # are a_wz, vdv, ...; the rear passenger's a_wz@rear, vdv@rear, ...
-# The car as it is over the hump (docs/model.md, "Where the real car is not linear").
-# The paper gives none of these: each is an ASSUMPTION, typical of a mid-size sedan.
-# Dampers: rebound 2.5x compression (road cars 2-3: rebound controls the body, soft
-# bump lets the wheel ride over), blowing off above 0.2 m/s to 40 % of the low-speed
-# slope (road cars 0.1-0.3 m/s, 0.3-0.6). The design's Cf, Cr stay the mean low-speed
-# coefficients, so the same numbers mean the same damping at small speeds.
-dampers:
-  front: {rebound_ratio: 2.5, knee: 0.2, blowoff: 0.4}
-  rear: {rebound_ratio: 2.5, knee: 0.2, blowoff: 0.4}
-# Bump stops (polyurethane jounce bumpers): touched after 70 mm of compression from
-# static ride height (the hump takes the baseline to ~83 mm), progressive rate
-# 50 kN/m + 5e7 N/m^3 per corner (1.4 kN at 20 mm into the stop).
-bump_stops:
-  front: {gap: 0.07, k1: 50000.0, k3: 5.0e7}
-  rear: {gap: 0.07, k1: 50000.0, k3: 5.0e7}
-
 seats:
   - {name: driver, x: -0.12}
   - {name: rear, x: -1.02}
