@@ -43,6 +43,9 @@ MAX_PASSES = 6
 #: the step) where they stop.
 ROOT_ITERATIONS = 40
 THETA_TOL = 1e-13
+#: Where a step's switching functions are sampled (fractions of the step): both ends and
+#: the interior points.
+THETA = np.array([0.0, *INTERIOR, 1.0])
 
 
 def _hermite(theta: np.ndarray, h: np.ndarray, x0: np.ndarray, x1: np.ndarray,
@@ -110,7 +113,8 @@ class EventSimulator:
         move = MOVE_TOL * float(np.median(self.grid.h))
         for _ in range(MAX_PASSES):
             tr = sim.run(p, x0)
-            found = self._locate(sim.grid, tr, P, Sx, Su, s0.ravel())
+            sig = self._samples(sim.grid, tr, P, Sx, Su, s0.ravel())
+            found = self._locate(sim.grid, sig)
             t_new = np.sort(np.concatenate([r for r in found.values()]))
             if roots is not None and len(t_new) == len(roots) and (
                     not len(t_new) or np.max(np.abs(t_new - roots)) <= move):
@@ -119,12 +123,12 @@ class EventSimulator:
             sim = Simulator(self.model, self._regrid(self._merge(roots)))
         else:
             tr = sim.run(p, x0)
+            sig = self._samples(sim.grid, tr, P, Sx, Su, s0.ravel())
         q = tr.q.copy()
-        if self._t_air is not None:
-            q[self._t_air] = self._airborne(sim.grid, tr, P, Sx, Su, s0.ravel())
+        if self._t_air is not None:  # on the grid of the last run, from its samples
+            q[self._t_air] = self._airborne(sim.grid, sig)
         return Trajectory(t=tr.t, x=tr.x, q=q, s_samples=tr.s_samples,
-                          design_values=tr.design_values, grid=sim.grid,
-                          switches={k: v for k, v in found.items()})
+                          design_values=tr.design_values, grid=sim.grid, switches=found)
 
     def dense(self, tr: Trajectory, p: np.ndarray) -> tuple[np.ndarray, ...]:
         """:meth:`Simulator.dense` of a run on its own grid."""
@@ -157,27 +161,24 @@ class EventSimulator:
         return Grid(t, U, V)
 
     def _samples(self, g: Grid, tr: Trajectory, P: np.ndarray, Sx: np.ndarray,
-                 Su: np.ndarray, s0: np.ndarray) -> tuple[np.ndarray, ...]:
-        """``sigma`` at each step's ends and interior points, shape (rows, N, 2 + m),
-        and the steps' end states and derivatives for the interpolant."""
+                 Su: np.ndarray, s0: np.ndarray) -> np.ndarray:
+        """``sigma`` at each step's ends and interior points (:data:`THETA`), shape
+        (rows, N, 2 + m), from the step's cubic Hermite interpolant."""
         x0, x1 = tr.x[:, :-1], tr.x[:, 1:]
         f0 = np.array(self._ode(x0, P, g.u_start))
         f1 = np.array(self._ode(x1, P, g.u_end))
-        theta = np.array([0.0, *INTERIOR, 1.0])
         m, N = len(INTERIOR), g.N
-        X = _hermite(theta[None, None, :], g.h[None, :, None], x0[..., None], x1[..., None],
+        X = _hermite(THETA[None, None, :], g.h[None, :, None], x0[..., None], x1[..., None],
                      f0[..., None], f1[..., None])  # (nx, N, 2 + m)
         V = g.V.reshape(m, NU, N).transpose(1, 2, 0)  # inputs at the interior points
         U = np.concatenate([g.u_start[..., None], V, g.u_end[..., None]], axis=2)
-        sig = (np.einsum("rx,xnk->rnk", Sx, X) + np.einsum("ru,unk->rnk", Su, U)
-               + s0[:, None, None])
-        return sig, theta, x0, x1, f0, f1
+        return (np.einsum("rx,xnk->rnk", Sx, X) + np.einsum("ru,unk->rnk", Su, U)
+                + s0[:, None, None])
 
-    def _locate(self, g: Grid, tr: Trajectory, P: np.ndarray, Sx: np.ndarray,
-                Su: np.ndarray, s0: np.ndarray) -> dict[str, np.ndarray]:
-        """Every sign change of an active ``sigma`` inside a step, located on the step's
-        interpolant: ``{switch name: times}``."""
-        sig, theta = self._samples(g, tr, P, Sx, Su, s0)[:2]
+    def _locate(self, g: Grid, sig: np.ndarray) -> dict[str, np.ndarray]:
+        """Every sign change of an active ``sigma`` (its :meth:`_samples` ``sig``) inside
+        a step, located on the step's interpolant: ``{switch name: times}``."""
+        theta = THETA
         pos = sig > 0
         r, k, j = np.nonzero(pos[:, :, 1:] != pos[:, :, :-1])  # row, step, sub-bracket
         t0, h = g.t[k], g.h[k]
@@ -210,10 +211,8 @@ class EventSimulator:
         t = t0 + (a + b) / 2 * h
         return {name: np.sort(t[r == i]) for i, name in enumerate(self.names)}
 
-    def _airborne(self, g: Grid, tr: Trajectory, P: np.ndarray, Sx: np.ndarray,
-                  Su: np.ndarray, s0: np.ndarray) -> float:
+    def _airborne(self, g: Grid, sig: np.ndarray) -> float:
         """The airborne time (s), summed over the axles: the steps (each on one side of
-        every switch) whose tyre load argument is negative at the midpoint."""
-        sig = self._samples(g, tr, P, Sx, Su, s0)[0]
+        every switch) whose tyre load argument (in ``sig``) is negative at the midpoint."""
         mid = 1 + INTERIOR.index(0.5)
         return float(sum(g.h[sig[i, :, mid] < 0].sum() for i in self._tyres))
