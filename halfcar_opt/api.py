@@ -32,7 +32,7 @@ import numpy as np
 
 from halfcar_opt.config.config import Config, ConfigError, ParetoConfig, load_config, validate
 from halfcar_opt.errors import SweepError
-from halfcar_opt.names import DESIGN_NAMES
+from halfcar_opt.names import RATIO_NAMES
 from halfcar_opt.numerics.checks import check_step
 from halfcar_opt.study import optimum
 from halfcar_opt.study.pareto import make_front
@@ -76,18 +76,24 @@ def design_of(cfg: Config, design: dict[str, float] | None) -> dict[str, float]:
         ``design.<name>``: an unknown name or a bad value.
     """
     design = dict(design or {})
+    names = tuple(cfg.design)  # Rf, Rr too where the rebound ratios are design variables
     for k in design:
-        if k not in DESIGN_NAMES:
-            raise ConfigError(f"design.{k}", f"unknown, expected one of {', '.join(DESIGN_NAMES)}")
+        if k not in names:
+            raise ConfigError(f"design.{k}", f"unknown, expected one of {', '.join(names)}")
+    ratios = {k: design.pop(k) for k in RATIO_NAMES if k in design}
+    for k, r in ratios.items():
+        if isinstance(r, bool) or not isinstance(r, int | float) or not r > 0:
+            raise ConfigError(f"design.{k}", f"a rebound ratio must be a number > 0, got {r!r}")
     # a design to simulate need not lie in the optimiser's box: pin the start (which
     # does) so that only the values themselves are checked
-    opt = dataclasses.replace(cfg.optimize, start=cfg.optimize.start or cfg.vehicle.design)
+    opt = dataclasses.replace(cfg.optimize, start=cfg.optimize.start or cfg.design)
     try:
         vehicle = validate(dataclasses.replace(
             cfg, vehicle=dataclasses.replace(cfg.vehicle, **design), optimize=opt)).vehicle
     except ConfigError as exc:
         raise ConfigError(exc.path.replace("vehicle.", "design.", 1), exc.reason) from None
-    return vehicle.design
+    return {**vehicle.design, **{k: float(ratios.get(k, v)) for k, v in cfg.design.items()
+                                 if k in RATIO_NAMES}}
 
 
 def simulate(cfg: Config | str | Path, design: dict[str, float] | None = None,

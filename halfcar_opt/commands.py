@@ -17,7 +17,7 @@ from pathlib import Path
 
 from halfcar_opt import api
 from halfcar_opt.config.config import Config, ConfigError
-from halfcar_opt.names import DESIGN_NAMES
+from halfcar_opt.names import design_names
 from halfcar_opt.output import plots
 from halfcar_opt.output.bundle import check_destination, provenance, write_bundle
 from halfcar_opt.output.pareto_bundle import write_pareto
@@ -71,7 +71,7 @@ def _write(dest: Path, meta: dict, fill: Callable[[Path, list[plots.Job]], None]
 
 def _tables(o: Optimization, quiet: bool) -> None:
     label = "optimum" if o.success else "last iterate"
-    names = (*DESIGN_NAMES, *reported(o.config))
+    names = (*design_names(o.baseline.design), *reported(o.config))
     for n in o.optimum.scenarios:
         base, opt = o.baseline.scenarios[n], o.optimum.scenarios[n]
         if o.relative:
@@ -106,9 +106,10 @@ def _run(cfg: Config, out: Path | None, quiet: bool, csv_every: int, workers: in
     steps = ", ".join(f"{n} {sc.grid.N} x {sc.dt * 1e3:g} ms"
                       for n, sc in study.scenarios.items())
     sc = study.scenarios[study.names[0]]
-    what = (f"{len(study.names)} load cases ({steps}); optimising {', '.join(DESIGN_NAMES)} "
+    free = ", ".join(cfg.design)
+    what = (f"{len(study.names)} load cases ({steps}); optimising {free} "
             f"for the {cfg.optimize.aggregate}" if study.relative else
-            f"{sc.grid.N} RK4 steps of {sc.dt * 1e3:g} ms; optimising {', '.join(DESIGN_NAMES)}")
+            f"{sc.grid.N} RK4 steps of {sc.dt * 1e3:g} ms; optimising {free}")
     status.done()
     say(quiet, f"{cfg.name}: {cfg.model} model, {what} ...")
     o, study = optimum.solve(study, phase=status.phase)  # the optimum's (refined) steps
@@ -168,7 +169,7 @@ def simulate(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int 
             f"model, {sim.info['grid']['intervals']} RK4 steps")
         say(quiet, accuracy_line(sim.accuracy))
         say(quiet, metric_table({"baseline": {**sim.design, **sim.metrics}},
-                                DESIGN_NAMES + reported(cfg)))
+                                design_names(sim.design) + reported(cfg)))
     say(quiet, f"wrote {dest}")
     return 0
 

@@ -13,9 +13,26 @@ from typing import Any, ClassVar
 
 #: Per-corner design variables, in the order of the design vector ``p``.
 DESIGN_NAMES: tuple[str, ...] = ("Kf", "Kr", "Cf", "Cr")
-DESIGN_UNITS: dict[str, str] = {"Kf": "N/m", "Kr": "N/m", "Cf": "N s/m", "Cr": "N s/m"}
-#: Length of the design vector ``p``.
+#: The dampers' rebound/compression ratios, design variables where ``optimize.bounds``
+#: lists them; they then follow :data:`DESIGN_NAMES` in ``p``.
+RATIO_NAMES: tuple[str, ...] = ("Rf", "Rr")
+DESIGN_UNITS: dict[str, str] = {"Kf": "N/m", "Kr": "N/m", "Cf": "N s/m", "Cr": "N s/m",
+                                "Rf": "-", "Rr": "-"}
+#: Length of the spring and damper part of the design vector ``p`` (the model's own).
 N_DESIGN = len(DESIGN_NAMES)
+
+
+def design_names(design: Any) -> tuple[str, ...]:
+    """The variables of a design (a dict, a vector ``p`` or its length): ``Kf, Kr, Cf,
+    Cr``, then ``Rf, Rr`` where the rebound ratios are design variables, in ``p``'s
+    order."""
+    if isinstance(design, Mapping):
+        return tuple(k for k in (*DESIGN_NAMES, *RATIO_NAMES) if k in design)
+    n = design if isinstance(design, int) else len(design)
+    if n not in (N_DESIGN, N_DESIGN + len(RATIO_NAMES)):
+        raise ValueError(f"a design has {N_DESIGN} or {N_DESIGN + len(RATIO_NAMES)} "
+                         f"entries, got {n}")
+    return (*DESIGN_NAMES, *RATIO_NAMES)[:n]
 
 
 #: An expression of a model's outputs: ``(y, W) -> [terms]`` with ``y`` the outputs by

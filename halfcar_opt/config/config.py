@@ -41,6 +41,7 @@ from halfcar_opt.config.sections import (
 from halfcar_opt.names import (
     COMFORT_METRICS,
     DESIGN_NAMES,
+    RATIO_NAMES,
     metric_info,
 )
 
@@ -138,6 +139,14 @@ def _validate_scenarios(cfg: Config, base: Path | None, cons: dict[str, Limit]
                               f"scenario.dt = {cfg.scenario.dt:g} s")
         sc = replace(sc, dt=None if sc.dt is None else check_step_key(sc.dt, sc.T, at))
         validate_parts(sc.dampers, sc.bump_stops, at)
+        for axle in ("front", "rear") if cfg.free_ratios and sc.dampers else ():
+            own, top = (getattr(d, axle) if d is not None else None
+                        for d in (sc.dampers, cfg.dampers))
+            if own is not None and own.rebound_ratio != (top.rebound_ratio if top else 1.0):
+                raise ConfigError(f"{at}.dampers.{axle}.rebound_ratio", "the rebound "
+                                  "ratios are design variables (optimize.bounds.Rf, Rr), "
+                                  "one for every load case; set the baseline's in the "
+                                  "top-level dampers")
         # checked as merged; kept as given (a change to optimize.constraints, null a
         # removal), so a resolved config validates to itself
         merge_limits(cons, sc.constraints, f"{at}.constraints", legal_metrics(cfg.seats))
@@ -223,7 +232,7 @@ def seat_alias(data: dict) -> dict:
     return out
 
 
-def _validate_optimize(o: OptimizeConfig, v: VehicleConfig, merge: bool,
+def _validate_optimize(o: OptimizeConfig, base: dict[str, float], merge: bool,
                        legal: tuple[str, ...]) -> OptimizeConfig:
     for k, w in o.weights.items():
         choice(k, _objectives(legal), "optimize.weights")
@@ -233,21 +242,27 @@ def _validate_optimize(o: OptimizeConfig, v: VehicleConfig, merge: bool,
         raise ConfigError("optimize.weights", "at least one weight must be > 0")
     bounds = default_bounds()
     for k, (lo, hi) in o.bounds.items():
-        choice(k, DESIGN_NAMES, "optimize.bounds")
+        choice(k, (*DESIGN_NAMES, *RATIO_NAMES), "optimize.bounds")
         if not 0 < lo < hi:
             raise ConfigError(f"optimize.bounds.{k}", f"need 0 < lower < upper, got [{lo:g}, "
                               f"{hi:g}]")
         bounds[k] = (lo, hi)
+    ratios = [k for k in RATIO_NAMES if k in bounds]
+    if len(ratios) == 1:  # the two ratios are design variables together
+        other = next(k for k in RATIO_NAMES if k not in bounds)
+        raise ConfigError(f"optimize.bounds.{other}", f"needed with {ratios[0]}: the "
+                          "rebound ratios are design variables together (a narrow range "
+                          "holds one nearly fixed)")
     cons = merge_limits(default_constraints() if merge else {}, o.constraints,
                          "optimize.constraints", legal)
     start = o.start
     if start is not None:
         for k, val in start.items():
-            choice(k, DESIGN_NAMES, "optimize.start")
+            choice(k, tuple(base), "optimize.start")
             lo, hi = bounds[k]
             if not lo <= val <= hi:
                 raise ConfigError(f"optimize.start.{k}", f"{val:g} outside bounds [{lo:g}, {hi:g}]")
-        start = {**v.design, **start}
+        start = {**base, **start}
     return replace(o, bounds=bounds, constraints=cons, start=start)
 
 
@@ -311,12 +326,14 @@ def config_from_dict(data: Any, base: Path | None = None, name: str = "study",
                           f"{cfg.scenario.tol:g}")
     _validate_seats(cfg)
     legal = legal_metrics(cfg.seats)
-    opt = _validate_optimize(cfg.optimize, cfg.vehicle, merge=not resolved, legal=legal)
-    for k, val in cfg.vehicle.design.items():
+    opt = _validate_optimize(cfg.optimize, cfg.design, merge=not resolved, legal=legal)
+    for k, val in cfg.design.items():
         lo, hi = opt.bounds[k]
         if not lo <= val <= hi and cfg.optimize.start is None:
             # the default start is the vehicle's design, and it must lie in the box
-            raise ConfigError(f"vehicle.{k}", f"{val:g} outside optimize.bounds.{k} "
+            where = (f"dampers.{'front' if k == 'Rf' else 'rear'}.rebound_ratio"
+                     if k in RATIO_NAMES else f"vehicle.{k}")
+            raise ConfigError(where, f"{val:g} outside optimize.bounds.{k} "
                               f"[{lo:g}, {hi:g}]; widen the bounds or give optimize.start")
     if cfg.pareto is not None:
         _validate_pareto(cfg.pareto, legal)

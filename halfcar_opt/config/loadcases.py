@@ -156,7 +156,7 @@ def scenario_configs(cfg: Config) -> list[tuple[ScenarioSpec, Config]]:
         seats = comfort_seats(cfg)
         seats = tuple(SeatConfig(n, x + v.Lf - cfg.vehicle.Lf) for n, x in seats) or None
         opt = replace(cfg.optimize, constraints=own, start=cfg.optimize.start
-                      or cfg.vehicle.design)
+                      or cfg.design)
         out.append((sc, replace(cfg, name=f"{cfg.name}-{sc.name}", vehicle=v, road=sc.road,
                                 moment=sc.moment, scenario=replace(
                                     cfg.scenario, T=sc.T,

@@ -11,6 +11,7 @@ from halfcar_opt.config.schema import meta_field
 from halfcar_opt.names import (
     DEFAULT_OBJECTIVES,
     DESIGN_NAMES,
+    RATIO_NAMES,
 )
 
 MODEL_KINDS = ("rigid", "tyre")
@@ -201,8 +202,10 @@ class OptimizeConfig:
     weights: dict[str, float] = _f(factory=lambda: dict.fromkeys(DEFAULT_OBJECTIVES, 1 / 3),
                                    doc="objective weights by metric name (>= 0); each "
                                    "metric is divided by its value for the vehicle's design")
-    bounds: dict[str, tuple[float, float]] = _f(factory=default_bounds, unit="N/m, N s/m",
-                                                doc="[lower, upper] per design variable")
+    bounds: dict[str, tuple[float, float]] = _f(factory=default_bounds, unit="N/m, N s/m, -",
+                                                doc="[lower, upper] per design variable; "
+                                                "Rf and Rr (both) make the dampers' "
+                                                "rebound ratios design variables")
     constraints: dict[str, Limit | None] = _f(factory=default_constraints,
                                        doc="metric limits, merged onto the defaults; "
                                        "null removes one")
@@ -291,5 +294,23 @@ class Config:
     def wheelbase(self) -> float:
         """Wheelbase ``L = Lf + Lr`` in m."""
         return self.vehicle.Lf + self.vehicle.Lr
+
+    @property
+    def free_ratios(self) -> bool:
+        """The dampers' rebound ratios are design variables (``optimize.bounds`` lists
+        ``Rf``, ``Rr``)."""
+        return any(k in self.optimize.bounds for k in RATIO_NAMES)
+
+    @property
+    def design(self) -> dict[str, float]:
+        """The vehicle's own design in the study's design space (the baseline):
+        ``Kf, Kr, Cf, Cr`` (per corner, SI), plus its dampers' rebound ratios ``Rf, Rr``
+        where those are design variables."""
+        d = self.vehicle.design
+        if self.free_ratios:
+            for k, axle in zip(RATIO_NAMES, ("front", "rear"), strict=True):
+                dm = getattr(self.dampers, axle) if self.dampers is not None else None
+                d[k] = float(dm.rebound_ratio) if dm is not None else 1.0
+        return d
 
 

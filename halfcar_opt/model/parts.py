@@ -55,6 +55,9 @@ class Parts:
         Each axle's bump stop ``(gap, k1, k3)`` (m, N/m, N/m^3) or ``None``.
     contact_length : float
         The tyre's footprint ``2a`` (m), applied to the road (:mod:`halfcar_opt.model.road`).
+    free_ratios : bool
+        The rebound ratios are design variables (``Rf, Rr``; ``rho`` is the baseline's):
+        the dampers are asymmetric whatever ``rho`` is.
     """
 
     unilateral: bool = False
@@ -63,11 +66,12 @@ class Parts:
     blowoff: tuple[float, float] = (1.0, 1.0)
     stops: tuple[tuple[float, float, float] | None, ...] = (None, None)
     contact_length: float = 0.0
+    free_ratios: bool = False
 
     @property
     def structure(self) -> Structure:
         """Which parts are there (the model's symbolic structure)."""
-        return Structure(self.unilateral, any(r != 1.0 for r in self.rho),
+        return Structure(self.unilateral, self.free_ratios or any(r != 1.0 for r in self.rho),
                          any(k is not None and b != 1.0
                              for k, b in zip(self.knee, self.blowoff, strict=True)),
                          any(s is not None for s in self.stops))
@@ -120,7 +124,8 @@ def parts_of(cfg: Config) -> Parts:
         blowoff=tuple(x.blowoff if x is not None and x.blowoff is not None else 1.0
                       for x in dm),
         stops=tuple((s.gap, s.k1, s.k3) if s is not None else None for s in st),
-        contact_length=float(cfg.vehicle.contact_length or 0.0))
+        contact_length=float(cfg.vehicle.contact_length or 0.0),
+        free_ratios=cfg.free_ratios)
 
 
 # ----------------------------------------------------------------- smooth switches

@@ -28,8 +28,14 @@ import numpy as np
 
 from halfcar_opt.config.config import VehicleConfig
 from halfcar_opt.model.iso2631 import WE, WK
+from halfcar_opt.model.params import (
+    NUMBER_NAMES,
+    NV,
+    VEHICLE_PARAMS,
+    design_params,
+    vehicle_numbers,
+)
 from halfcar_opt.model.parts import (
-    PART_PARAMS,
     WIDTH_SCALES,
     Parts,
     Structure,
@@ -53,13 +59,6 @@ INPUT_NAMES: tuple[tuple[str, str], ...] = (
 OUTPUT_NAMES: tuple[tuple[str, str], ...] = (
     ("zdd", "m/s^2"), ("thetadd", "rad/s^2"), ("F_f", "N"), ("F_r", "N"),
     ("T_f", "N"), ("T_r", "N"), ("d_f", "m"), ("d_r", "m"))
-#: The vehicle's numbers in the parameter vector, after the design (SI; a rigid model
-#: ignores the wheel and tyre entries).
-VEHICLE_PARAMS: tuple[str, ...] = ("mass", "Iyy", "Lf", "Lr", "muf", "mur", "kt", "ct")
-#: Every number of the parameter vector after the design: the vehicle's, then its
-#: parts' (:data:`~halfcar_opt.model.parts.PART_PARAMS`).
-NUMBER_NAMES: tuple[str, ...] = (*VEHICLE_PARAMS, *PART_PARAMS)
-NV = len(NUMBER_NAMES)
 NU = len(INPUT_NAMES)
 NY = len(OUTPUT_NAMES)
 
@@ -168,7 +167,8 @@ class HalfCarModel:
         for i, name in enumerate(self.switch_names):
             kind, a = name.rsplit("_", 1)
             j = 0 if a == "f" else 1
-            if (kind == "tyre" and pa.unilateral) or (kind == "v" and pa.rho[j] != 1.0) \
+            if (kind == "tyre" and pa.unilateral) \
+                    or (kind == "v" and (pa.rho[j] != 1.0 or pa.free_ratios)) \
                     or (kind.startswith("knee") and pa.knee[j] is not None
                         and pa.blowoff[j] != 1.0) \
                     or (kind == "stop" and pa.stops[j] is not None):
@@ -180,8 +180,9 @@ class HalfCarModel:
         return dataclasses.replace(self, delta=float(delta))
 
     def params(self, design: np.ndarray) -> np.ndarray:
-        """The parameter vector of a design ``[Kf, Kr, Cf, Cr]`` on this vehicle."""
-        return np.concatenate([np.asarray(design, dtype=float).ravel(), self.numbers])
+        """The parameter vector of a design ``[Kf, Kr, Cf, Cr]`` (or with ``Rf, Rr``) on
+        this vehicle."""
+        return design_params(np.asarray(design, dtype=float).ravel(), self.numbers)
 
     def with_vehicle(self, v: VehicleConfig, parts: Parts | None = None) -> HalfCarModel:
         """The same model (the same CasADi functions, no rebuild) for other vehicle
@@ -201,11 +202,6 @@ class HalfCarModel:
         x = ca.SX.sym("x", self.nx)
         A = ca.Function("A", [x], [ca.jacobian(self.ode(x, self.params(p), np.zeros(NU)), x)])
         return np.array(A(np.zeros(self.nx)))
-
-
-def vehicle_numbers(v: VehicleConfig) -> np.ndarray:
-    """:data:`VEHICLE_PARAMS` of a vehicle as a vector (SI; absent wheel data as 0)."""
-    return np.array([float(getattr(v, k) or 0.0) for k in VEHICLE_PARAMS])
 
 
 def static_tyre_load(v: VehicleConfig, kind: str) -> tuple[float, float]:

@@ -19,18 +19,13 @@ from halfcar_opt.model.metrics import (
     metric_set,
     sample_signals,
 )
-from halfcar_opt.model.vehicle import NU, NV, HalfCarModel
-from halfcar_opt.names import DESIGN_NAMES
+from halfcar_opt.model.vehicle import NU, NV, HalfCarModel, design_params
+from halfcar_opt.names import design_names
 from halfcar_opt.numerics.integrate import INTERIOR, Grid, Trajectory, interior_signals, rk4_step
 from halfcar_opt.numerics.stationary import Stationary
 
-#: Our IPOPT defaults. The variables are scaled to O(1) by construction, so IPOPT's own
-#: gradient scaling is off; bounds are not relaxed, so a returned design meets its
-#: limits exactly rather than to 1e-8 (a static deflection of 0.15000000099 m is not
-#: <= 0.15 m). ``expect_infeasible_problem`` lets IPOPT prove an impossible request
-#: (``d_max <= 1 mm`` over a 10 cm hump) infeasible in ~25 iterations instead of running
-#: to ``max_iter``; on feasible problems it costs a few iterations at most.
-
+#: An interval carries the peak (floor) rows where the reference run comes within this
+#: fraction of its peak (deepest dip); a peak elsewhere would have to more than
 #: double to matter, and :meth:`ShootingBlock.missed` would catch it.
 SCREEN = 0.5
 #: A run's sample beyond the NLP's bound by more than this (relative) is a missed peak.
@@ -125,7 +120,8 @@ class ShootingBlock:
         #: exact stationary and design metrics alone has no shooting intervals at all.
         self.timed = bool(self.q_idx or self.peaks or self.floors)
         self.nx, self.nq, self.ns = model.nx, len(self.q_idx), len(self.peaks)
-        self.layout = NodeLayout.of(self.nx, self.nq, len(DESIGN_NAMES), self.ns)
+        self.design_names = design_names(len(p_ref))  # Rf, Rr too where they are free
+        self.layout = NodeLayout.of(self.nx, self.nq, len(self.design_names), self.ns)
         self.nw = self.layout.size
         self._chunk_grid()
         # --- scaling from the reference run: every variable O(1)
@@ -243,8 +239,8 @@ class ShootingBlock:
         """The interval functions, shared by every block of the same model (and payload
         variants of it), steps and metrics: the scaling is an input, so one function and
         its derivatives serve all of a study's scenarios (built once, not per block)."""
-        key = ("interval", self.steps, tuple(self.peaks), tuple(self.floors),
-               tuple(self.q_idx))
+        key = ("interval", self.steps, *map(tuple, (self.peaks, self.floors, self.q_idx)),
+               len(self.design_names))
         if key not in self.model.cache:
             self.model.cache[key] = self._make_interval()
         self._interval, self._gaps_only, self._floor_rows = self.model.cache[key]
@@ -264,7 +260,7 @@ class ShootingBlock:
         f_ref = dict(zip(self.floors, ca.vertsplit(scales[self.nw + self.ns:]), strict=True))
         x, q, p, s = self._split(wk, sc)
         xn, qn, pn, sn = self._split(wn, sc)
-        pf = ca.vertcat(p, vp)  # the model's parameters: the design and the vehicle
+        pf = design_params(p, vp)  # the model's parameters: the design and the vehicle
         W = m.static_load(pf)
         step, sig, inner = rk4_step(m), sample_signals(m), interior_signals(m)
         starts, ends, mids = [], [], []
@@ -345,8 +341,8 @@ class ShootingBlock:
         node."""
         _, q, _, s = self._split(wN)
         _, _, p, _ = self._split(w0)
-        dm = design_metrics(self.model)(ca.vertcat(p, vp[:NV]))
-        st = (self.stationary.function(ca.vertcat(p, vp[:NV]), vp[NV]) if self.exact
+        dm = design_metrics(self.model)(design_params(p, vp[:NV]))
+        st = (self.stationary.function(design_params(p, vp[:NV]), vp[NV]) if self.exact
               else None)
         out = {}
         ms = self.ms
@@ -397,8 +393,8 @@ class ShootingBlock:
             lbx[b, 0] = ubx[b, 0] = 0.0
         lbx[L.q, K] = 0.0  # integrals of squares: keeps sqrt(q/T) real on every iterate
         if design is not None:
-            lbx[L.p, 0] = [design[k][0] for k in DESIGN_NAMES] / self.p_ref
-            ubx[L.p, 0] = [design[k][1] for k in DESIGN_NAMES] / self.p_ref
+            lbx[L.p, 0] = [design[k][0] for k in self.design_names] / self.p_ref
+            ubx[L.p, 0] = [design[k][1] for k in self.design_names] / self.p_ref
         lbx[L.s] = 0.0  # epigraph bounds are non-negative
         lbg = np.zeros((self.ng_int, len(self.full)))
         ubg = np.zeros((self.ng_int, len(self.full)))
@@ -416,5 +412,3 @@ class ShootingBlock:
                 "lbg": np.concatenate([lbg.ravel(order="F"), gap0]),
                 "ubg": np.concatenate([ubg.ravel(order="F"), gap0]),
                 "lbv": np.array(lbv), "ubv": np.array(ubv)}
-
-

@@ -42,7 +42,7 @@ from halfcar_opt.model.metrics import (
     aggregate,
     objective_coefficients,
 )
-from halfcar_opt.names import DESIGN_NAMES, metric_info
+from halfcar_opt.names import metric_info
 
 #: Our IPOPT defaults. The variables are scaled to O(1) by construction, so IPOPT's own
 #: gradient scaling is off; bounds are not relaxed, so a returned design meets its
@@ -348,7 +348,7 @@ class DesignProblem:
             # one scenario in the metrics' own units: every metric, limits-only ones too
             metrics = {**per_block[0], **metrics}
         active = []
-        for j, k in enumerate(DESIGN_NAMES):
+        for j, k in enumerate(b0.design_names):
             lo, hi = args["lbx"][P][j], args["ubx"][P][j]
             ps = w[P][j]
             if abs(ps - lo) <= ACTIVE_RTOL * max(abs(lo), 1.0):
@@ -372,7 +372,7 @@ class DesignProblem:
         return Solution(
             success=success, status=status, message=msg, iterations=int(st["iter_count"]),
             build_s=self.build_s, solve_s=solve_s,
-            design={k: float(v) for k, v in zip(DESIGN_NAMES, p, strict=True)},
+            design={k: float(v) for k, v in zip(b0.design_names, p, strict=True)},
             J=float(res["f"]), metrics=metrics, active=active,
             history={k: list(map(float, it.get(k, []))) for k in ("obj", "inf_pr", "inf_du")},
             w=w, lam_g=np.array(res["lam_g"]).ravel(), lam_x=np.array(res["lam_x"]).ravel(),

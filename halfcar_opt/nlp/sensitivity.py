@@ -35,7 +35,7 @@ import numpy as np
 
 from halfcar_opt.config.config import Config, scenario_configs
 from halfcar_opt.model.road import road_input
-from halfcar_opt.names import DESIGN_NAMES, DESIGN_UNITS, metric_info
+from halfcar_opt.names import DESIGN_UNITS, metric_info
 from halfcar_opt.nlp.problem import DesignProblem, Solution
 from halfcar_opt.numerics.checks import with_fade
 from halfcar_opt.numerics.integrate import moved_grid
@@ -318,7 +318,8 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
     for j, par in enumerate(params):
         out_p.append({"name": par.name, "unit": par.unit, "value": par.value, "per": par.per,
                       "per_label": par.per_label,
-                      "design": {k: float(dp[i, j] * par.per) for i, k in enumerate(DESIGN_NAMES)},
+                      "design": {k: float(dp[i, j] * par.per)
+                                 for i, k in enumerate(b0.design_names)},
                       "J": float(dJ[j] * par.per)})
     out_l = []
     for k, (_row, label, metric, bound, rows) in enumerate(limit_rows):
@@ -326,10 +327,10 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
         out_l.append({"name": label, "metric": metric, "unit": metric_info(metric).unit,
                       "value": bound, "per": per, "per_label": "per +1 % of the limit",
                       "design": {kk: float(dp[i, nth + k] * per)
-                                 for i, kk in enumerate(DESIGN_NAMES)},
+                                 for i, kk in enumerate(b0.design_names)},
                       "J": float(-sol.lam_g[rows].sum() * per)})
     return {"parameters": out_p, "limits": out_l, "refused": refused,
-            "design_units": DESIGN_UNITS, "normalisers_held": True,
+            "design_units": {k: DESIGN_UNITS[k] for k in b0.design_names}, "normalisers_held": True,
             "kkt": {"free_variables": n, "active_rows": m,
                     "relative_residual": float(resid.max()) if resid.size else 0.0,
                     "relative_residual_of": dict(zip(

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from halfcar_opt.names import DESIGN_NAMES, DESIGN_UNITS, is_metric, metric_info
+from halfcar_opt.names import DESIGN_UNITS, design_names, is_metric, metric_info
 
 Columns = dict[str, tuple[str, np.ndarray]]
 STYLE = {"baseline": {"color": "0.45", "lw": 1.2}, "optimum": {"color": "C3", "lw": 1.4}}
@@ -95,7 +95,8 @@ def zoomed(fn: Callable[..., Figure], t0: float, t1: float, *args) -> Figure:
 
 def design_label(design: dict[str, float]) -> str:
     """``Kf 36400 N/m, Kr 27300 N/m, Cf 3250 N s/m, Cr 2600 N s/m`` (per corner)."""
-    return ", ".join(f"{k} {design[k]:.5g} {DESIGN_UNITS[k]}" for k in DESIGN_NAMES)
+    return ", ".join(f"{k} {design[k]:.5g}" + (f" {DESIGN_UNITS[k]}" if DESIGN_UNITS[k] != "-"
+                     else "") for k in design_names(design))
 
 
 def metric_axis(name: str) -> str:

@@ -9,7 +9,7 @@ from collections.abc import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-from halfcar_opt.names import DESIGN_NAMES, DESIGN_UNITS, metric_info
+from halfcar_opt.names import DESIGN_UNITS, design_names, metric_info
 from halfcar_opt.output.plots import LIMIT, STATIC, STYLE, _limit_lines, metric_axis
 
 
@@ -105,10 +105,12 @@ def pareto_designs(X: np.ndarray, F: np.ndarray, name: str, knee: int,
     """How each design variable moves along the front (against the first objective): the
     design box's bounds where they are in view, and ``floors`` (per spring, the stiffness
     below which a static-deflection limit is broken), which is what holds the springs."""
-    fig = Figure(figsize=(8, 6.4), layout="constrained")
-    axes = fig.subplots(2, 2, sharex=True)
+    names = design_names(X.shape[1])  # Kf, Kr, Cf, Cr (and Rf, Rr where free)
+    rows = len(names) // 2  # a row per kind (springs, dampers, ratios): front, rear
+    fig = Figure(figsize=(8, 3.2 * rows), layout="constrained")
+    axes = fig.subplots(rows, 2, sharex=True)
     order = np.argsort(F[:, 0])
-    for k, (ax, n) in enumerate(zip(axes.ravel(), DESIGN_NAMES, strict=True)):
+    for k, (ax, n) in enumerate(zip(axes.ravel(), names, strict=True)):
         ax.plot(F[order, 0], X[order, k], "o-", ms=4, label="front designs")
         if knee >= 0:
             ax.plot(F[knee, 0], X[knee, k], "*", color="C3", ms=14, label="knee")
@@ -181,17 +183,18 @@ def sensitivity_bars(entries: Sequence[dict], design: dict[str, float], J: float
     """How far each number (and each active limit) moves the optimal design and ``J``:
     one panel per design variable and one for ``J``, one bar per number that moves
     anything (:data:`SHOWN`), for the change stated in its label (``per +100 kg``)."""
+    names = design_names(design)
     rows = [e for e in entries
-            if max(abs(e["design"][k]) / max(abs(design[k]), 1e-300) for k in DESIGN_NAMES)
+            if max(abs(e["design"][k]) / max(abs(design[k]), 1e-300) for k in names)
             >= SHOWN or abs(e["J"]) >= SHOWN * abs(J)]
     rows = rows or list(entries)
     fig = Figure(figsize=(15, 1.7 + 0.24 * len(rows)), layout="constrained")
-    axes = fig.subplots(1, 5, sharey=True)
+    axes = fig.subplots(1, len(names) + 1, sharey=True)
     y = np.arange(len(rows))
     labels = [f"{e['name']} {e['per_label']}" for e in rows]
     colours = ["C0" if e.get("metric") is None else "C1" for e in rows]
     panels = [(k, [e["design"][k] for e in rows], f"change of optimal {k}\n[{DESIGN_UNITS[k]}]")
-              for k in DESIGN_NAMES] + [("J", [e["J"] for e in rows], "change of J\n[-]")]
+              for k in names] + [("J", [e["J"] for e in rows], "change of J\n[-]")]
     for ax, (_, vals, xlabel) in zip(axes, panels, strict=True):
         ax.barh(y, vals, color=colours)
         ax.axvline(0.0, color="k", lw=0.8)

@@ -7,7 +7,7 @@ One layout for every study, whatever its number of scenarios::
                         solver, the active limits, the sensitivities, the config
     scenarios.csv       one row per scenario and design: load case, vehicle, road, metrics
     scenarios.png       the metrics per scenario, baseline vs optimum, limits drawn
-    optimum.yaml        the design to merge into a config's ``vehicle:``
+    optimum.yaml        the design to merge into a config's ``vehicle:`` (``dampers:``)
     sensitivity.csv/png, convergence.png
     <scenario>/         per scenario (one plain scenario: the bundle folder itself):
         baseline/, optimum/   timeseries.csv and metrics.json of each design
@@ -231,7 +231,7 @@ def write_sensitivity(folder: Path, sens: dict | None, opt: DesignRun, title: st
         for e in sens[kind]:
             rows.append({"kind": kind[:-1], "name": e["name"], "value": e["value"],
                          "unit": e["unit"], "change": e["per_label"], "per": e["per"],
-                         **{f"d{k}": e["design"][k] for k in DESIGN_NAMES}, "dJ": e["J"]})
+                         **{f"d{k}": dv for k, dv in e["design"].items()}, "dJ": e["J"]})
     write_table(folder / "sensitivity.csv", rows)
     figures.append((result_plots.sensitivity_bars, (sens["parameters"] + sens["limits"],
                                              opt.design, opt.J, title),
@@ -248,9 +248,15 @@ def write_optimization(folder: Path, o: Optimization, meta: dict, every: int,
     write_table(folder / "scenarios.csv", scenario_rows(runs))
     state = "optimum" if o.success else f"LAST ITERATE of a FAILED solve ({o.status})"
     cases = f" over {len(o.optimum.scenarios)} load cases" if o.relative else ""
-    write_yaml(folder / "optimum.yaml", {"vehicle": o.optimum.design},
+    d = o.optimum.design
+    frag: dict = {"vehicle": {k: d[k] for k in DESIGN_NAMES}}
+    if "Rf" in d:  # the rebound ratios are the dampers' keys
+        frag["dampers"] = {"front": {"rebound_ratio": d["Rf"]},
+                           "rear": {"rebound_ratio": d["Rr"]}}
+    write_yaml(folder / "optimum.yaml", frag,
                header=f"# {name}: {state}{cases}, halfcar-opt {meta['version']}.\n"
-               "# Per-corner springs (N/m) and dampers (N s/m); merge into a config's vehicle:.")
+               "# Per-corner springs (N/m) and dampers (N s/m); merge into a config's "
+               "vehicle: (and the rebound ratios into its dampers:).")
     values = {d: {n: s.metrics for n, s in run.scenarios.items()}
               for d, run in (("baseline", o.baseline), ("optimum", o.optimum))}
     limits = {n: s.limits for n, s in o.optimum.scenarios.items()}

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from halfcar_opt.names import DESIGN_NAMES, design_names
+
 #: Weight of the other objectives in an epsilon-constraint or anchor solve, relative to
 #: the primary one (both range-normalised). It makes every point properly Pareto-optimal
 #: (not just weakly) and is too small to move a point measurably along the front.
@@ -236,7 +238,7 @@ class ParetoFront:
         Metric names, the columns of ``F``.
     ids : list of str
         Point ids of the front, the rows of ``X`` and ``F``, sorted by the first objective.
-    X : ndarray (n, 4)
+    X : ndarray (n, 4) or (n, 6)
         Designs ``[Kf, Kr, Cf, Cr]`` per corner (SI).
     F : ndarray (n, m)
         Objective values (SI), by forward simulation.
@@ -264,7 +266,8 @@ def make_front(records: list[dict], objectives: tuple[str, ...], utopia: np.ndar
     """The distinct non-dominated successful points of a sweep, with knee and hypervolume."""
     ok = [r for r in records if r["success"]]
     F = np.array([[r["metrics"][k] for k in objectives] for r in ok]).reshape(-1, len(objectives))
-    X = np.array([[r["design"][k] for k in ("Kf", "Kr", "Cf", "Cr")] for r in ok]).reshape(-1, 4)
+    names = design_names(ok[0]["design"]) if ok else DESIGN_NAMES
+    X = np.array([[r["design"][k] for k in names] for r in ok]).reshape(-1, len(names))
     # solver tolerance: points closer than this are the same design found twice (an
     # epsilon limit that does not bind gives its neighbour's solution again)
     tol = SAME_RTOL * np.maximum(np.asarray(nadir) - np.asarray(utopia), 1e-300)

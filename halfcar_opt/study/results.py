@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from halfcar_opt.config.config import Config, ScenarioSpec
-from halfcar_opt.names import DESIGN_NAMES, DESIGN_UNITS, metric_info
+from halfcar_opt.names import DESIGN_UNITS, design_names, metric_info
 from halfcar_opt.nlp.problem import Solution
 from halfcar_opt.study.pareto import ParetoFront
 from halfcar_opt.study.scenario import Limits, Scenario, ScenarioRun
@@ -296,5 +296,6 @@ class ParetoRun:
         """The knee (the balanced design): its design and objective values, or ``None``."""
         if self.front.knee < 0:
             return None
-        return {**dict(zip(DESIGN_NAMES, map(float, self.X[self.front.knee]), strict=True)),
+        x = self.X[self.front.knee]
+        return {**dict(zip(design_names(x), map(float, x), strict=True)),
                 **dict(zip(self.objectives, map(float, self.F[self.front.knee]), strict=True))}

@@ -22,7 +22,7 @@ from halfcar_opt.model.metrics import (
 from halfcar_opt.model.parts import parts_of
 from halfcar_opt.model.road import RoadInput, make_profile, road_input
 from halfcar_opt.model.vehicle import HalfCarModel, build_model, lean_model
-from halfcar_opt.names import DESIGN_NAMES
+from halfcar_opt.names import DESIGN_NAMES, design_names
 from halfcar_opt.nlp.problem import ShootingBlock
 from halfcar_opt.numerics.accuracy import LADDER, Ladder, StepReport, choose_step
 from halfcar_opt.numerics.checks import (
@@ -64,13 +64,15 @@ Limits = dict[str, tuple[float | None, float | None]]
 
 
 def design_vector(design: dict[str, float]) -> np.ndarray:
-    """``{Kf, Kr, Cf, Cr}`` -> ``p`` in :data:`DESIGN_NAMES` order."""
-    return np.array([float(design[k]) for k in DESIGN_NAMES])
+    """``{Kf, Kr, Cf, Cr[, Rf, Rr]}`` -> ``p`` in :func:`~halfcar_opt.names.design_names`
+    order."""
+    return np.array([float(design[k]) for k in design_names(design)])
 
 
 def design_dict(p: np.ndarray) -> dict[str, float]:
-    """``p`` -> ``{Kf, Kr, Cf, Cr}`` (plain floats)."""
-    return {k: float(v) for k, v in zip(DESIGN_NAMES, np.asarray(p).ravel(), strict=True)}
+    """``p`` -> ``{Kf, Kr, Cf, Cr[, Rf, Rr]}`` (plain floats)."""
+    p = np.asarray(p, dtype=float).ravel()
+    return {k: float(v) for k, v in zip(design_names(p), p, strict=True)}
 
 
 def metrics_in_use(o: OptimizeConfig, constraints: list[dict], pareto: ParetoConfig | None
@@ -162,7 +164,7 @@ class Scenario:
         self.stationary: Stationary | None = (
             Stationary(self.model, cfg.road) if cfg.road.kind == "iso8608"
             and cfg.road.statistics == "exact" else None)
-        T, p0 = cfg.scenario.T, design_vector(cfg.vehicle.design)
+        T, p0 = cfg.scenario.T, design_vector(cfg.design)
         self.ladder = Ladder(self.model, self.road, T)
         #: Physics warnings about the scenario (coarse step, unsettled horizon), one line each.
         self.warnings: list[str] = check_horizon(self.model, self.road, T, p0)
@@ -188,7 +190,7 @@ class Scenario:
             # stable for every design the optimiser may visit, then as coarse as tol allows
             corners = box_corners(cfg.optimize.bounds, DESIGN_NAMES)
             h_stable, _ = largest_stable_step(self.model, [*corners, p0])
-            start = design_vector(cfg.optimize.start or cfg.vehicle.design)
+            start = design_vector(cfg.optimize.start or cfg.design)
             step = choose_step(self.ladder, start, self._timed(self.used_metrics),
                                cfg.scenario.tol, h_stable / LONGEST_STEP, self.road.max_step)
             dt = step.dt
@@ -271,7 +273,7 @@ class Scenario:
                 box_corners(self.cfg.optimize.bounds, DESIGN_NAMES),
                 "the design box (optimize.bounds)")
             self._box_checked = True
-        p0 = design_vector(self.cfg.vehicle.design)
+        p0 = design_vector(self.cfg.design)
         model, self.nlp_simulator = self.nlp_model(metrics)
         st = (None if self.stationary is None else Stationary(model, self.cfg.road))
         return ShootingBlock(model, self.grid, self.cfg.scenario.T, metrics,

@@ -225,7 +225,7 @@ class Study:
     def baseline(self) -> Evaluation:
         """The vehicle's own design in every scenario (it normalises the aggregates)."""
         if self._base is None:
-            self._base = self.evaluate(self.cfg.vehicle.design)
+            self._base = self.evaluate(self.cfg.design)
         return self._base
 
     def aggregate_of(self, per: dict[str, dict[str, float]],
@@ -247,7 +247,7 @@ class Study:
         runs = {n: sc.evaluate(design) for n, sc in self.scenarios.items()}
         p = design_dict(design_vector(design))
         per = {n: r.metrics for n, r in runs.items()}
-        if self._base is None and p == design_dict(design_vector(self.cfg.vehicle.design)):
+        if self._base is None and p == design_dict(design_vector(self.cfg.design)):
             # the vehicle's design normalises itself: it is the baseline
             self._base = Evaluation(p, self.aggregate_of(per, base=per), runs)
             return self._base
@@ -363,7 +363,7 @@ class Study:
         o = self.cfg.optimize
         weights = o.weights if weights is None else weights
         limits = {} if limits is None else limits
-        start = start or o.start or static_start(self.cfg.vehicle.design, [
+        start = start or o.start or static_start(self.cfg.design, [
             (sc.sprung_weight, lim) for sc, lim in zip(self.scenarios.values(),
                                                        self.scenario_limits, strict=True)],
             o.bounds)

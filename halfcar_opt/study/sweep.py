@@ -62,7 +62,7 @@ class PointSolver:
         if isinstance(warm, tuple):
             w0, *lam = warm
         else:
-            w0 = st.initial_guess(prob, warm or cfg.vehicle.design)
+            w0 = st.initial_guess(prob, warm or cfg.design)
         t0 = time.perf_counter()
         sol = st.solve(prob, weights=spec.weights, f_norm=ranges, limits=limits,
                        bounds=cfg.optimize.bounds, w0=w0, lam_g0=lam[0], lam_x0=lam[1])
