@@ -27,6 +27,7 @@ from halfcar_opt.output.terminal import (
     accuracy_line,
     front_lines,
     metric_table,
+    modes_line,
     reported,
     say,
     warn,
@@ -82,6 +83,7 @@ def _tables(o: Optimization, quiet: bool) -> None:
             cols["baseline"]["J"], cols[label]["J"] = o.J_baseline, o.J
         say(quiet, metric_table(cols, names + (() if o.relative else ("J",)), change=True))
         say(quiet, accuracy_line(opt.accuracy))
+        say(quiet, modes_line(label, opt.modes, opt.metrics))
     if o.relative:
         say(quiet, f"J ({o.config.optimize.aggregate}): {o.J_baseline:.6g} -> {o.J:.6g}")
 

@@ -76,6 +76,8 @@ class MetricInfo:
         seat.
     of : tuple of str
         A ``ratio``'s numerator and denominator metrics.
+    wheels : bool
+        Needs the tyre model's wheels (a wheel-hop mode).
     """
 
     unit: str
@@ -88,6 +90,7 @@ class MetricInfo:
     comfort: bool = False
     at_seat: bool = False
     of: tuple[str, str] = ("", "")
+    wheels: bool = False
 
     def axis(self, name: str) -> str:
         """An axis label with name and unit: ``body acceleration RMS a_rms [m/s^2]``."""
@@ -144,6 +147,26 @@ METRICS: dict[str, MetricInfo] = {
                            "design", objective=False, label="bounce frequency"),
     "f_pitch": MetricInfo("Hz", "body pitch natural frequency (undamped, ride rates)",
                           "design", objective=False, label="pitch frequency"),
+    # ride rules (docs/model.md, "Modes"): each end's own frequency, Olley's ratio, the
+    # modes' damping ratios (of the model linearised about rest)
+    "f_ride_f": MetricInfo("Hz", "front ride frequency: the front end's body frequency on "
+                           "its own axle, sqrt(2 K_ride,f / m_f) / (2 pi), m_f = m Lr / L",
+                           "design", label="front ride frequency"),
+    "f_ride_r": MetricInfo("Hz", "rear ride frequency: the rear end's body frequency on its "
+                           "own axle, sqrt(2 K_ride,r / m_r) / (2 pi), m_r = m Lf / L",
+                           "design", label="rear ride frequency"),
+    "olley_ratio": MetricInfo("-", "Olley's flat-ride ratio f_ride_f / f_ride_r (flat "
+                              "ride: the front below the rear, about 0.8-0.9)", "design",
+                              label="Olley ratio"),
+    "zeta_bounce": MetricInfo("-", "damping ratio of the body bounce mode (ride "
+                              "engineers' range 0.2-0.5)", "design",
+                              label="bounce damping ratio"),
+    "zeta_pitch": MetricInfo("-", "damping ratio of the body pitch mode", "design",
+                             label="pitch damping ratio"),
+    "zeta_hop_f": MetricInfo("-", "damping ratio of the front wheel-hop mode (tyre model)",
+                             "design", label="front wheel-hop damping ratio", wheels=True),
+    "zeta_hop_r": MetricInfo("-", "damping ratio of the rear wheel-hop mode (tyre model)",
+                             "design", label="rear wheel-hop damping ratio", wheels=True),
     # ISO 2631-1 comfort (docs/model.md): the filters' outputs, at the first seat
     "a_wz": MetricInfo("m/s^2", "Wk-weighted RMS vertical acceleration at the seat "
                        "(ISO 2631-1)", "rms", lambda y, W: [y["a_wz"] ** 2],

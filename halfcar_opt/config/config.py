@@ -83,7 +83,7 @@ from halfcar_opt.config.loadcases import (
     resolve_scenarios,
     scenario_configs,
 )
-from halfcar_opt.config.parts import airborne_needs_contact, validate_parts
+from halfcar_opt.config.parts import metrics_need_their_parts, validate_parts
 from halfcar_opt.config.roads import check_repeat, check_step_key, validate_road
 
 #: Most points of one Pareto sweep.
@@ -345,7 +345,7 @@ def config_from_dict(data: Any, base: Path | None = None, name: str = "study",
         raise ConfigError("pareto.method", "weighted_sum does not combine with "
                           "optimize.aggregate: worst_case; use epsilon")
     scenarios = _validate_scenarios(cfg, base, opt.constraints)
-    airborne_needs_contact(cfg, opt, scenarios)
+    metrics_need_their_parts(cfg, opt, scenarios)
     return replace(cfg, road=road, optimize=opt, scenarios=scenarios)
 
 

@@ -34,17 +34,24 @@ def validate_parts(dampers: DampersConfig | None, stops: BumpStopsConfig | None,
                               "no force; give k1 and/or k3 > 0, or leave the axle out")
 
 
-def airborne_needs_contact(cfg: Config, opt: OptimizeConfig,
-                            scenarios: tuple[ScenarioSpec, ...] | None) -> None:
-    """The airborne time exists only where a wheel can fly: the tyre model with the
-    unilateral tyre."""
-    if cfg.model == "tyre" and cfg.vehicle.contact == "unilateral":
-        return
-    uses = ["optimize.weights.t_air" for w in [opt.weights.get("t_air", 0)] if w]
-    uses += ["optimize.constraints.t_air"] if "t_air" in opt.constraints else []
-    uses += ["pareto.objectives"] if cfg.pareto and "t_air" in cfg.pareto.objectives else []
-    uses += [f"scenarios[{i}].constraints.t_air" for i, sc in enumerate(scenarios or ())
-             if sc.constraints.get("t_air") is not None]
-    if uses:
-        raise ConfigError(uses[0], "t_air (the airborne time) needs a wheel that can leave "
-                          "the road: model tyre with vehicle.contact: unilateral")
+def metrics_need_their_parts(cfg: Config, opt: OptimizeConfig,
+                             scenarios: tuple[ScenarioSpec, ...] | None) -> None:
+    """A metric of a part the model does not have is refused where it is used: the
+    airborne time needs a wheel that can fly (the tyre model with the unilateral tyre),
+    a wheel-hop damping ratio needs the wheels (the tyre model)."""
+    tyre = cfg.model == "tyre"
+    missing = {"t_air": None if tyre and cfg.vehicle.contact == "unilateral" else
+               "t_air (the airborne time) needs a wheel that can leave the road: model tyre "
+               "with vehicle.contact: unilateral"}
+    for k in ("zeta_hop_f", "zeta_hop_r"):
+        missing[k] = None if tyre else f"{k} (a wheel-hop mode) needs the wheels: model tyre"
+    for k, why in missing.items():
+        if why is None:
+            continue
+        uses = [f"optimize.weights.{k}" for w in [opt.weights.get(k, 0)] if w]
+        uses += [f"optimize.constraints.{k}"] if opt.constraints.get(k) is not None else []
+        uses += ["pareto.objectives"] if cfg.pareto and k in cfg.pareto.objectives else []
+        uses += [f"scenarios[{i}].constraints.{k}" for i, sc in enumerate(scenarios or ())
+                 if sc.constraints.get(k) is not None]
+        if uses:
+            raise ConfigError(uses[0], why)

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from halfcar_opt.model.modes import modal_analysis, zeta_function, zeta_names
 from halfcar_opt.model.vehicle import VEHICLE_PARAMS, G, HalfCarModel
 from halfcar_opt.names import METRICS, N_DESIGN, MetricInfo, metric_info, of_kind, seat_metric_names
 
@@ -98,6 +99,8 @@ def metric_set(model: HalfCarModel) -> MetricSet:
             except KeyError:
                 continue
             if m.kind == "ratio" and not set(m.of) <= set(info):
+                continue
+            if m.wheels and model.kind != "tyre":
                 continue
             info[k] = m
 
@@ -178,15 +181,23 @@ def _ride_rate(K: ca.SX, kt: ca.SX, model: HalfCarModel) -> ca.SX:
     return K
 
 
-def design_metrics(model: HalfCarModel) -> ca.Function:
-    """``(p) -> [static_defl_f, static_defl_r, sag_f, sag_r, sag_pitch, f_bounce, f_pitch]``
-    (m, m, m, m, rad, Hz, Hz), in the registry's order.
+def design_metrics(model: HalfCarModel, modes: bool = True) -> ca.Function:
+    """``(p) -> [static_defl_f, ..., f_bounce, f_pitch, f_ride_f, ..., zeta_hop_r]``
+    (:data:`DESIGN`, the registry's order; a metric the model does not have, a rigid
+    model's wheel hop, is NaN).
 
-    The frequencies are the undamped body modes on the ride rates, from the 2x2
-    eigenproblem ``K v = w^2 M v``. The bounce mode is the one that tends to the
+    ``f_bounce`` and ``f_pitch`` are the undamped body modes on the ride rates, from the
+    2x2 eigenproblem ``K v = w^2 M v``; the bounce mode is the one that tends to the
     uncoupled bounce frequency ``sqrt(K11 / m)``: by interlacing, the lower root when
-    ``K11/m < K22/Iyy``, else the upper.
+    ``K11/m < K22/Iyy``, else the upper. ``f_ride_f`` is the front end's frequency on
+    its own axle, ``sqrt(2 K_ride,f / m_f) / (2 pi)`` with ``m_f = m Lr / L`` the sprung
+    mass that axle carries (likewise rear). The damping ratios are the linearised
+    model's modes' (:func:`~halfcar_opt.model.modes.zeta_function`); with ``modes``
+    false they are NaN (an NLP that uses none of them does not carry their solve).
     """
+    key = ("design_metrics", modes)
+    if key in model.cache:
+        return model.cache[key]
     p = ca.SX.sym("p", model.n_par)
     v = dict(zip(VEHICLE_PARAMS, ca.vertsplit(p[N_DESIGN:N_DESIGN + len(VEHICLE_PARAMS)]),
                  strict=True))
@@ -208,9 +219,16 @@ def design_metrics(model: HalfCarModel) -> ca.Function:
     values = {"static_defl_f": Wf / (2 * p[0]), "static_defl_r": Wr / (2 * p[1]),
               "sag_f": sag_f, "sag_r": sag_r, "sag_pitch": (sag_f - sag_r) / (Lf + Lr),
               "f_bounce": ca.sqrt(w2_bounce) / (2 * np.pi),
-              "f_pitch": ca.sqrt(w2_pitch) / (2 * np.pi)}
-    out = ca.vertcat(*(values[k] for k in DESIGN))  # the registry's order
-    return ca.Function("design_metrics", [p], [out], ["p"], ["m"])
+              "f_pitch": ca.sqrt(w2_pitch) / (2 * np.pi),
+              "f_ride_f": ca.sqrt(2 * Kf * G / Wf) / (2 * np.pi),
+              "f_ride_r": ca.sqrt(2 * Kr * G / Wr) / (2 * np.pi)}
+    values["olley_ratio"] = values["f_ride_f"] / values["f_ride_r"]
+    zeta = zeta_function(model)(p) if modes else None
+    for i, k in enumerate(zeta_names(model)):
+        values[k] = zeta[i] if modes else ca.SX(np.nan)
+    out = ca.vertcat(*(values.get(k, ca.SX(np.nan)) for k in DESIGN))  # registry's order
+    model.cache[key] = ca.Function("design_metrics", [p], [out], ["p"], ["m"])
+    return model.cache[key]
 
 
 def metrics_from_samples(ms: MetricSet, q: np.ndarray, s_samples: np.ndarray,
@@ -282,30 +300,6 @@ def static_loads(model: HalfCarModel) -> dict[str, float]:
     return {"W_f": Wf, "W_r": Wr, "tyre_load_f": Tf, "tyre_load_r": Tr, "g": G}
 
 
-def modal_analysis(model: HalfCarModel, p: np.ndarray) -> dict[str, dict[str, float]]:
-    """Damped modes of the linearised model: natural frequency (Hz) and damping ratio.
-
-    Each complex pair of eigenvalues ``lambda`` of ``A = d xdot / d x`` gives
-    ``f = |lambda| / (2 pi)`` and ``zeta = -Re(lambda) / |lambda|``. A mode is named by
-    the degree of freedom that holds most of its kinetic energy (body bounce, body pitch,
-    front or rear wheel hop). Overdamped (real) modes are reported with ``f = 0``.
-    """
-    v = model.vehicle
-    nm = model.n_mech  # the filters are driven by the body, not the reverse: their
-    # states leave the vehicle's modes alone
-    lam, vec = np.linalg.eig(model.state_matrix(p)[:nm, :nm])
-    inertia = [v.mass, v.Iyy] + ([2 * v.muf, 2 * v.mur] if model.kind == "tyre" else [])
-    names = ["bounce", "pitch", "wheel_hop_front", "wheel_hop_rear"]
-    modes: dict[str, dict[str, float]] = {}
-    for i in np.argsort(np.abs(lam)):
-        if lam[i].imag < 0:
-            continue  # one of each conjugate pair
-        pos = vec[0::2, i]  # position components: z, theta, (z_uf, z_ur)
-        energy = np.array(inertia) * np.abs(pos) ** 2
-        name = names[int(np.argmax(energy))]
-        mag = abs(lam[i])
-        entry = {"f_Hz": float(mag / (2 * np.pi)) if lam[i].imag > 0 else 0.0,
-                 "zeta": float(-lam[i].real / mag) if lam[i].imag > 0 else 1.0}
-        if name not in modes or (lam[i].imag > 0 and modes[name]["f_Hz"] == 0.0):
-            modes[name] = entry
-    return modes
+__all__ = ["DESIGN", "MetricSet", "aggregate", "design_metrics", "metric_names", "metric_set",
+           "modal_analysis", "needed_filters", "objective_coefficients", "objective_value",
+           "running_integrands", "sample_signals", "static_loads"]

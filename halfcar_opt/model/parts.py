@@ -183,6 +183,19 @@ def damper_force(C: ca.SX, v: ca.SX, rho: ca.SX, knee: ca.SX, blow: ca.SX, w: ca
     return 2 * C * g
 
 
+def damper_law(C: float, v: np.ndarray | float, rho: float, knee: float | None,
+               blowoff: float) -> np.ndarray:
+    """One corner's damper force (N) at suspension speed ``v`` (m/s, + compression), in
+    numbers (the exact law :func:`damper_force` is at width 0, for tables and figures):
+    docs/model.md's law, compression ``2C/(1+rho)`` and rebound ``2C rho/(1+rho)``, the
+    slope ``blowoff`` times that beyond ``|v| = knee``."""
+    v = np.asarray(v, dtype=float)
+    c = np.where(v > 0, 2 * C / (1 + rho), 2 * C * rho / (1 + rho))
+    g = v if knee is None else np.where(
+        np.abs(v) <= knee, v, np.sign(v) * knee + blowoff * (v - np.sign(v) * knee))
+    return c * g
+
+
 def stop_force(d: ca.SX, gap: ca.SX, k1: ca.SX, k3: ca.SX, w: ca.SX) -> ca.SX:
     """An axle's bump-stop force (N, on the body, up) at deflection ``d`` (m,
     compression positive): ``2 (k1 e + k3 e^3)``, ``e = max(0, d - gap)``; the band is at

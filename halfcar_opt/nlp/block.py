@@ -15,10 +15,12 @@ import numpy as np
 
 from halfcar_opt.config.config import VehicleConfig
 from halfcar_opt.model.metrics import (
+    DESIGN,
     design_metrics,
     metric_set,
     sample_signals,
 )
+from halfcar_opt.model.modes import ZETA_METRICS
 from halfcar_opt.model.vehicle import NU, NV, HalfCarModel, design_params
 from halfcar_opt.names import design_names
 from halfcar_opt.numerics.integrate import INTERIOR, Grid, Trajectory, interior_signals, rk4_step
@@ -341,7 +343,8 @@ class ShootingBlock:
         node."""
         _, q, _, s = self._split(wN)
         _, _, p, _ = self._split(w0)
-        dm = design_metrics(self.model)(design_params(p, vp[:NV]))
+        modes = any(n in ZETA_METRICS for n in self.valued)  # Newton on the modes if used
+        dm = design_metrics(self.model, modes)(design_params(p, vp[:NV]))
         st = (self.stationary.function(design_params(p, vp[:NV]), vp[NV]) if self.exact
               else None)
         out = {}
@@ -358,7 +361,7 @@ class ShootingBlock:
             elif name in ms.peak:
                 out[name] = s[self.peaks.index(name)]
             elif name in ms.design:
-                out[name] = dm[ms.design.index(name)]
+                out[name] = dm[DESIGN.index(name)]
         return out
 
     def initial_guess(self, traj: Trajectory, p: np.ndarray) -> np.ndarray:

@@ -19,7 +19,7 @@ import numpy as np
 from halfcar_opt.config.config import Config, RoadConfig
 from halfcar_opt.config.roads import MAX_STEPS
 from halfcar_opt.config.schema import ConfigError
-from halfcar_opt.model.metrics import modal_analysis
+from halfcar_opt.model.modes import modal_analysis
 from halfcar_opt.model.road import RoadInput
 from halfcar_opt.model.vehicle import HalfCarModel
 from halfcar_opt.names import DESIGN_NAMES

@@ -7,22 +7,11 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from halfcar_opt.model.parts import Parts
+from halfcar_opt.model.parts import Parts, damper_law
 from halfcar_opt.output.plots import LIMIT, STYLE, _figure
 
 #: Suspension speeds the damper curves span (m/s): beyond a hump's peak speeds.
 SPEED_RANGE = 1.0
-
-
-def damper_force(C: float, v: np.ndarray, rho: float, knee: float | None,
-                 blowoff: float) -> np.ndarray:
-    """One corner's damper force (N) at suspension speed ``v`` (m/s, + compression):
-    docs/model.md's law, compression ``2C/(1+rho)`` and rebound ``2C rho/(1+rho)``, the
-    slope ``blowoff`` times that beyond ``|v| = knee``."""
-    c = np.where(v > 0, 2 * C / (1 + rho), 2 * C * rho / (1 + rho))
-    g = v if knee is None else np.where(
-        np.abs(v) <= knee, v, np.sign(v) * knee + blowoff * (v - np.sign(v) * knee))
-    return c * g
 
 
 def damper_curves(designs: dict[str, dict[str, float]], parts: Parts, title: str = ""
@@ -35,8 +24,11 @@ def damper_curves(designs: dict[str, dict[str, float]], parts: Parts, title: str
     for j, (ax, axle, key) in enumerate(zip(axes, ("front", "rear"), ("Cf", "Cr"),
                                             strict=True)):
         knee = parts.knee[j]
+        ratios = set()
         for label, d in designs.items():
-            F = damper_force(d[key], v, parts.rho[j], knee, parts.blowoff[j])
+            rho = d.get("Rf" if j == 0 else "Rr", parts.rho[j])  # a design's own, if free
+            ratios.add(rho)
+            F = damper_law(d[key], v, rho, knee, parts.blowoff[j])
             ax.plot(v, F * 1e-3, label=f"{label} ({key} {d[key]:.0f} N s/m)",
                     **STYLE.get(label, {}))
         if knee is not None:
@@ -47,7 +39,8 @@ def damper_curves(designs: dict[str, dict[str, float]], parts: Parts, title: str
         ax.set_ylabel(f"{axle} damper force [kN]")
         ax.grid(alpha=0.3)
         ax.legend(loc="upper left", fontsize=8)
-        ax.text(0.99, 0.04, f"rebound / compression = {parts.rho[j]:g}",
+        ax.text(0.99, 0.04, "rebound / compression = " + ", ".join(f"{r:.3g}" for r in
+                                                                 sorted(ratios)),
                 transform=ax.transAxes, ha="right", fontsize=8)
     axes[-1].set_xlabel("suspension speed v [m/s] (+ compression, - rebound)")
     return fig

@@ -10,8 +10,11 @@ One layout for every study, whatever its number of scenarios::
     optimum.yaml        the design to merge into a config's ``vehicle:`` (``dampers:``)
     sensitivity.csv/png, convergence.png
     <scenario>/         per scenario (one plain scenario: the bundle folder itself):
-        baseline/, optimum/   timeseries.csv and metrics.json of each design
+        baseline/, optimum/   timeseries.csv, frequency_response.csv and metrics.json
+                              of each design
         compare_*.png, inputs.png   the designs' time histories overlaid
+        frequency_response.png, modes.png   the linearised car: responses, mode shapes
+        dampers.csv, springs.csv    forces at the test speeds; rates and deflections
 """
 
 from __future__ import annotations
@@ -22,9 +25,10 @@ import numpy as np
 
 from halfcar_opt.config.config import Config
 from halfcar_opt.names import DESIGN_NAMES, DESIGN_UNITS, metric_info
-from halfcar_opt.output import part_plots, plots, result_plots
+from halfcar_opt.output import part_plots, plots, result_plots, view_plots
 from halfcar_opt.output.bundle import write_json, write_table, write_timeseries, write_yaml
 from halfcar_opt.study.results import DesignRun, Optimization, Simulation
+from halfcar_opt.study.views import damper_rows, ride_rules
 
 #: The metrics drawn per scenario (the default objective, the travel and the tyre's floor).
 DRAWN = ("a_rms", "l_rms", "d_max", "min_tyre_load")
@@ -93,8 +97,10 @@ def _scenario_entry(base: Simulation, opt: Simulation, key: str, J: tuple[float,
                      "class": r.iso_class, "fade": r.fade},
             "moment": {"M0": i["moment"].M0, "t_on": i["moment"].t_on}, "T": i["T"],
             "limits": i["limits"],
-            "baseline": {"metrics": base.metrics, "static": base.static, "J": J[0]},
-            key: {"metrics": opt.metrics, "J": J[1]}, "accuracy": opt.accuracy,
+            "baseline": {"metrics": base.metrics, "static": base.static, "J": J[0],
+                         "modes": base.modes, "ride_rules": ride_rules(base.metrics)},
+            key: {"metrics": opt.metrics, "J": J[1], "modes": opt.modes,
+                  "ride_rules": ride_rules(opt.metrics)}, "accuracy": opt.accuracy,
             **statistics_section({"baseline": base, key: opt}),
             "grid": i["grid"]}
 
@@ -149,6 +155,9 @@ def write_run(folder: Path, sim: Simulation, meta: dict, every: int,
     """One design in one scenario: ``timeseries.csv`` (:func:`thin`) and ``metrics.json``."""
     folder.mkdir()
     write_timeseries(folder / "timeseries.csv", thin(sim, every, interval))
+    fr = sim.info["frequency"]
+    write_timeseries(folder / "frequency_response.csv", {
+        "f": ("Hz", fr["f"]), **{f"|{k}|": (u, v) for k, (u, v) in fr["responses"].items()}})
     write_json(folder / "metrics.json", {
         "design": sim.design, "metrics": sim.metrics, "static": sim.static,
         "modes": sim.modes,
@@ -181,9 +190,22 @@ def scenario_figures(folder: Path, sims: dict[str, Simulation], title: str,
         t0 = float(road_kinks[0])
         figures.append((plots.zoomed, (plots.inputs, t0 - 0.05, t0 + 0.4, first.columns,
                                        title, i["road_point"]), folder / "inputs_zoom.png"))
+    designs = {k: s.design for k, s in sims.items()}
     if parts.structure.asymmetric or parts.structure.knee:
-        figures.append((part_plots.damper_curves, ({k: s.design for k, s in sims.items()},
-                                                   parts, title), folder / "dampers.png"))
+        figures.append((part_plots.damper_curves, (designs, parts, title),
+                        folder / "dampers.png"))
+    last = list(sims)[-1]  # the optimum (or the one design simulated)
+    figures += [(view_plots.frequency_responses, ({k: s.info["frequency"] for k, s in
+                                                  sims.items()},
+                                                 {k: s.modes for k, s in sims.items()}, title),
+                 folder / "frequency_response.png"),
+                (view_plots.mode_shapes, (sims[last].modes, i["vehicle"]["Lf"],
+                                          i["vehicle"]["Lr"], f"{last}: {title}"),
+                 folder / "modes.png")]
+    write_table(folder / "dampers.csv", [r for k, d in designs.items()
+                                         for r in damper_rows(parts, d, k)])
+    write_table(folder / "springs.csv", [{"design": k, **r} for k, s in sims.items()
+                                         for r in s.info["springs"]])
     if i["seat"] is not None:  # the first seat: the one the metrics name
         figures.append((plots.seat_acceleration, (runs, i["seat"], title),
                         folder / "compare_seat_acceleration.png"))

@@ -10,6 +10,7 @@ import numpy as np
 from halfcar_opt.config.config import Config
 from halfcar_opt.names import DESIGN_UNITS, is_metric, metric_info
 from halfcar_opt.study.results import ParetoRun
+from halfcar_opt.study.views import ride_rules
 
 REPORTED = ("a_rms", "l_rms", "d_max", "peak_zdd", "peak_thetadd", "min_tyre_load", "t_air",
             "static_defl_f", "static_defl_r", "f_bounce", "f_pitch")
@@ -64,6 +65,18 @@ def accuracy_line(acc: dict) -> str:
            if worst else "no grid-dependent metric")
     flag = "" if acc["meets_tol"] else f"  ABOVE tol {acc['tol']:g}"
     return f"grid: dt {acc['dt'] * 1e3:g} ms ({how}); {est}{flag}"
+
+
+def modes_line(label: str, modes: dict[str, dict], metrics: dict[str, float]) -> str:
+    """The modes of a design on one line, then the ride rules it breaks
+    (:func:`~halfcar_opt.study.views.ride_rules`)."""
+    text = f"modes ({label}): " + "; ".join(
+        f"{n.replace('_', ' ')} {m['f_Hz']:.3g} Hz, zeta {m['zeta']:.2f}"
+        for n, m in modes.items())
+    broken = [f"{r['metric']} {r['value']:.3g} (rule: {r['rule']})"
+              for r in ride_rules(metrics) if not r["met"]]
+    return text + ("\n  outside the ride rules: " + "; ".join(broken) if broken else
+                   "\n  within the ride rules (body 1-1.5 Hz, damping 0.2-0.5, Olley 0.8-0.9)")
 
 
 def front_lines(prun: ParetoRun) -> list[str]:

@@ -19,6 +19,7 @@ from halfcar_opt.nlp.problem import Solution
 from halfcar_opt.study.pareto import ParetoFront
 from halfcar_opt.study.scenario import Limits, Scenario, ScenarioRun
 from halfcar_opt.study.study import Evaluation, Study
+from halfcar_opt.study.views import frequency_data, spring_rows
 
 
 @dataclass(frozen=True)
@@ -52,7 +53,8 @@ class Simulation:
     info : dict
         What the figures and tables need of the scenario: its limits, the static tyre
         loads, the first seat, the road's kinks and event window, the grid, the load
-        case's vehicle and road, the statistics' method.
+        case's vehicle and road, the statistics' method, the frequency responses
+        (:func:`~halfcar_opt.study.views.frequency_data`) and the springs' table.
     """
 
     scenario: str
@@ -225,7 +227,8 @@ def simulation(sc: Scenario, run: ScenarioRun, spec: ScenarioSpec, weight: float
             "road": sc.cfg.road, "moment": sc.cfg.moment, "T": sc.cfg.scenario.T,
             "statistics": sc.statistics(), "name": sc.cfg.name,
             "payload": spec.payload, "weight": float(weight), "parts": sc.model.parts,
-            "road_point": sc.point_road(cols["t"][1]), "switches": run.trajectory.switches}
+            "road_point": sc.point_road(cols["t"][1]), "switches": run.trajectory.switches,
+            "frequency": frequency_data(sc, run.design), "springs": spring_rows(sc, run.design)}
     return Simulation(scenario=sc.name, design=run.design, metrics=run.metrics,
                       static=run.static, modes=run.modes,
                       series={k: v for k, (_, v) in cols.items()},

@@ -19,6 +19,7 @@ from halfcar_opt.model.metrics import (
     needed_filters,
     static_loads,
 )
+from halfcar_opt.model.modes import ZETA_METRICS
 from halfcar_opt.model.parts import parts_of
 from halfcar_opt.model.road import RoadInput, make_profile, road_input
 from halfcar_opt.model.vehicle import HalfCarModel, build_model, lean_model
@@ -102,7 +103,8 @@ class ScenarioRun:
     static : dict
         Static axle loads (N); the static deflections are in ``metrics``.
     modes : dict
-        Damped modes of the linearised model: ``{name: {f_Hz, zeta}}``.
+        Damped modes of the linearised model: ``{name: {f_Hz, zeta, shape, ...}}``
+        (:func:`~halfcar_opt.model.modes.modal_analysis`).
     trajectory : Trajectory
         The time histories.
     time_domain : dict
@@ -312,9 +314,14 @@ class Scenario:
             exact = self.stationary.metrics(p)
             timed = {k: met[k] for k in exact}
             met.update(exact)
+        modes = modal_analysis(self.model, p)
+        for k, mode in ZETA_METRICS.items():  # the NLP's branch against the eigen-analysis
+            if k in met and mode in modes and abs(met[k] - modes[mode]["zeta"]) > 1e-6:
+                notes.append(f"{k} = {met[k]:.6g} follows the vehicle's own {mode} mode, "
+                             f"which here has mixed with another (the eigen-analysis names "
+                             f"a mode of zeta {modes[mode]['zeta']:.6g} {mode})")
         return ScenarioRun(design=design_dict(p), metrics=met, static=static_loads(self.model),
-                           modes=modal_analysis(self.model, p), trajectory=tr,
-                           time_domain=timed, notes=notes)
+                           modes=modes, trajectory=tr, time_domain=timed, notes=notes)
 
     def columns(self, run: ScenarioRun) -> dict[str, tuple[str, np.ndarray]]:
         """Columns for ``timeseries.csv`` and the figures: ``{name: (unit, values)}``.
