@@ -1,4 +1,5 @@
-"""Command line: ``halfcar-opt [run|simulate|pareto] CONFIG``. Thin: parse, load, run, exit.
+"""Command line: ``halfcar-opt [run|simulate|pareto] CONFIG`` and ``halfcar-opt report
+BUNDLE``. Thin: parse, load, run, exit.
 
 Exit codes: 0 success, 1 the solver failed (the bundle says how), 2 bad input (a config
 value, an option or the output folder; nothing is written), 130 interrupted.
@@ -31,6 +32,7 @@ COMMANDS: dict[str, tuple[str, tuple[str, ...]]] = {
     "simulate": ("the vehicle's own design only -> <output>/<name>-simulate/", ("csv",)),
     "pareto": ("the Pareto sweep alone (default: a_rms, l_rms, d_max; 25 points) -> "
                "<output>/<name>-pareto/", ("sweep",)),
+    "report": ("rebuild BUNDLE/report.html from the bundle's own files", ("bundle",)),
 }
 
 
@@ -61,6 +63,11 @@ def _parser() -> argparse.ArgumentParser:
     for name, (text, extras) in COMMANDS.items():
         sp = sub.add_parser(name, help=text, description=f"halfcar-opt {name}: {text}",
                             epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+        if "bundle" in extras:
+            sp.add_argument("config", type=Path, metavar="BUNDLE",
+                            help="a bundle folder halfcar-opt wrote")
+            sp.add_argument("--quiet", action="store_true", help="print only errors")
+            continue
         sp.add_argument("config", type=Path, help="YAML study config")
         sp.add_argument("--out", type=Path, default=None, metavar="DIR",
                         help="bundle folder (default as above); it must not exist, be empty "
@@ -100,6 +107,10 @@ def main(argv: list[str] | None = None) -> int:
     command, path = args.pop("command"), args.pop("config")
     with interrupt.installed():  # SIGINT and SIGTERM: one KeyboardInterrupt, exit 130
         try:
+            if command == "report":  # a bundle, not a config: no CasADi needed
+                from halfcar_opt.output.report import rebuild_report
+
+                return rebuild_report(path, **args)
             cfg = load_config(path)
             from halfcar_opt import (
                 commands as app,  # heavy imports (CasADi) only after the config is good

@@ -21,6 +21,7 @@ from halfcar_opt.names import design_names
 from halfcar_opt.output import plots
 from halfcar_opt.output.bundle import check_destination, provenance, write_bundle
 from halfcar_opt.output.pareto_bundle import write_pareto
+from halfcar_opt.output.report import write_report
 from halfcar_opt.output.study_bundle import write_optimization, write_runs
 from halfcar_opt.output.terminal import (
     StatusLine,
@@ -66,6 +67,7 @@ def _write(dest: Path, meta: dict, fill: Callable[[Path, list[plots.Job]], None]
         figures: list[plots.Job] = []
         fill(d, figures)
         plots.render(figures)
+        write_report(d)  # from the files just written: what `halfcar-opt report` rebuilds
 
     write_bundle(dest, inner, meta)
 

@@ -350,9 +350,44 @@ class Reference:
         bounce = int(np.argmax(energy[0] / energy.sum(axis=0)))
         f = np.sqrt(w2.real) / (2 * np.pi)
         sag_f, sag_r = (self.Wf - self.Wf0) / (2 * Kf), (self.Wr - self.Wr0) / (2 * Kr)
-        return {"static_defl_f": self.Wf / (2 * p[0]), "static_defl_r": self.Wr / (2 * p[1]),
-                "sag_f": sag_f, "sag_r": sag_r, "sag_pitch": (sag_f - sag_r) / self.L,
-                "f_bounce": float(f[bounce]), "f_pitch": float(f[1 - bounce])}
+        # each end on its own axle: the sprung mass it carries on its ride rate
+        ff = np.sqrt(2 * Kf / (v["mass"] * v["Lr"] / self.L)) / (2 * np.pi)
+        fr = np.sqrt(2 * Kr / (v["mass"] * v["Lf"] / self.L)) / (2 * np.pi)
+        out = {"static_defl_f": self.Wf / (2 * p[0]), "static_defl_r": self.Wr / (2 * p[1]),
+               "sag_f": sag_f, "sag_r": sag_r, "sag_pitch": (sag_f - sag_r) / self.L,
+               "f_bounce": float(f[bounce]), "f_pitch": float(f[1 - bounce]),
+               "f_ride_f": ff, "f_ride_r": fr, "olley_ratio": ff / fr}
+        return {**out, **self.damping_ratios(p)}
+
+    def damping_ratios(self, p) -> dict[str, float]:
+        """The damping ratio of each mode of the car at rest, from its mass, damping and
+        stiffness matrices written here (each damper at its mean coefficient, the tyre
+        linear) and numpy's eigenvalues; a mode named by the DOF with most of its kinetic
+        energy."""
+        v, (Kf, Kr, Cf, Cr) = self.v, p[:4]
+        Lf, Lr = v["Lf"], v["Lr"]
+        if self.kind == "rigid":  # q = (z, theta); the body over each axle: z -+ L theta
+            Tb = np.array([[1.0, -Lf], [1.0, Lr]])
+            Kq = Tb.T @ np.diag([2 * Kf, 2 * Kr]) @ Tb
+            Cq = Tb.T @ np.diag([2 * Cf, 2 * Cr]) @ Tb
+            M = np.diag([v["mass"], v["Iyy"]])
+            names = ["zeta_bounce", "zeta_pitch"]
+        else:  # q = (z, theta, z_uf, z_ur); spring i between body point i and wheel i
+            D = np.array([[-1.0, Lf, 1, 0], [-1.0, -Lr, 0, 1]])  # wheel minus body point
+            kt, ct = 2 * v["kt"], 2 * v.get("ct", 0.0)
+            Kq = D.T @ np.diag([2 * Kf, 2 * Kr]) @ D + np.diag([0, 0, kt, kt])
+            Cq = D.T @ np.diag([2 * Cf, 2 * Cr]) @ D + np.diag([0, 0, ct, ct])
+            M = np.diag([v["mass"], v["Iyy"], 2 * v["muf"], 2 * v["mur"]])
+            names = ["zeta_bounce", "zeta_pitch", "zeta_hop_f", "zeta_hop_r"]
+        n = len(M)
+        A = np.block([[np.zeros((n, n)), np.eye(n)],
+                      [-np.linalg.solve(M, Kq), -np.linalg.solve(M, Cq)]])
+        lam, vec = np.linalg.eig(A)
+        out = {}
+        for i in np.flatnonzero(lam.imag > 0):
+            e = np.diag(M) * np.abs(vec[:n, i]) ** 2
+            out.setdefault(names[int(np.argmax(e))], float(-lam[i].real / abs(lam[i])))
+        return out
 
     def metrics(self, p, samples_per_s: int = 20000) -> dict[str, float]:
         """Every metric the package reports, of design ``p = [Kf, Kr, Cf, Cr]``.

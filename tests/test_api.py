@@ -28,7 +28,8 @@ def test_simulate_gives_the_command_lines_metrics_with_units(tmp_path):
     written = json.loads((tmp_path / "b" / "baseline" / "metrics.json").read_text())
     assert sim.metrics == pytest.approx(written["metrics"], rel=1e-12)
     # sldemo is the rigid model: no wheel to fly, so no airborne time
-    assert sim.units["a_rms"] == "m/s^2" and set(sim.metrics) == set(metric_names(())) - {"t_air"}
+    assert sim.units["a_rms"] == "m/s^2" and set(sim.metrics) == set(metric_names(())) - {
+        "t_air", "zeta_hop_f", "zeta_hop_r"}
     assert set(sim.series) == set(sim.series_units)
     assert sim.series_units["T_f"] == "N" and len(sim.series["t"]) == len(sim.series["zdd"])
     # the series are the run the metrics come from

@@ -38,8 +38,10 @@ def test_simulate_writes_the_baseline_bundle(tmp_path, capsys):
     out = tmp_path / "bundle"
     assert main(["simulate", str(CONFIGS / "avalon.yaml"), "--out", str(out)]) == 0
     assert "a_rms" in capsys.readouterr().out
-    assert {p.name for p in (out / "baseline").iterdir()} == {"timeseries.csv", "metrics.json"}
+    assert {p.name for p in (out / "baseline").iterdir()} == {
+        "timeseries.csv", "metrics.json", "frequency_response.csv"}
     assert FIGURES <= {p.name for p in out.iterdir()}  # the scenario's figures
+    assert {"report.html", "dampers.csv", "springs.csv"} <= {p.name for p in out.iterdir()}
     meta = json.loads((out / "baseline" / "metrics.json").read_text())
     assert set(meta["design"]) == {"Kf", "Kr", "Cf", "Cr"}
     assert {"a_rms", "l_rms", "d_max", "peak_zdd", "min_tyre_load"} <= set(meta["metrics"])
