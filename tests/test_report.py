@@ -10,6 +10,7 @@ import json
 from html.parser import HTMLParser
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import CONFIGS
 
@@ -95,7 +96,7 @@ def test_the_bundle_has_the_frequency_responses_and_the_tables(bundle):
         rows = list(csv.reader(fh))
     assert rows[0][:3] == ["f [Hz]", "|zdd| [1/s^2]", "|thetadd| [rad/s^2/m]"]
     f = [float(r[0]) for r in rows[1:]]
-    assert f[0] == 0.3 and f[-1] == 30.0 and all(b > a for a, b in zip(f, f[1:]))
+    assert f[0] == 0.3 and f[-1] == 30.0 and all(np.diff(f) > 0)
     with open(bundle / "dampers.csv", newline="") as fh:
         dampers = list(csv.DictReader(fh))
     assert {r["speed_m_per_s"] for r in dampers} == {"0.05", "0.1", "0.2", "0.3", "0.5", "1.0"}
