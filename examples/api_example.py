@@ -38,6 +38,16 @@ def main() -> None:
     k = abs(zdd).argmax()
     print(f"peak |zdd| {abs(zdd[k]):.3f} {opt.optimum.series_units['zdd']} at t = {t[k]:.3f} s")
 
+    # 3b. Modes of the optimum (the car linearised about rest) and the ride rules as limits
+    for name, m in opt.optimum.modes.items():
+        print(f"  mode {name}: {m['f_Hz']:.3f} Hz, damping ratio {m['zeta']:.3f}")
+    flat = dataclasses.replace(cfg, optimize=dataclasses.replace(cfg.optimize, constraints={
+        **cfg.optimize.constraints, "olley_ratio": hc.Limit(max=0.9),
+        "zeta_bounce": hc.Limit(min=0.3)}))
+    ride = hc.optimize(flat)
+    print(f"flat ride (Olley <= 0.9, bounce damping >= 0.3): J {ride.J:.4f}, Olley ratio "
+          f"{ride.optimum.metrics['olley_ratio']:.3f}, active: {ride.active}")
+
     # 4. A variant made in Python is validated like a file: a 200 kg heavier body
     heavy = dataclasses.replace(cfg, vehicle=dataclasses.replace(cfg.vehicle, mass=1770.0,
                                                                  Iyy=3070.0))

@@ -36,6 +36,7 @@ _EXPORTS = {
     "Config": "halfcar_opt.config.config", "PayloadItem": "halfcar_opt.config.config",
     "RoadConfig": "halfcar_opt.config.config", "ScenarioSpec": "halfcar_opt.config.config",
     "SeatConfig": "halfcar_opt.config.config", "load_config": "halfcar_opt.config.config",
+    "Limit": "halfcar_opt.config.config",
     "validate": "halfcar_opt.config.config", "ConfigError": "halfcar_opt.config.schema",
 }
 

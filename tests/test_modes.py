@@ -15,7 +15,7 @@ from halfcar_opt import api
 from halfcar_opt.config.config import ConfigError, config_from_dict
 from halfcar_opt.model.metrics import DESIGN, design_metrics
 from halfcar_opt.model.modes import modal_analysis, zeta_function, zeta_names
-from halfcar_opt.model.parts import Parts
+from halfcar_opt.model.parts import Parts, parts_of
 from halfcar_opt.model.vehicle import build_model
 from halfcar_opt.numerics.frequency import frequency_response, linearise, road_input
 from halfcar_opt.study.scenario import design_vector
@@ -155,3 +155,18 @@ def test_the_damper_table_is_the_law_at_the_test_speeds():
     # a design's own ratio, where Rf is a design variable
     rows = damper_rows(parts, {"Cf": 3500.0, "Cr": 2000.0, "Rf": 1.0, "Rr": 3.0}, "x")
     assert rows[0]["force_per_damper_N"] == pytest.approx(3500 * 0.05, rel=1e-14)
+
+
+def test_the_real_cars_modes_are_its_linear_cars_at_rest():
+    # at rest no wheel flies, no stop is touched and a damper acts with its mean
+    # coefficient: the real car linearised is the linear car with the same design
+    real = config_from_dict(config_dict("avalon"))
+    lin = config_from_dict(linear_car(config_dict("avalon")))
+    p = np.array([30000.0, 25000.0, 2500.0, 2200.0])
+    a = modal_analysis(build_model(real.vehicle, "tyre", parts=parts_of(real)), p)
+    b = modal_analysis(build_model(lin.vehicle, "tyre"), p)
+    for name in b:
+        for k in ("f_Hz", "zeta", "f_damped_Hz"):
+            assert a[name][k] == pytest.approx(b[name][k], rel=1e-12), (name, k)
+        assert a[name]["f_damped_Hz"] == pytest.approx(
+            a[name]["f_Hz"] * np.sqrt(1 - a[name]["zeta"] ** 2), rel=1e-12)

@@ -298,3 +298,10 @@ def test_a_load_case_sweep_gives_one_front_whatever_the_worker_count(tmp_path):
     np.testing.assert_allclose(one_["front"]["F"], two["front"]["F"], rtol=1e-6)
     np.testing.assert_allclose(one_["front"]["X"], two["front"]["X"], rtol=1e-6)
     assert one_["baseline"]["F"] == pytest.approx([1.0, 1.0])  # aggregates: the vehicle is 1
+    # the sweep's report: the front's table lists each design of the front, the knee marked
+    page = (tmp_path / "w1" / "report.html").read_text()
+    table = page[page.index('id="front-table"'):page.index("</table>", page.index(
+        'id="front-table"'))]
+    assert table.count("<tr") == 1 + len(one_["front"]["ids"])
+    assert all(f"<td>{i}" in table for i in one_["front"]["ids"])
+    assert "(knee)" in table

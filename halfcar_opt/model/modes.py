@@ -72,9 +72,10 @@ def _pairs(model: HalfCarModel, A: np.ndarray) -> dict[str, tuple[np.ndarray, np
 
 
 def modal_analysis(model: HalfCarModel, p: np.ndarray) -> dict[str, dict]:
-    """The modes of design ``p``: ``{name: {f_Hz, zeta, shape, node_x}}``.
+    """The modes of design ``p``: ``{name: {f_Hz, zeta, f_damped_Hz, shape, node_x}}``.
 
     ``f_Hz`` is the natural frequency ``w_n / (2 pi)``, ``zeta`` the damping ratio (> 1:
+    overdamped), ``f_damped_Hz`` the damped one ``w_n sqrt(1 - zeta^2) / (2 pi)`` (0 when
     overdamped). ``shape`` is each position's amplitude relative to the dominant one's
     (``z`` m, ``theta`` rad, ``z_uf``, ``z_ur`` m, real parts with the dominant one
     real: the phase of a lightly damped mode is nearly 0 or 180 degrees) and
@@ -91,6 +92,7 @@ def modal_analysis(model: HalfCarModel, p: np.ndarray) -> dict[str, dict]:
         wn = np.sqrt(max(wn2, 0.0))
         x = vec[0::2, 0] / vec[0::2, 0][pos.index(MODE_DOF[name])]
         entry = {"f_Hz": float(wn / (2 * np.pi)), "zeta": float(two_zw / (2 * wn)),
+                 "f_damped_Hz": float(abs(lam[0].imag) / (2 * np.pi)),
                  "shape": {k: float(np.real(c)) for k, c in zip(pos, x, strict=True)},
                  "shape_phase_deg": {k: float(np.degrees(np.angle(c)))
                                      for k, c in zip(pos, x, strict=True)}}

@@ -152,7 +152,7 @@ def report_context(folder: Path) -> dict:
         cfg, key, opt = None, None, None
         subs = [folder] if (folder / "baseline").is_dir() else sorted(
             p for p in folder.iterdir() if (p / "baseline").is_dir())
-        relative = subs != [folder]
+        relative = bool(subs) and subs != [folder]
         scen = {p.name if relative else "study": _scenario(folder, folder, p.name, None,
                                                             relative) for p in subs}
         first = next(iter(scen.values()))["runs"].get("baseline", {}) if scen else {}
@@ -173,15 +173,19 @@ def report_context(folder: Path) -> dict:
         metric_rows += _design_rows({"J": base["J"]}, {"J": opt["J"]}, False, ["J"])
     smoothed = any((e.get("entry") or {}).get("accuracy", {}).get("smoothing")
                    for e in scen.values())
+    cfg_name = (cfg or (pareto or {}).get("data", {}).get("config") or {}).get("name")
+    top = _figures(folder, folder)
+    if pareto is not None:  # a sweep's own bundle: its figures are in its section
+        top = [f for f in top if f not in pareto["figures"]]
     return {
-        "title": (cfg or {}).get("name") or folder.name, "manifest": meta, "summary": summary,
+        "title": cfg_name or folder.name, "manifest": meta, "summary": summary,
         "smoothed": smoothed,
         "config": cfg, "key": key, "relative": relative,
         "design_rows": _design_rows(base["design"], opt and opt["design"], False, names),
         "metric_rows": metric_rows,
         "limits": [{**e, "words": _limit_words(e)} for e in sens.get("limits", [])],
         "parameters": sens.get("parameters", []), "scenarios": scen,
-        "top_figures": _figures(folder, folder), "pareto": pareto,
+        "top_figures": top, "pareto": pareto,
         "warnings": (summary or {}).get("warnings", []),
     }
 
