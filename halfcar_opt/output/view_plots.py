@@ -36,7 +36,9 @@ def frequency_responses(data: dict[str, dict], modes: dict[str, dict], title: st
     (``data``: ``{label: frequency_data}``), the modes' frequencies of each design marked
     (``modes``: ``{label: modal_analysis}``)."""
     first = next(iter(data.values()))
-    fig = Figure(figsize=(11, 7.6), layout="constrained")
+    fig = Figure(figsize=(11, 7.8))  # fixed margins: a layout engine doubles the cost
+    fig.subplots_adjust(left=0.07, right=0.99, top=0.86, bottom=0.07, wspace=0.18,
+                        hspace=0.14)
     axes = fig.subplots(2, 2, sharex=True).ravel()
     dashes = ["-", "--", ":", "-."]
     for label, d in data.items():
@@ -59,7 +61,9 @@ def frequency_responses(data: dict[str, dict], modes: dict[str, dict], title: st
         ax.set_title(name, fontsize=9)
         ax.set_ylabel(unit, fontsize=8)
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=6, loc="lower left" if name == "suspension travel" else "best")
+        # fixed corners: "best" searches every line's points for the emptiest one
+        ax.legend(fontsize=6, loc="upper left" if name != "suspension travel" else
+                  "lower right")
     for ax in axes[2:]:
         ax.set_xlabel("frequency f [Hz]")
     how = ("the car linearised about its static state (no wheel off the road, no stop "
