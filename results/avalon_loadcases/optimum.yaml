@@ -1,5 +1,5 @@
 # avalon_loadcases: optimum over 5 load cases, halfcar-opt 0.2.0.
-# Per-corner springs (N/m) and dampers (N s/m); merge into a config's vehicle:.
+# Per-corner springs (N/m) and dampers (N s/m); merge into a config's vehicle: (and the rebound ratios into its dampers:).
 vehicle:
   Kf: 33246.70312875718
   Kr: 32970.796877946064
