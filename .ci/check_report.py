@@ -54,8 +54,9 @@ def main(bundle: Path, png: Path) -> int:
         return 1
     n, broken = int(m.group(1)), int(m.group(2))
     img = mpimg.imread(png)
-    ok = {"images": n > 0 and broken == 0, "design table": 'id="design-table"' in dom
-          and dom.count("<tr>", dom.index('id="design-table"')) > 4,
+    start = dom.find('id="design-table"')
+    rows = dom[start:dom.find("</table>", start)].count("<tr>") if start >= 0 else 0
+    ok = {"images": n > 0 and broken == 0, "design table": rows > 4,  # header + designs
           "not blank": float(np.std(img[..., :3])) > 0.02}
     print(f"check_report: {bundle}: {n} images, {broken} broken{m.group(3)}; "
           + ", ".join(f"{k}: {'ok' if v else 'FAILED'}" for k, v in ok.items()))

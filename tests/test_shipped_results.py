@@ -14,9 +14,8 @@ from halfcar_opt.study.study import Study
 
 SHIPPED = ["avalon", "avalon_paper", "sldemo", "avalon_loadcases", "avalon_ride",
            "avalon_ride_cg"]
-#: Together the shipped bundles stay small enough for a repository to carry (32.1 MB with
-#: each scenario's frequency responses and mode shapes: 5.6 MB of them are those figures).
-MAX_MB = 35
+#: Together the shipped bundles stay small enough for a repository to carry.
+MAX_MB = 25
 
 
 @pytest.mark.parametrize("name", SHIPPED)

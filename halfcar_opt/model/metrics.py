@@ -18,6 +18,7 @@ functions. The same definitions serve the optimiser (symbolically, inside the NL
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -174,8 +175,9 @@ def sample_signals(model: HalfCarModel) -> ca.Function:
     return ca.Function("sample_signals", [y, W], [ca.vertcat(*rows)], ["y", "W"], ["s"])
 
 
-def _ride_rate(K: ca.SX, kt: ca.SX, model: HalfCarModel) -> ca.SX:
-    """Per-corner ride rate: the spring in series with the tyre (tyre model)."""
+def ride_rate(K: Any, kt: Any, model: HalfCarModel) -> Any:
+    """Per-corner ride rate (N/m, symbolic or a number): the spring in series with the
+    tyre (tyre model), the spring itself (rigid model)."""
     if model.kind == "tyre":
         return K * kt / (K + kt)
     return K
@@ -202,7 +204,7 @@ def design_metrics(model: HalfCarModel, modes: bool = True) -> ca.Function:
     v = dict(zip(VEHICLE_PARAMS, ca.vertsplit(p[N_DESIGN:N_DESIGN + len(VEHICLE_PARAMS)]),
                  strict=True))
     mass, Iyy, Lf, Lr = v["mass"], v["Iyy"], v["Lf"], v["Lr"]
-    Kf, Kr = _ride_rate(p[0], v["kt"], model), _ride_rate(p[1], v["kt"], model)
+    Kf, Kr = ride_rate(p[0], v["kt"], model), ride_rate(p[1], v["kt"], model)
     Wf, Wr = mass * G * Lr / (Lf + Lr), mass * G * Lf / (Lf + Lr)
     k11 = 2 * Kf + 2 * Kr
     k12 = -2 * Kf * Lf + 2 * Kr * Lr

@@ -43,13 +43,15 @@ class Linearisation:
 
 def linearise(model: HalfCarModel, p: np.ndarray) -> Linearisation:
     """The model of design ``p`` linearised about its static equilibrium (exact
-    derivatives, by CasADi)."""
-    x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u", NU)
-    P = model.params(p)
-    xd, y = model.ode(x, P, u), model.outputs(x, P, u)
-    f = ca.Function("lin", [x, u], [ca.jacobian(xd, x), ca.jacobian(xd, u),
-                                    ca.jacobian(y, x), ca.jacobian(y, u)])
-    A, B, C, D = (np.array(m) for m in f(np.zeros(model.nx), np.zeros(NU)))
+    derivatives, by CasADi; the function of the parameters is built once per model)."""
+    key = ("linearise",)
+    if key not in model.cache:
+        x, u, P = ca.SX.sym("x", model.nx), ca.SX.sym("u", NU), ca.SX.sym("p", model.n_par)
+        xd, y = model.ode(x, P, u), model.outputs(x, P, u)
+        model.cache[key] = ca.Function("lin", [x, u, P], [
+            ca.jacobian(xd, x), ca.jacobian(xd, u), ca.jacobian(y, x), ca.jacobian(y, u)])
+    rest = (np.zeros(model.nx), np.zeros(NU))
+    A, B, C, D = (np.array(m) for m in model.cache[key](*rest, model.params(p)))
     return Linearisation(A, B, C, D, model.state_names, model.output_names)
 
 

@@ -15,6 +15,7 @@ levels drawn and in the legend, and a title naming the study and the design.
 
 from __future__ import annotations
 
+import io
 import itertools
 import multiprocessing
 import os
@@ -24,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+from PIL import Image
 
 from halfcar_opt.names import DESIGN_UNITS, design_names, is_metric, metric_info
 
@@ -35,9 +37,23 @@ LIFTOFF = {"color": "C4", "ls": "-.", "lw": 1.0}
 STOP = {"color": "C1", "ls": "--", "lw": 1.0}
 
 
+#: Colours of a saved figure's palette: a plot has a few line colours and their
+#: anti-aliased blends, so 128 keep it as drawn, and the file is 3-4x smaller than RGBA.
+PALETTE = 128
+
+
+def palette_png(image: Image.Image) -> Image.Image:
+    """A rendered figure as a palette image of :data:`PALETTE` colours (no dithering: the
+    nearest colour keeps lines and text crisp, and compresses)."""
+    return image.convert("RGB").quantize(PALETTE, dither=Image.Dither.NONE)
+
+
 def save(fig: Figure, path: Path) -> Path:
-    """Save a figure as PNG (120 dpi); the figure is garbage once unreferenced."""
-    fig.savefig(path, dpi=120, pil_kwargs={"optimize": True})  # ~5 % smaller files
+    """Save a figure as PNG (120 dpi, :func:`palette_png`); the figure is garbage once
+    unreferenced."""
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=120, format="png")
+    palette_png(Image.open(buf)).save(path, optimize=True)
     return path
 
 

@@ -19,6 +19,7 @@ from typing import Any
 from halfcar_opt.config.schema import ConfigError
 from halfcar_opt.names import DESIGN_UNITS, design_names, is_metric, metric_info
 from halfcar_opt.output.bundle import MANIFEST, read_manifest, write_json
+from halfcar_opt.output.result_plots import SHOWN
 from halfcar_opt.study.views import ride_rules
 
 #: Captions of the figures by file name (a name not listed gets its own stem).
@@ -66,12 +67,15 @@ def _unit(name: str, relative: bool = False) -> str:
 
 def _figures(folder: Path, root: Path) -> list[dict[str, str]]:
     """The PNGs directly in ``folder``, in a reader's order, as links from ``root``."""
-    order = list(CAPTIONS)
-    pngs = sorted(folder.glob("*.png"), key=lambda p: (order.index(p.name.replace(
-        "_zoom", "")) if p.name.replace("_zoom", "") in order else len(order), p.name))
+    order = {name: i for i, name in enumerate(CAPTIONS)}
+
+    def rank(p: Path) -> tuple[int, str]:  # a zoom right after its figure
+        return order.get(p.name.replace("_zoom", ""), len(order)), p.name
+
     return [{"src": p.relative_to(root).as_posix(),
              "caption": CAPTIONS.get(p.name, p.stem.replace("_", " "))
-             + (" (zoom on the event)" if "_zoom" in p.name else "")} for p in pngs]
+             + (" (zoom on the event)" if "_zoom" in p.name else "")}
+            for p in sorted(folder.glob("*.png"), key=rank)]
 
 
 def _design_rows(base: dict, opt: dict | None, relative: bool, names: list[str]) -> list:
@@ -87,11 +91,14 @@ def _design_rows(base: dict, opt: dict | None, relative: bool, names: list[str])
     return rows
 
 
-def _limit_words(e: dict) -> str:
+def _limit_words(e: dict, design: dict[str, float]) -> str:
+    """An active limit's worth in words: raising its bound by 1 % (which relaxes a ``max``
+    and tightens a ``min``) changes J and moves the design variables the sensitivity
+    figure shows (:data:`~halfcar_opt.output.result_plots.SHOWN` of their value)."""
     moves = ", ".join(f"{k} {v:+.4g} {DESIGN_UNITS.get(k, '')}".rstrip()
-                      for k, v in e["design"].items() if abs(v) > 1e-9 * (1 + abs(v)))
-    return (f"relaxing {e['name']} by 1 % ({e['per']:.3g} {e['unit']}) changes J by "
-            f"{e['J']:+.4g}" + (f" and moves {moves}" if moves else ""))
+                      for k, v in e["design"].items() if abs(v) >= SHOWN * abs(design[k]))
+    return (f"raising the bound of {e['name']} by 1 % ({e['per']:.3g} {e['unit']}) changes "
+            f"J by {e['J']:+.4g}" + (f" and moves {moves}" if moves else ""))
 
 
 def _scenario(folder: Path, root: Path, name: str, entry: dict | None,
@@ -183,7 +190,8 @@ def report_context(folder: Path) -> dict:
         "config": cfg, "key": key, "relative": relative,
         "design_rows": _design_rows(base["design"], opt and opt["design"], False, names),
         "metric_rows": metric_rows,
-        "limits": [{**e, "words": _limit_words(e)} for e in sens.get("limits", [])],
+        "limits": [{**e, "words": _limit_words(e, opt["design"])}
+                   for e in sens.get("limits", [])],
         "parameters": sens.get("parameters", []), "scenarios": scen,
         "top_figures": top, "pareto": pareto,
         "warnings": (summary or {}).get("warnings", []),

@@ -10,7 +10,7 @@ import numpy as np
 from halfcar_opt.config.config import Config
 from halfcar_opt.names import DESIGN_UNITS, is_metric, metric_info
 from halfcar_opt.study.results import ParetoRun
-from halfcar_opt.study.views import ride_rules
+from halfcar_opt.study.views import RIDE_RULES, ride_rules
 
 REPORTED = ("a_rms", "l_rms", "d_max", "peak_zdd", "peak_thetadd", "min_tyre_load", "t_air",
             "static_defl_f", "static_defl_r", "f_bounce", "f_pitch")
@@ -75,8 +75,9 @@ def modes_line(label: str, modes: dict[str, dict], metrics: dict[str, float]) ->
         for n, m in modes.items())
     broken = [f"{r['metric']} {r['value']:.3g} (rule: {r['rule']})"
               for r in ride_rules(metrics) if not r["met"]]
+    rules = "; ".join(dict.fromkeys(rule for *_, rule in RIDE_RULES))
     return text + ("\n  outside the ride rules: " + "; ".join(broken) if broken else
-                   "\n  within the ride rules (body 1-1.5 Hz, damping 0.2-0.5, Olley 0.8-0.9)")
+                   f"\n  within the ride rules ({rules})")
 
 
 def front_lines(prun: ParetoRun) -> list[str]:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from halfcar_opt.model.metrics import ride_rate
 from halfcar_opt.model.parts import Parts, damper_law
 from halfcar_opt.numerics.frequency import BAND, frequency_response, linearise, road_input
 from halfcar_opt.study.scenario import Scenario, design_vector
@@ -70,11 +71,10 @@ def spring_rows(sc: Scenario, design: dict[str, float]) -> list[dict]:
     rows = []
     for j, (axle, key) in enumerate((("front", "Kf"), ("rear", "Kr"))):
         K = design[key]
-        kt = v.kt if m.kind == "tyre" else None
-        ride = K * kt / (K + kt) if kt else K
         W = m.sprung_weight[j]
         rows.append({"axle": axle, "wheel_rate_N_per_m": K,
-                     "tyre_rate_N_per_m": kt if kt else "", "ride_rate_N_per_m": ride,
+                     "tyre_rate_N_per_m": v.kt if m.kind == "tyre" else "",
+                     "ride_rate_N_per_m": ride_rate(K, v.kt, m),
                      "sprung_load_N": W / 2, "static_deflection_m": W / (2 * K)})
     return rows
 
