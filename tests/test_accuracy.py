@@ -59,7 +59,9 @@ def test_peaks_between_samples_match_the_reference_on_a_coarse_step(name, dt):
 
 
 def test_a_coarse_optimum_is_refined_until_it_meets_tol():
-    cfg = load_config(CONFIGS / "avalon.yaml")
+    # the refinement of the step (the real car's own refinement, of its smoothing, is
+    # tests/test_parts.py's): on the linear car, whose two solves agree to IPOPT's tol
+    cfg = config_from_dict(linear_car(config_dict("avalon")))
     coarse = Study(cfg, steps={cfg.name: StepReport(dt=0.02, auto=True, tol=cfg.scenario.tol)})
     forced = hc.optimize(cfg, study=coarse)
     acc = forced.optimum.accuracy
@@ -80,11 +82,10 @@ def test_an_explicit_step_is_kept_checked_and_reported():
 
 @pytest.fixture(scope="module")
 def tyre_study():
-    # the screening of peak rows, on the linear tyre: with the parts the fixed-grid NLP's
+    # the screening of peak rows, on the linear car: with the parts the fixed-grid NLP's
     # J(p) has ripples of the size of its kink error (a stage point crossing a switch),
     # so two solves agree to that (~1e-4), not to IPOPT's 1e-8
-    cfg = load_config(CONFIGS / "avalon.yaml")
-    cfg = dataclasses.replace(cfg, vehicle=dataclasses.replace(cfg.vehicle, contact="linear"))
+    cfg = config_from_dict(linear_car(config_dict("avalon")))
     st = Study(cfg)
     return st, st.evaluate(cfg.vehicle.design)
 

@@ -118,9 +118,10 @@ def test_seat_metrics_agree_with_adaptive_reference(model):
     # asks for 0.1 %
     cfg = _seated(model)
     p = design_vector(cfg.vehicle.design)
-    ours, ref = Study(cfg).metrics(p), Reference(cfg).metrics(p)
-    comfort = [k for k in ours if k in ref and ("@" in k or metric_set(
-        Study(cfg).model).info[k].comfort)]
+    study = Study(cfg)
+    ours, ref = study.metrics(p), Reference(cfg).metrics(p)
+    info = metric_set(study.model).info
+    comfort = [k for k in ours if k in ref and ("@" in k or info[k].comfort)]
     assert {"a_wz", "vdv", "a_wtheta", "crest", "a_rms@rear", "vdv@rear"} <= set(comfort)
     for k in comfort:
         rel = 1e-4 if k.startswith(("peak", "crest")) else 1e-6

@@ -58,8 +58,11 @@ def feasible(study, metrics, p):
 
 @pytest.mark.parametrize("name", ["avalon_paper", "avalon"])
 def test_success_and_resimulation_reproduces_the_nlp(name):
-    st = study_at(name)
-    base, sol = solved(st)
+    # the whole pipeline once (solve, check, refine while the optimum misses tol); its
+    # final NLP is checked against its own discretisation, then against the exact run
+    opt, st2 = solve(study_at(name), sensitivity=False)
+    sol, st = opt.solution, st2
+    base = st.evaluate(st.cfg.vehicle.design)
     assert sol.success, sol.status
     p = design_vector(sol.design)
     sc = one(st)
@@ -75,7 +78,6 @@ def test_success_and_resimulation_reproduces_the_nlp(name):
     assert feasible(st, same, p)
     # the exact simulator (every switch on a node): the homotopy shrinks the smoothing
     # until the NLP's metrics at its optimum are the exact ones within tol
-    opt, st2 = solve(st, sensitivity=False)
     resim, nlp = st2.metrics(design_vector(opt.optimum.design)), opt.solution.metrics
     rep = one(st2).step
     for k, v in nlp.items():

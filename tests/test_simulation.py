@@ -210,3 +210,22 @@ def test_simulator_reuses_its_build_for_other_designs():
     assert a == a2
     assert b == Study(cfg).metrics(q)
     assert b["a_rms"] != a["a_rms"]
+
+
+def test_a_run_rolled_out_in_pieces_is_the_run_in_one_piece(monkeypatch):
+    # a long run is rolled out in pieces of CHUNK steps (CasADi builds one long mapaccum
+    # slowly); each piece starts where the last ended, so the numbers are the same bits
+    import halfcar_opt.numerics.integrate as integrate
+
+    cfg = load_config(CONFIGS / "avalon_paper.yaml")
+    model = build_model(cfg.vehicle, cfg.model)
+    grid = make_grid(road_input(cfg), cfg.scenario.T, 0.005)
+    p = design_vector(cfg.vehicle.design)
+    whole = Simulator(model, grid).run(p)
+    monkeypatch.setattr(integrate, "CHUNK", 700)
+    model.cache.clear()
+    sim = Simulator(model, grid)
+    assert len(sim._pieces) == -(-grid.N // 700) > 2
+    pieced = sim.run(p)
+    assert np.array_equal(whole.x, pieced.x) and np.array_equal(whole.q, pieced.q)
+    assert np.array_equal(whole.s_samples, pieced.s_samples)

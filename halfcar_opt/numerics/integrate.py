@@ -7,6 +7,7 @@ forward simulation equal the NLP's to rounding.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import casadi as ca
@@ -229,6 +230,17 @@ def model_outputs(model: HalfCarModel, x: np.ndarray, p: ca.DM, u: np.ndarray) -
     return np.array(model.outputs.map(x.shape[1])(x, p, u))
 
 
+#: Steps of one roll-out call at most: CasADi builds a longer ``mapaccum`` about 15x
+#: slower (0.3 s at 10^4 steps against 0.02 s at 8192), so a long run is rolled out in
+#: pieces of this many steps, each starting from the last one's end (the same numbers).
+CHUNK = 8192
+
+
+def pieces(N: int) -> list[int]:
+    """The lengths of the roll-out's pieces for ``N`` steps (:data:`CHUNK`)."""
+    return [CHUNK] * (N // CHUNK) + ([N % CHUNK] if N % CHUNK else [])
+
+
 def _kernels(model: HalfCarModel, N: int) -> tuple[ca.Function, ...]:
     """The simulator's functions for ``N`` steps (built once per model family and ``N``:
     the exact simulator re-grids every design, and most of its grids repeat a size)."""
@@ -248,7 +260,8 @@ def _kernels(model: HalfCarModel, N: int) -> tuple[ca.Function, ...]:
     y = model.outputs(xs, p, yu)
     signals = ca.Function("signals", [xs, p, yu], [sample_signals(model)(
         y, model.static_load(p))])
-    out = (aug.mapaccum("rollout", N), signals.map(N), interior_signals(model).map(N),
+    rolls = {n: aug.mapaccum("rollout", n) for n in set(pieces(N))}
+    out = (rolls, signals.map(N), interior_signals(model).map(N),
            interior_states(model).map(N))
     if len(model.cache) < 200:  # a long random road re-grids to many sizes: bounded
         model.cache[key] = out
@@ -258,20 +271,23 @@ def _kernels(model: HalfCarModel, N: int) -> tuple[ca.Function, ...]:
 class Simulator:
     """Forward RK4 simulation of one model on one grid, built once and reused.
 
-    The whole roll-out is one ``mapaccum`` of :func:`rk4_step`; outputs and signals are
-    ``map``-ped over the nodes. Only ``p`` changes between calls, so a grid search
-    over designs pays the build once.
+    The roll-out is a ``mapaccum`` of :func:`rk4_step` (in pieces of :data:`CHUNK`);
+    outputs and signals are ``map``-ped over the nodes. Only ``p`` changes between calls,
+    so a grid search over designs pays the build once.
     """
 
     def __init__(self, model: HalfCarModel, grid: Grid) -> None:
         self.model, self.grid = model, grid
         self.nq = len(metric_set(model).quadrature)
         k = _kernels(model, grid.N)
-        self._roll, self._signals, self._inner, self._states_between = k
+        rolls, self._signals, self._inner, self._states_between = k
         self._design = design_metrics(model)
-        self._U = ca.DM(grid.U)
         self._V = ca.DM(grid.V)
         self._H = ca.DM(grid.h).T
+        ends = np.cumsum([0, *pieces(grid.N)])
+        #: Per piece of the roll-out: its function, and its steps' inputs and lengths.
+        self._pieces = [(rolls[b - a], ca.DM(grid.U[:, a:b]), ca.DM(grid.h[None, a:b]))
+                        for a, b in itertools.pairwise(ends)]
 
     def run(self, p: np.ndarray, x0: np.ndarray | None = None) -> Trajectory:
         """Simulate design ``p = [Kf, Kr, Cf, Cr]`` (per corner, SI) from ``x0`` (default rest).
@@ -283,7 +299,11 @@ class Simulator:
         nx = self.model.nx
         p = ca.DM(self.model.params(p))
         x0 = np.zeros(nx) if x0 is None else np.asarray(x0, dtype=float)
-        xa = np.array(self._roll(np.concatenate([x0, np.zeros(self.nq)]), p, self._U, self._H))
+        start, parts = np.concatenate([x0, np.zeros(self.nq)]), []
+        for roll, U, H in self._pieces:
+            parts.append(np.array(roll(start, p, U, H)))
+            start = parts[-1][:, -1]
+        xa = np.hstack(parts)
         x = np.hstack([x0[:, None], xa[:nx]])
         ss = self._signals(x[:, :-1], p, self.grid.u_start)  # right limits at step starts
         se = self._signals(x[:, 1:], p, self.grid.u_end)  # left limits at step ends

@@ -15,7 +15,6 @@ levels drawn and in the legend, and a title naming the study and the design.
 
 from __future__ import annotations
 
-import io
 import itertools
 import multiprocessing
 import os
@@ -24,6 +23,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from PIL import Image
 
@@ -40,25 +40,37 @@ STOP = {"color": "C1", "ls": "--", "lw": 1.0}
 #: Colours of a saved figure's palette: a plot has a few line colours and their
 #: anti-aliased blends, so 128 keep it as drawn, and the file is 3-4x smaller than RGBA.
 PALETTE = 128
+#: Saved figures' resolution (dots per inch).
+DPI = 120
 
 
 def palette_png(image: Image.Image) -> Image.Image:
-    """A rendered figure as a palette image of :data:`PALETTE` colours (no dithering: the
-    nearest colour keeps lines and text crisp, and compresses)."""
-    return image.convert("RGB").quantize(PALETTE, dither=Image.Dither.NONE)
+    """A rendered figure as a palette image of at most :data:`PALETTE` colours: the fast
+    octree (a tenth of median cut's time, and it keeps a figure's few pure colours
+    exactly), no dithering (the nearest colour keeps lines and text crisp, and
+    compresses)."""
+    return image.convert("RGB").quantize(PALETTE, method=Image.Quantize.FASTOCTREE,
+                                         dither=Image.Dither.NONE)
 
 
 def save(fig: Figure, path: Path) -> Path:
-    """Save a figure as PNG (120 dpi, :func:`palette_png`); the figure is garbage once
-    unreferenced."""
-    buf = io.BytesIO()
-    fig.savefig(buf, dpi=120, format="png")
-    palette_png(Image.open(buf)).save(path, optimize=True)
+    """Save a figure as PNG (:data:`DPI`, :func:`palette_png`); the figure is garbage
+    once unreferenced. Drawn on an Agg canvas and quantised from its pixels: no RGBA PNG
+    is encoded and decoded on the way (that round trip took more time than drawing)."""
+    fig.set_dpi(DPI)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    image = Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba())
+    # zlib's level 9 gives what PIL's optimize pass gives here, at half its time
+    palette_png(image).save(path, format="png", compress_level=9)
     return path
 
 
 #: Seconds (plus 2 per figure) to wait for the drawing processes before drawing here.
 RENDER_TIMEOUT = 30.0
+#: Figures (by file name) that take several times a time history's drawing: many panels,
+#: many curves.
+DEAR = ("frequency_response", "sensitivity", "scenarios", "pareto", "modes", "dampers")
 #: A figure to draw: the function that builds it, its arguments, and the PNG to write.
 Job = tuple[Callable[..., Figure], tuple, Path]
 
@@ -83,6 +95,8 @@ def render(jobs: list[Job], processes: int | None = None) -> None:
     is not available, one after the other. A failure in any figure is raised here.
     """
     n = min(processes or 2, os.cpu_count() or 1, len(jobs))
+    # the dearest first, so that no process is left drawing one of them alone at the end
+    jobs = sorted(jobs, key=lambda job: not job[2].stem.startswith(DEAR))
     if n > 1 and "fork" in multiprocessing.get_all_start_methods():
         pool = multiprocessing.get_context("fork").Pool(n, initializer=_child_signals)
         try:
