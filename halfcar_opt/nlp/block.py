@@ -6,8 +6,6 @@ or more blocks into the NLP.
 
 from __future__ import annotations
 
-import itertools
-from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -23,6 +21,7 @@ from halfcar_opt.model.metrics import (
 from halfcar_opt.model.modes import ZETA_METRICS
 from halfcar_opt.model.vehicle import NU, NV, HalfCarModel, design_params
 from halfcar_opt.names import design_names
+from halfcar_opt.nlp.rows import NodeLayout
 from halfcar_opt.numerics.integrate import INTERIOR, Grid, Trajectory, interior_signals, rk4_step
 from halfcar_opt.numerics.stationary import Stationary
 
@@ -32,29 +31,6 @@ from halfcar_opt.numerics.stationary import Stationary
 SCREEN = 0.5
 #: A run's sample beyond the NLP's bound by more than this (relative) is a missed peak.
 MISS_RTOL = 1e-7
-
-
-@dataclass(frozen=True)
-class NodeLayout:
-    """The blocks of one lifted shooting node ``w_k``, in order: states ``x``, running
-    quadratures ``q``, the design copy ``p`` and the epigraph bounds ``s`` of the peaks.
-    Declared once; every index into a node follows from it."""
-
-    x: slice
-    q: slice
-    p: slice
-    s: slice
-
-    @classmethod
-    def of(cls, nx: int, nq: int, npar: int, ns: int) -> NodeLayout:
-        """Blocks of sizes ``nx, nq, npar, ns``, one after the other."""
-        ends = np.cumsum([0, nx, nq, npar, ns])
-        return cls(*(slice(int(a), int(b)) for a, b in itertools.pairwise(ends)))
-
-    @property
-    def size(self) -> int:
-        """Entries of one node."""
-        return self.s.stop
 
 
 def _floor(a: np.ndarray, lo: float) -> np.ndarray:
@@ -316,27 +292,38 @@ class ShootingBlock:
 
     def rows(self, W: ca.MX, threads: int, data: tuple | None = None
              ) -> tuple[ca.MX, dict[str, ca.MX]]:
-        """The block's constraint rows (gaps and path rows, interval by interval) and its
+        """The block's constraint rows (gaps and path rows, interval by interval: first
+        the intervals with rows, :attr:`full`, then the others, :attr:`bare`) and its
         metric values, of the node matrix ``W`` (nw, K+1).
 
         ``data`` = ``(U, H, v)`` replaces the fixed data (symbols, for sensitivities).
         """
-        U, H, vp = self.data() if data is None else data
-
-        def mapped(fun: ca.Function, idx: np.ndarray) -> list[ca.MX]:
-            # the intervals are independent: evaluate them (and derivatives) on threads
-            n, i = len(idx), idx.tolist()
-            fm = fun.map(n, "thread", threads) if threads > 1 else fun.map(n)
-            return fm.call([W[:, i], W[:, [k + 1 for k in i]], U[:, i], H[:, i],
-                            ca.repmat(vp[:NV], 1, n), ca.repmat(ca.DM(self._scales), 1, n)])
-
         out = []
         if len(self.full):  # gaps and path rows of an interval together (close in the KKT)
-            out.append(ca.vec(ca.vertcat(*mapped(self._interval, self.full))))
+            out.append(ca.vec(ca.vertcat(*self.mapped(self._interval, self.full, W, threads,
+                                                      data))))
         if len(self.bare):
-            out.append(ca.vec(mapped(self._gaps_only, self.bare)[0]))
+            out.append(ca.vec(self.mapped(self._gaps_only, self.bare, W, threads, data)[0]))
         rows = ca.vertcat(*out) if out else ca.MX(0, 1)
+        vp = (self.data() if data is None else data)[2]
         return rows, self._metric_exprs(W[:, 0], W[:, self.K], vp)
+
+    def mapped(self, fun: ca.Function, idx: np.ndarray, W: ca.MX, threads: int,
+               data: tuple | None = None, *extra: ca.MX) -> list[ca.MX]:
+        """``fun`` (an interval function, or a derivative of one with ``extra`` inputs)
+        evaluated on the intervals ``idx``, side by side: the intervals are independent,
+        so they (and their derivatives) run on ``threads``."""
+        U, H, vp = self.data() if data is None else data
+        n, i = len(idx), idx.tolist()
+        fm = fun.map(n, "thread", threads) if threads > 1 else fun.map(n)
+        return fm.call([W[:, i], W[:, [k + 1 for k in i]], U[:, i], H[:, i],
+                        ca.repmat(vp[:NV], 1, n), ca.repmat(ca.DM(self._scales), 1, n),
+                        *extra])
+
+    @property
+    def interval_functions(self) -> tuple[ca.Function, ca.Function]:
+        """The functions of an interval with rows and of one without (gaps only)."""
+        return self._interval, self._gaps_only
 
     def _metric_exprs(self, w0: ca.MX, wN: ca.MX, vp: ca.MX) -> dict[str, ca.MX]:
         """Each metric with a value (:attr:`valued`) as a function of the first and last

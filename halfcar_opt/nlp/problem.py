@@ -51,6 +51,7 @@ from halfcar_opt.names import metric_info
 #: (``d_max <= 1 mm`` over a 10 cm hump) infeasible in ~25 iterations instead of running
 #: to ``max_iter``; on feasible problems it costs a few iterations at most.
 from halfcar_opt.nlp.block import ShootingBlock
+from halfcar_opt.nlp.derivatives import derivative_functions
 from halfcar_opt.nlp.progress import SolveProgress
 from halfcar_opt.nlp.rows import RowLayout
 from halfcar_opt.nlp.solution import Solution
@@ -191,7 +192,8 @@ class DesignProblem:
         g = ca.vertcat(*rows)
         assert layout.size == g.numel()  # the layout is the rows
         return {"x": x, "p": ca.vec(c), "f": f, "g": g, "layout": layout,
-                "vals": ca.vertcat(*(ca.vertcat(*v) for v in vals))}
+                "vals": ca.vertcat(*(ca.vertcat(*v) for v in vals)), "pieces": rows,
+                "nodes": Ws, "intervals": {2 * i: i for i in range(S)}}
 
     def _build_nlp(self) -> None:
         ex = self.expressions()
@@ -203,13 +205,17 @@ class DesignProblem:
         #: IPOPT's iterations reported to ``progress`` (none without it).
         self._watch = (None if self.progress is None else
                        SolveProgress(ex["x"].numel(), ex["g"].numel(), self.progress))
+        #: The Jacobian and Hessian functions IPOPT calls, assembled interval by interval
+        #: (:mod:`~halfcar_opt.nlp.derivatives`).
+        self.derivatives = derivative_functions(self.blocks, ex, self.threads)
         self.solver = self._make_solver(self._ipopt)
         self._warm_solver: ca.Function | None = None
         self.n_var, self.n_con = ex["x"].numel(), ex["g"].numel()
         self.n_blocks_var = sum(b.n_var for b in self.blocks)
 
     def _make_solver(self, ipopt: dict[str, Any]) -> ca.Function:
-        opts = {"ipopt": ipopt, "print_time": False, "error_on_fail": False}
+        opts = {"ipopt": ipopt, "print_time": False, "error_on_fail": False,
+                **self.derivatives}
         if self._watch is not None:
             opts["iteration_callback"] = self._watch
         return ca.nlpsol("halfcar", "ipopt", self._nlp, opts)

@@ -1,4 +1,5 @@
-"""The constraint vector ``g`` of the design NLP, declared once.
+"""The layouts of the design NLP, declared once: a lifted shooting node's variables
+(:class:`NodeLayout`) and the constraint vector ``g`` (:class:`RowLayout`).
 
 :class:`RowLayout` names every run of rows by what it constrains: a block's shooting
 intervals, a metric's value in a block, a block's design copy tied to the first block's,
@@ -9,7 +10,34 @@ sensitivities find the row of an active limit here. Nobody counts offsets by han
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class NodeLayout:
+    """The blocks of one lifted shooting node ``w_k``, in order: states ``x``, running
+    quadratures ``q``, the design copy ``p`` and the epigraph bounds ``s`` of the peaks.
+    Declared once; every index into a node follows from it."""
+
+    x: slice
+    q: slice
+    p: slice
+    s: slice
+
+    @classmethod
+    def of(cls, nx: int, nq: int, npar: int, ns: int) -> NodeLayout:
+        """Blocks of sizes ``nx, nq, npar, ns``, one after the other."""
+        ends = np.cumsum([0, nx, nq, npar, ns])
+        return cls(*(slice(int(a), int(b)) for a, b in itertools.pairwise(ends)))
+
+    @property
+    def size(self) -> int:
+        """Entries of one node."""
+        return self.s.stop
+
 
 #: The kinds of row groups, in the order the NLP stacks them.
 KINDS = ("interval", "value", "tie", "aggregate", "worst_case")
