@@ -160,7 +160,10 @@ def _block_data(prob: DesignProblem, cfgs: list[Config], base: list[Config]) -> 
     for b, c, c0 in zip(prob.blocks, cfgs, base, strict=True):
         T = c0.scenario.T
         c, c0 = with_fade(c, b.model), with_fade(c0, b.model)  # as the scenario resolved it
-        g = moved_grid(b.grid, road_input(c), road_input(c0).kinks(T), T)
+        # what road_input reads: a number elsewhere (a mass, a rate) leaves the grid as it is
+        same = (c.road, c.moment, c.wheelbase, c.vehicle.contact_length) == (
+            c0.road, c0.moment, c0.wheelbase, c0.vehicle.contact_length)
+        g = b.grid if same else moved_grid(b.grid, road_input(c), road_input(c0).kinks(T), T)
         U, H = b.chunks(g)
         out.append((U, H, b.numbers(c.vehicle, c.road.speed)))
     return out

@@ -16,6 +16,7 @@ import numpy as np
 from halfcar_opt.model.metrics import design_metrics, metric_set, running_integrands, sample_signals
 from halfcar_opt.model.road import RoadInput
 from halfcar_opt.model.vehicle import NU, HalfCarModel
+from halfcar_opt.numerics.compiled import USED, compiled
 
 #: Interior points of every step (fractions of it) where the peak and floor signals are
 #: sampled too, on the step's cubic Hermite interpolant of the states. Node samples
@@ -241,31 +242,45 @@ def pieces(N: int) -> list[int]:
     return [CHUNK] * (N // CHUNK) + ([N % CHUNK] if N % CHUNK else [])
 
 
-def _kernels(model: HalfCarModel, N: int) -> tuple[ca.Function, ...]:
+def _base_kernels(model: HalfCarModel) -> tuple[ca.Function, ...]:
+    """The per-step functions every simulator of the model maps over its steps: the RK4
+    step with the quadratures, the node signals, the interior signals and states
+    (built once per model family)."""
+    key = ("simulator_base",)
+    if key not in model.cache:
+        nx, nq = model.nx, len(metric_set(model).quadrature)
+        step = rk4_step(model)
+        xa = ca.SX.sym("xa", nx + nq)
+        p = ca.SX.sym("p", model.n_par)
+        u = ca.SX.sym("u", 3 * NU)
+        h = ca.SX.sym("h")
+        xf, dq = step(xa[:nx], p, u, h)
+        aug = ca.Function("aug", [xa, p, u, h], [ca.vertcat(xf, xa[nx:] + dq)])
+        yu = ca.SX.sym("u", NU)
+        xs = ca.SX.sym("x", nx)
+        y = model.outputs(xs, p, yu)
+        signals = ca.Function("signals", [xs, p, yu], [sample_signals(model)(
+            y, model.static_load(p))])
+        model.cache[key] = (aug, signals, interior_signals(model), interior_states(model))
+    return model.cache[key]
+
+
+def _kernels(model: HalfCarModel, N: int) -> tuple[tuple[ca.Function, ...], bool]:
     """The simulator's functions for ``N`` steps (built once per model family and ``N``:
-    the exact simulator re-grids every design, and most of its grids repeat a size)."""
-    key = ("simulator", N)
+    the exact simulator re-grids every design, and most of its grids repeat a size), and
+    whether they run compiled (:mod:`~halfcar_opt.numerics.compiled`: once a kernel is
+    compiled, the next simulators of the size use it)."""
+    base = tuple(compiled(f) for f in _base_kernels(model))
+    done = all(b is not f for b, f in zip(base, _base_kernels(model), strict=True))
+    key = ("simulator", N, done)
     if key in model.cache:
-        return model.cache[key]
-    nx, nq = model.nx, len(metric_set(model).quadrature)
-    step = rk4_step(model)
-    xa = ca.SX.sym("xa", nx + nq)
-    p = ca.SX.sym("p", model.n_par)
-    u = ca.SX.sym("u", 3 * NU)
-    h = ca.SX.sym("h")
-    xf, dq = step(xa[:nx], p, u, h)
-    aug = ca.Function("aug", [xa, p, u, h], [ca.vertcat(xf, xa[nx:] + dq)])
-    yu = ca.SX.sym("u", NU)
-    xs = ca.SX.sym("x", nx)
-    y = model.outputs(xs, p, yu)
-    signals = ca.Function("signals", [xs, p, yu], [sample_signals(model)(
-        y, model.static_load(p))])
+        return model.cache[key], done
+    aug, signals, inner, states = base
     rolls = {n: aug.mapaccum("rollout", n) for n in set(pieces(N))}
-    out = (rolls, signals.map(N), interior_signals(model).map(N),
-           interior_states(model).map(N))
+    out = (rolls, signals.map(N), inner.map(N), states.map(N))
     if len(model.cache) < 200:  # a long random road re-grids to many sizes: bounded
         model.cache[key] = out
-    return out
+    return out, done
 
 
 class Simulator:
@@ -279,7 +294,7 @@ class Simulator:
     def __init__(self, model: HalfCarModel, grid: Grid) -> None:
         self.model, self.grid = model, grid
         self.nq = len(metric_set(model).quadrature)
-        k = _kernels(model, grid.N)
+        k, self.compiled = _kernels(model, grid.N)
         rolls, self._signals, self._inner, self._states_between = k
         self._design = design_metrics(model)
         self._V = ca.DM(grid.V)
@@ -299,6 +314,7 @@ class Simulator:
         nx = self.model.nx
         p = ca.DM(self.model.params(p))
         x0 = np.zeros(nx) if x0 is None else np.asarray(x0, dtype=float)
+        USED["compiled" if self.compiled else "interpreted"] += 1
         start, parts = np.concatenate([x0, np.zeros(self.nq)]), []
         for roll, U, H in self._pieces:
             parts.append(np.array(roll(start, p, U, H)))

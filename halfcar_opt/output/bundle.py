@@ -25,13 +25,16 @@ import yaml
 from halfcar_opt._version import __version__
 from halfcar_opt.config.config import Config, config_to_dict
 from halfcar_opt.config.schema import ConfigError
+from halfcar_opt.numerics.compiled import report as kernel_report
 
 
 def provenance(cfg: Config) -> dict[str, Any]:
-    """Package and library versions, the time, and the resolved config."""
+    """Package and library versions, the time, the resolved config, and what the
+    simulators ran on (compiled or interpreted kernels, :mod:`~halfcar_opt.numerics.compiled`)."""
     return {"package": "halfcar-opt", "version": __version__, "casadi": ca.__version__,
             "numpy": np.__version__, "python": platform.python_version(),
-            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "config": config_to_dict(cfg)}
+            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "config": config_to_dict(cfg),
+            "kernels": kernel_report()}
 
 
 def _plain(obj: Any) -> Any:

@@ -1,0 +1,70 @@
+"""Compiled simulator kernels (numerics/compiled.py): the same bits as the interpreter,
+an on-disk cache keyed by the code, and the interpreter wherever compiling is off."""
+
+import numpy as np
+import pytest
+from conftest import config_dict, one
+
+from halfcar_opt.config.config import config_from_dict
+from halfcar_opt.numerics import compiled as C
+from halfcar_opt.numerics.events import EventSimulator
+from halfcar_opt.numerics.integrate import Simulator, _base_kernels, make_grid
+from halfcar_opt.study.scenario import design_vector
+from halfcar_opt.study.study import Study
+
+pytestmark = pytest.mark.skipif(C.compiler() is None, reason="no C compiler")
+
+
+def _real_seated():
+    # the real car's parts (every switch of the exact simulator) and a seat's filters
+    d = config_dict("avalon")
+    d["seats"] = [{"name": "driver", "x": -0.12}]
+    d.pop("pareto")
+    d["scenario"]["dt"] = 0.003
+    cfg = config_from_dict(d)
+    sc = one(Study(cfg))
+    return cfg, sc, make_grid(sc.road, cfg.scenario.T, 0.003)
+
+
+def test_compiled_kernels_give_the_interpreters_bits(tmp_path, monkeypatch):
+    monkeypatch.setenv("HALFCAR_OPT_CACHE", str(tmp_path))
+    cfg, sc, grid = _real_seated()
+    model = sc.model
+    p = design_vector(cfg.vehicle.design) * np.array([0.8, 1.1, 1.3, 0.7])
+    monkeypatch.setenv("HALFCAR_OPT_CACHE", "off")
+    plain = Simulator(model, grid)
+    assert not plain.compiled
+    a = plain.run(p)
+    monkeypatch.setenv("HALFCAR_OPT_CACHE", str(tmp_path))
+    for f in _base_kernels(model):  # compile now (a run would compile in the background)
+        C.compiled(f, wait=True)
+    for f in _base_kernels(model):  # one file per kernel, named by its code's hash
+        assert len(list(tmp_path.glob(f"{f.name()}-*.so"))) >= 1, f.name()
+    C.settle()
+    assert not list(tmp_path.glob(".build-*"))  # nothing half-built left behind
+    fast = Simulator(model, grid)
+    assert fast.compiled
+    b = fast.run(p)
+    for k in ("x", "q", "s_samples", "design_values"):
+        assert np.array_equal(getattr(a, k), getattr(b, k)), k
+    # the exact simulator, which re-grids on every switch, too
+    ev = EventSimulator(model, sc.road, grid).run(p)
+    monkeypatch.setenv("HALFCAR_OPT_CACHE", "off")
+    model.cache.clear()
+    ev0 = EventSimulator(model, sc.road, grid).run(p)
+    assert np.array_equal(ev.x, ev0.x) and np.array_equal(ev.q, ev0.q)
+
+
+def test_without_a_cache_or_a_compiler_the_interpreter_serves(monkeypatch):
+    monkeypatch.setenv("HALFCAR_OPT_CACHE", "off")
+    cfg, sc, grid = _real_seated()
+    model = sc.model
+    before = C.USED["interpreted"]
+    sim = Simulator(model, grid)
+    sim.run(design_vector(cfg.vehicle.design))
+    assert not sim.compiled and C.USED["interpreted"] == before + 1
+    assert C.report()["interpreted_because"].startswith("compilation off")
+    monkeypatch.setenv("HALFCAR_OPT_CACHE", "/nonexistent-but-never-written")
+    monkeypatch.setattr(C, "compiler", lambda: None)
+    f = _base_kernels(model)[0]
+    assert C.compiled(f) is f and C.report()["interpreted_because"] == "no C compiler"
