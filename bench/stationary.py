@@ -44,6 +44,10 @@ ROOT = Path(__file__).resolve().parents[1]
 def config(speed: float, road: str):
     d = yaml.safe_load((ROOT / "configs" / "avalon.yaml").read_text())
     d.pop("pareto")
+    # the linear car (exact stationary statistics hold for it alone): the linear tyre,
+    # symmetric linear dampers, no stops, point contact
+    d = {k: v for k, v in d.items() if k not in ("dampers", "bump_stops")}
+    d["vehicle"] = {**d["vehicle"], "contact": "linear", "contact_length": 0.0}
     d["name"] = "bench_stationary"
     d["moment"] = {"M0": 0.0, "t_on": 0.0}
     d["road"] = {"kind": "iso8608", "class": road, "speed": speed, "fade": 50.0}

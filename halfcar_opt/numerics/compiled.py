@@ -36,6 +36,7 @@ _lock = threading.Lock()
 _loaded: dict[str, ca.Function] = {}
 _pending: dict[str, threading.Thread] = {}
 _procs: set[subprocess.Popen] = set()
+_keys: dict[int, tuple[ca.Function, str, str]] = {}
 #: Simulator kernels used, by kind (``compiled``, ``interpreted``): what the bundles say.
 USED = {"compiled": 0, "interpreted": 0}
 
@@ -115,8 +116,11 @@ def compiled(fun: ca.Function, wait: bool = False) -> ca.Function:
     folder, cc = cache_dir(), compiler()
     if folder is None or cc is None:
         return fun
-    src = _source(fun)
-    key = hashlib.sha256("\n".join([ca.__version__, *FLAGS, src]).encode()).hexdigest()[:20]
+    if id(fun) not in _keys:  # the code and its hash once per function (held: ids stay)
+        src = _source(fun)
+        _keys[id(fun)] = (fun, src, hashlib.sha256(
+            "\n".join([ca.__version__, *FLAGS, src]).encode()).hexdigest()[:20])
+    _, src, key = _keys[id(fun)]
     target = folder / f"{fun.name()}-{key}.so"
     with _lock:
         if key in _loaded:
