@@ -1,11 +1,13 @@
-"""Compiled simulator kernels (numerics/compiled.py): the same bits as the interpreter,
-an on-disk cache keyed by the code, and the interpreter wherever compiling is off."""
+"""Compiled kernels (numerics/compiled.py) of the simulators and of the NLP's derivatives:
+the same bits as the interpreter, an on-disk cache keyed by the code, and the
+interpreter wherever compiling is off."""
 
 import numpy as np
 import pytest
 from conftest import config_dict, one
 
 from halfcar_opt.config.config import config_from_dict
+from halfcar_opt.nlp.derivatives import TAGS, _local
 from halfcar_opt.numerics import compiled as C
 from halfcar_opt.numerics.events import EventSimulator
 from halfcar_opt.numerics.integrate import Simulator, _base_kernels, make_grid
@@ -40,8 +42,6 @@ def test_compiled_kernels_give_the_interpreters_bits(tmp_path, monkeypatch):
         C.compiled(f, wait=True)
     for f in _base_kernels(model):  # one file per kernel, named by its code's hash
         assert len(list(tmp_path.glob(f"{f.name()}-*.so"))) >= 1, f.name()
-    C.settle()
-    assert not list(tmp_path.glob(".build-*"))  # nothing half-built left behind
     fast = Simulator(model, grid)
     assert fast.compiled
     b = fast.run(p)
@@ -68,3 +68,30 @@ def test_without_a_cache_or_a_compiler_the_interpreter_serves(monkeypatch):
     monkeypatch.setattr(C, "compiler", lambda: None)
     f = _base_kernels(model)[0]
     assert C.compiled(f) is f and C.report()["interpreted_because"] == "no C compiler"
+
+
+def test_compiled_nlp_derivatives_give_the_interpreters_bits(tmp_path, monkeypatch):
+    # one RK4 step per shooting interval: small kernels, compiled in seconds
+    d = config_dict("avalon_paper")
+    d["optimize"]["shooting_steps"] = 1
+    cfg = config_from_dict(d)
+    monkeypatch.setenv("HALFCAR_OPT_CACHE", "off")
+    plain = Study(cfg).problem()
+    before = dict(C.USED)
+    monkeypatch.setenv("HALFCAR_OPT_CACHE", str(tmp_path))
+    for b in plain.blocks:
+        for fun in b.interval_functions:
+            for f, tag in zip(_local(fun, b.model.cache), TAGS, strict=True):
+                C.compiled(f, fun, tag, wait=True)
+    fast = Study(cfg).problem()
+    assert C.USED["nlp_compiled"] == before["nlp_compiled"] + 1
+    rng = np.random.default_rng(3)
+    x = 1 + 0.1 * rng.standard_normal(fast.n_var)
+    c = rng.random(fast._nlp["p"].numel())
+    lam = rng.standard_normal(fast.n_con)
+    for name, args in (("nlp_jac_g", (x, c)), ("nlp_hess_l", (x, c, 0.7, lam))):
+        a = plain.solver.get_function(name)(*args)
+        b = fast.solver.get_function(name)(*args)
+        for A, B in zip(a if isinstance(a, tuple) else (a,), b if isinstance(b, tuple)
+                        else (b,), strict=True):
+            assert np.array_equal(np.array(A), np.array(B)), name

@@ -9,7 +9,8 @@ subexpressions shared between the directions), evaluated for all intervals side 
 on threads and scattered into the sparse matrices by a fixed 0/1 assembly matrix. The
 rest of the NLP (metric values of the first and last nodes, ties, aggregates) is small
 and keeps CasADi's own derivatives. The result is the same matrix to rounding (tested
-against CasADi's), 2.5-4x faster to evaluate.
+against CasADi's), 2.5-4x faster to evaluate; compiled (once its kernels are in the
+cache, :mod:`~halfcar_opt.numerics.compiled`) another 3.5-4.8x.
 """
 
 from __future__ import annotations
@@ -18,6 +19,11 @@ import casadi as ca
 import numpy as np
 
 from halfcar_opt.nlp.block import ShootingBlock
+from halfcar_opt.numerics.compiled import USED, compiled
+
+#: What each of :func:`_local`'s functions is, for the kernel cache's key (the code of
+#: a derivative is CasADi's, generated deterministically from the interval function).
+TAGS = ("jacobian wrt [wk; wn] of vertcat(outputs)", "triu hessian wrt [wk; wn] of lam'out")
 
 
 def _local(fun: ca.Function, cache: dict) -> tuple[ca.Function, ca.Function]:
@@ -55,18 +61,22 @@ def _scatter(values: ca.MX, local: ca.Sparsity, rows0: np.ndarray, cols0: np.nda
 
 
 def interval_parts(block: ShootingBlock, W: ca.MX, col0: int, n_x: int, lam: ca.MX,
-                   threads: int) -> tuple[ca.MX, ca.MX, ca.MX]:
+                   threads: int, used: list[bool]) -> tuple[ca.MX, ca.MX, ca.MX]:
     """The rows of ``block``'s intervals (as :meth:`ShootingBlock.rows` stacks them),
     their Jacobian (rows x ``n_x``, the block's nodes from column ``col0``) and the
     upper triangle of ``sum lam_i d^2 row_i / dx^2`` (``n_x`` square), ``lam`` the
-    multipliers of those rows."""
+    multipliers of those rows; ``used`` is told, per interval function, whether its
+    derivatives run compiled (:mod:`~halfcar_opt.numerics.compiled`)."""
     nw = block.nw
     rows, jacs, hessians, at = [], [], [], 0
     n_rows = block.n_int
     for fun, idx in zip(block.interval_functions, (block.full, block.bare), strict=True):
         if not len(idx):
             continue
-        jac, hess = _local(fun, block.model.cache)
+        plain = _local(fun, block.model.cache)
+        jac, hess = fast = tuple(compiled(f, fun, tag) for f, tag in zip(plain, TAGS,
+                                                                          strict=True))
+        used.append(all(f is not g for f, g in zip(fast, plain, strict=True)))
         ng = fun.size1_out(0) + (fun.size1_out(1) if fun.n_out() > 1 else 0)
         L = ca.reshape(lam[at:at + ng * len(idx)], ng, len(idx))
         g, J = block.mapped(jac, idx, W, threads)
@@ -102,13 +112,14 @@ def derivative_functions(blocks: list[ShootingBlock], ex: dict, threads: int
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
     rows, jacs, hess = [], [], ca.MX(n_x, n_x)
     rest, at = lam_f * f, 0  # the Lagrangian of everything but the intervals
+    used: list[bool] = []
     starts = np.cumsum([0] + [b.n_var for b in blocks])  # each block's first variable
     for k, piece in enumerate(ex["pieces"]):
         n = piece.numel()
         if k in ex["intervals"]:
             s = ex["intervals"][k]
             gi, Ji, Hi = interval_parts(blocks[s], ex["nodes"][s], int(starts[s]), n_x,
-                                        lam_g[at:at + n], threads)
+                                        lam_g[at:at + n], threads, used)
             rows.append(gi)
             jacs.append(Ji)
             hess += Hi
@@ -118,6 +129,8 @@ def derivative_functions(blocks: list[ShootingBlock], ex: dict, threads: int
             rest += ca.dot(lam_g[at:at + n], piece)
         at += n
     hess += ca.triu(ca.hessian(rest, x)[0])
+    if used:
+        USED["nlp_compiled" if all(used) else "nlp_interpreted"] += 1
     return {"jac_g": ca.Function("nlp_jac_g", [x, p], [ca.vertcat(*rows), ca.vertcat(*jacs)],
                                  ["x", "p"], ["g", "jac_g_x"]),
             "hess_lag": ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess],

@@ -1,17 +1,25 @@
-"""Compiled kernels: CasADi's generated C of a small function, built once by the
-machine's C compiler and kept in an on-disk cache keyed by the code's hash.
+"""Compiled kernels: CasADi's generated C of a function, built once by the machine's C
+compiler and kept in an on-disk cache keyed by a hash of the function.
 
-The simulators run the same few functions (one RK4 step, the sampled signals) over
-thousands of steps, hundreds of times a study; CasADi's interpreter takes about 3x the
-compiled code's time. A run never waits for the compiler: a kernel not yet in the cache
-is compiled in a background thread while the interpreted function serves, and later
-simulators pick the compiled one up. The compiled code does the same floating-point
-operations in the same order as the interpreter (no fast-math, no contraction to fused
-multiply-adds), so a run gives the same bits either way (``tests/test_compiled.py``).
+The simulators map a few small functions (one RK4 step, the sampled signals) over
+thousands of steps, hundreds of times a study, and every IPOPT iteration evaluates each
+shooting interval's Jacobian and Hessian (:mod:`~halfcar_opt.nlp.derivatives`).
+CasADi's interpreter takes 3-5x the compiled code's time for them. A run never waits for
+the compiler: a function not yet in the cache is handed to one background thread of the
+lowest priority, which generates its code, compiles it (0.3 s for a simulator kernel,
+7 s for the rigid car's interval Hessian) and leaves it in the cache, while the
+interpreter serves; the simulators and NLPs built after that use the compiled code, and
+so does every later run. Code over :data:`MAX_SOURCE` (the real car's interval
+derivatives) stays interpreted: the compiler would need gigabytes for it. The compiled
+code does the same floating-point operations in the same order as the interpreter (no
+fast-math, no contraction to fused multiply-adds): a run gives the same bits either way
+(``tests/test_compiled.py``).
 
-The cache is ``$HALFCAR_OPT_CACHE`` (default ``~/.cache/halfcar-opt``, or under
-``$XDG_CACHE_HOME``); ``HALFCAR_OPT_CACHE=off`` or no C compiler (``$CC``, ``cc``,
-``gcc``) keeps every kernel interpreted. Only files named by a hash are written there.
+The cache is ``$HALFCAR_OPT_CACHE`` (default ``$XDG_CACHE_HOME/halfcar-opt`` or
+``~/.cache/halfcar-opt``); ``HALFCAR_OPT_CACHE=off``, or no C compiler (``$CC``, ``cc``,
+``gcc``), keeps everything interpreted. Only files named by a hash are written there,
+each through a temporary name and a rename; a lock file per kernel lets concurrent
+processes compile it once.
 """
 
 from __future__ import annotations
@@ -19,26 +27,36 @@ from __future__ import annotations
 import atexit
 import hashlib
 import os
+import queue
 import shutil
 import subprocess
+import sys
 import tempfile
 import threading
+import time
 from pathlib import Path
 
 import casadi as ca
 
 #: The compiler's flags: optimised, but IEEE arithmetic exactly as written.
 FLAGS = ("-O1", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
-#: Seconds a compile may take before it is abandoned (the interpreter goes on serving).
-TIMEOUT = 120.0
+#: Generated C beyond this many bytes stays interpreted: the compiler's memory grows
+#: faster than the code (0.65 MB: 0.24 GB and 7 s; 7.6 MB, the real car's interval
+#: Hessian: 5.7 GB and 150 s), and a background job must not take the machine's memory.
+MAX_SOURCE = 1_500_000
+#: Seconds one compile may take before it is abandoned (the interpreter goes on serving).
+TIMEOUT = 900.0
 
 _lock = threading.Lock()
-_loaded: dict[str, ca.Function] = {}
-_pending: dict[str, threading.Thread] = {}
+_keys: dict[int, tuple[ca.Function, Path]] = {}  # id -> (function, its cache file)
+_queued: set[int] = set()
+_too_large: set[str] = set()  # kernels this process found too large to compile
+_loaded: dict[int, ca.Function] = {}
+_jobs: queue.Queue = queue.Queue()
+_worker: list[threading.Thread] = []
 _procs: set[subprocess.Popen] = set()
-_keys: dict[int, tuple[ca.Function, str, str]] = {}
-#: Simulator kernels used, by kind (``compiled``, ``interpreted``): what the bundles say.
-USED = {"compiled": 0, "interpreted": 0}
+#: What ran: simulator runs and NLP derivative builds, compiled or interpreted.
+USED = {"compiled": 0, "interpreted": 0, "nlp_compiled": 0, "nlp_interpreted": 0}
 
 
 def cache_dir() -> Path | None:
@@ -66,35 +84,87 @@ def _source(fun: ca.Function) -> str:
     return cg.dump()
 
 
-def _compile(cc: str, src: str, target: Path) -> None:
-    """Compile ``src`` into ``target`` via a private temporary file and an atomic rename
-    (a half-written library is never seen; concurrent processes may race harmlessly)."""
+def _target(folder: Path, fun: ca.Function, basis: ca.Function | None, tag: str) -> Path:
+    """The cache file of ``fun``: named by a hash of CasADi's version, the flags and the
+    serialised function (or of ``basis`` and ``tag``, when ``fun`` is a derivative that
+    CasADi generates deterministically from ``basis``: cheap to hash, where the code of
+    an interval's Hessian takes a second to generate)."""
+    body = (basis or fun).serialize()
+    key = hashlib.sha256("\n".join([ca.__version__, *FLAGS, tag, body]).encode())
+    return folder / f"{fun.name()}-{key.hexdigest()[:20]}.so"
+
+
+def _build(cc: str, src: str, target: Path) -> None:
+    """Compile ``src`` into ``target`` (once across processes: a lock file per kernel;
+    through a private temporary file and an atomic rename, so a half-written library is
+    never seen)."""
     target.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=target.parent, prefix=".build-") as tmp:
-        c, so = Path(tmp, "kernel.c"), Path(tmp, "kernel.so")
-        c.write_text(src)
-        proc = subprocess.Popen([cc, *FLAGS, str(c), "-o", str(so), "-lm"],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        with _lock:
-            _procs.add(proc)
-        try:
-            ok = proc.wait(TIMEOUT) == 0
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            ok = False
-        finally:
+    for old in target.parent.glob(".build-*"):  # ours, left by a run killed mid-compile
+        if time.time() - old.stat().st_mtime > 2 * TIMEOUT:
+            shutil.rmtree(old, ignore_errors=True)
+    with open(target.with_suffix(".lock"), "w") as lock:
+        if sys.platform != "win32":
+            import fcntl
+
+            fcntl.flock(lock, fcntl.LOCK_EX)  # another process may be compiling it
+        if target.exists():
+            return
+        with tempfile.TemporaryDirectory(dir=target.parent, prefix=".build-") as tmp:
+            c, so = Path(tmp, "kernel.c"), Path(tmp, "kernel.so")
+            c.write_text(src)
+            proc = subprocess.Popen([cc, *FLAGS, str(c), "-o", str(so), "-lm"],
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             with _lock:
-                _procs.discard(proc)
-        if ok:
-            os.replace(so, target)
+                _procs.add(proc)
+            try:
+                ok = proc.wait(TIMEOUT) == 0
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                ok = False
+            finally:
+                with _lock:
+                    _procs.discard(proc)
+            if ok:
+                os.replace(so, target)
+
+
+def _process(fun: ca.Function, target: Path) -> None:
+    cc = compiler()
+    if cc is None or target.exists() or _large(target).exists():
+        return
+    src = _source(fun)  # CasADi releases the GIL: the run goes on
+    if len(src) > MAX_SOURCE:  # remembered, so that no run generates it again
+        target.parent.mkdir(parents=True, exist_ok=True)
+        _large(target).write_text(f"{len(src)} bytes of C\n")
+        return
+    _build(cc, src, target)
+
+
+def _large(target: Path) -> Path:
+    return target.with_suffix(".too-large")
+
+
+def _work() -> None:
+    if hasattr(os, "setpriority") and sys.platform.startswith("linux"):
+        # this thread (and the compilers it starts) only takes what the run leaves idle
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
+    while True:
+        fun, target = _jobs.get()
+        try:
+            _process(fun, target)
+        except Exception:  # a kernel that does not compile stays interpreted
+            pass
+        finally:
+            _jobs.task_done()
 
 
 def _forked() -> None:
-    # a forked worker has no compiling threads: a fresh lock (the parent's may have been
-    # held at the fork) and nothing pending; what is loaded stays loaded
-    global _lock
-    _lock = threading.Lock()
-    _pending.clear()
+    # a forked worker has no compiling thread: a fresh lock (the parent's may have been
+    # held at the fork), nothing queued; what is loaded stays loaded
+    global _lock, _jobs
+    _lock, _jobs = threading.Lock(), queue.Queue()
+    _queued.clear()
+    _worker.clear()
     _procs.clear()
 
 
@@ -110,54 +180,57 @@ def _stop() -> None:
         proc.kill()
 
 
-def compiled(fun: ca.Function, wait: bool = False) -> ca.Function:
-    """``fun`` compiled, if its kernel is in the cache; else ``fun`` itself, with its
-    compilation started in the background (``wait``: compiled before returning)."""
-    folder, cc = cache_dir(), compiler()
-    if folder is None or cc is None:
+def compiled(fun: ca.Function, basis: ca.Function | None = None, tag: str = "",
+             wait: bool = False) -> ca.Function:
+    """``fun`` compiled, if its kernel is in the cache; else ``fun`` itself, its
+    compilation queued for the background thread (``wait``: compiled here first).
+    ``basis`` and ``tag`` name a derivative by what it is generated from
+    (:func:`_target`)."""
+    key = id(fun)
+    if key in _loaded:
+        return _loaded[key]
+    folder = cache_dir()
+    if folder is None or compiler() is None:
         return fun
-    if id(fun) not in _keys:  # the code and its hash once per function (held: ids stay)
-        src = _source(fun)
-        _keys[id(fun)] = (fun, src, hashlib.sha256(
-            "\n".join([ca.__version__, *FLAGS, src]).encode()).hexdigest()[:20])
-    _, src, key = _keys[id(fun)]
-    target = folder / f"{fun.name()}-{key}.so"
-    with _lock:
-        if key in _loaded:
-            return _loaded[key]
-        job = _pending.get(key)
-        if job is None and not target.exists():
-            job = threading.Thread(target=_compile, args=(cc, src, target), daemon=True)
-            _pending[key] = job
-            job.start()
-    if wait and job is not None:
-        job.join()
+    if key not in _keys:  # held: the id stays this function's
+        _keys[key] = (fun, _target(folder, fun, basis, tag))
+    target = _keys[key][1]
+    if wait:
+        _process(fun, target)
+    if _large(target).exists():
+        with _lock:
+            _too_large.add(fun.name())
+        return fun
     if not target.exists():
+        with _lock:
+            if key not in _queued:
+                _queued.add(key)
+                _jobs.put((fun, target))
+                if not _worker:
+                    _worker.append(threading.Thread(target=_work, name="halfcar-opt-cc",
+                                                    daemon=True))
+                    _worker[0].start()
         return fun
     try:
         ext = ca.external(fun.name(), str(target))
     except RuntimeError:  # a damaged file: the interpreter serves
         return fun
-    with _lock:
-        _loaded[key] = ext
-        _pending.pop(key, None)
+    _loaded[key] = ext
     return ext
 
 
-def settle() -> None:
-    """Wait for every compilation in progress (tests; a run never needs to)."""
-    with _lock:
-        jobs = list(_pending.values())
-    for job in jobs:
-        job.join()
-
-
 def report() -> dict[str, object]:
-    """What the simulators ran on, for result files."""
+    """What the simulators and the NLP's derivatives ran on, for result files."""
     folder, cc = cache_dir(), compiler()
     why = ("compilation off (HALFCAR_OPT_CACHE=off)" if folder is None else
            "no C compiler" if cc is None else None)
-    return {"simulator_runs": dict(USED), "cache": None if folder is None else str(folder),
-            "compiler": cc, "interpreted_because": why or (
-                "the kernels were compiling in the background" if USED["interpreted"]
-                else None)}
+    if why is None and (USED["interpreted"] or USED["nlp_interpreted"]):
+        why = ("kernels not yet in the cache were compiling in the background" + (
+            f"; over {MAX_SOURCE / 1e6:g} MB of C, never compiled: "
+            + ", ".join(sorted(_too_large)) if _too_large else ""))
+    return {"simulator_runs": {k: USED[k] for k in ("compiled", "interpreted")},
+            "nlp_derivatives": {"compiled": USED["nlp_compiled"],
+                                "interpreted": USED["nlp_interpreted"]},
+            "cache": None if folder is None else str(folder), "compiler": cc,
+            "interpreted_because": why,
+            "too_large_to_compile": sorted(_too_large)}
