@@ -67,7 +67,8 @@ def test_without_a_cache_or_a_compiler_the_interpreter_serves(monkeypatch):
     monkeypatch.setenv("HALFCAR_OPT_CACHE", "/nonexistent-but-never-written")
     monkeypatch.setattr(C, "compiler", lambda: None)
     f = _base_kernels(model)[0]
-    assert C.compiled(f) is f and C.report()["interpreted_because"] == "no C compiler"
+    assert C.compiled(f) is f
+    assert C.report()["interpreted_because"].startswith("no C compiler")
 
 
 def test_compiled_nlp_derivatives_give_the_interpreters_bits(tmp_path, monkeypatch):

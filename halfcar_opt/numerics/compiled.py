@@ -220,17 +220,21 @@ def compiled(fun: ca.Function, basis: ca.Function | None = None, tag: str = "",
 
 
 def report() -> dict[str, object]:
-    """What the simulators and the NLP's derivatives ran on, for result files."""
+    """What the simulators and the NLP's derivatives ran on, and why anything ran
+    interpreted, for result files."""
     folder, cc = cache_dir(), compiler()
-    why = ("compilation off (HALFCAR_OPT_CACHE=off)" if folder is None else
-           "no C compiler" if cc is None else None)
-    if why is None and (USED["interpreted"] or USED["nlp_interpreted"]):
-        why = ("kernels not yet in the cache were compiling in the background" + (
-            f"; over {MAX_SOURCE / 1e6:g} MB of C, never compiled: "
-            + ", ".join(sorted(_too_large)) if _too_large else ""))
+    why = ["compilation off (HALFCAR_OPT_CACHE=off)" if folder is None else
+           "no C compiler" if cc is None else ""]
+    with _lock:
+        waiting = sorted({fun.name() for k, (fun, target) in _keys.items() if k in _queued
+                          and k not in _loaded and not _large(target).exists()})
+    if waiting:
+        why.append("not yet in the cache, compiling in the background: " + ", ".join(waiting))
+    if _too_large:
+        why.append(f"over {MAX_SOURCE / 1e6:g} MB of C, never compiled: "
+                   + ", ".join(sorted(_too_large)))
     return {"simulator_runs": {k: USED[k] for k in ("compiled", "interpreted")},
             "nlp_derivatives": {"compiled": USED["nlp_compiled"],
                                 "interpreted": USED["nlp_interpreted"]},
             "cache": None if folder is None else str(folder), "compiler": cc,
-            "interpreted_because": why,
-            "too_large_to_compile": sorted(_too_large)}
+            "interpreted_because": "; ".join(w for w in why if w) or None}
