@@ -226,13 +226,14 @@ def report() -> dict[str, object]:
     why = ["compilation off (HALFCAR_OPT_CACHE=off)" if folder is None else
            "no C compiler" if cc is None else ""]
     with _lock:
-        waiting = sorted({fun.name() for k, (fun, target) in _keys.items() if k in _queued
-                          and k not in _loaded and not _large(target).exists()})
+        kernels = [(k, fun.name(), target) for k, (fun, target) in _keys.items()]
+    large = sorted(_too_large | {n for _, n, t in kernels if _large(t).exists()})
+    waiting = sorted({n for k, n, t in kernels if k in _queued and k not in _loaded
+                      and n not in large and not t.exists()})
     if waiting:
         why.append("not yet in the cache, compiling in the background: " + ", ".join(waiting))
-    if _too_large:
-        why.append(f"over {MAX_SOURCE / 1e6:g} MB of C, never compiled: "
-                   + ", ".join(sorted(_too_large)))
+    if large:
+        why.append(f"over {MAX_SOURCE / 1e6:g} MB of C, never compiled: " + ", ".join(large))
     return {"simulator_runs": {k: USED[k] for k in ("compiled", "interpreted")},
             "nlp_derivatives": {"compiled": USED["nlp_compiled"],
                                 "interpreted": USED["nlp_interpreted"]},
