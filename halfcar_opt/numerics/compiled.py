@@ -51,6 +51,7 @@ _lock = threading.Lock()
 _keys: dict[int, tuple[ca.Function, Path]] = {}  # id -> (function, its cache file)
 _queued: set[int] = set()
 _too_large: set[str] = set()  # kernels this process found too large to compile
+_waited: set[str] = set()  # kernels this process ran interpreted while they compiled
 _loaded: dict[int, ca.Function] = {}
 _jobs: queue.Queue = queue.Queue()
 _worker: list[threading.Thread] = []
@@ -164,6 +165,7 @@ def _forked() -> None:
     global _lock, _jobs
     _lock, _jobs = threading.Lock(), queue.Queue()
     _queued.clear()
+    _waited.clear()
     _worker.clear()
     _procs.clear()
 
@@ -203,6 +205,7 @@ def compiled(fun: ca.Function, basis: ca.Function | None = None, tag: str = "",
         return fun
     if not target.exists():
         with _lock:
+            _waited.add(fun.name())  # served by the interpreter while it compiles
             if key not in _queued:
                 _queued.add(key)
                 _jobs.put((fun, target))
@@ -228,10 +231,10 @@ def report() -> dict[str, object]:
     with _lock:
         kernels = [(k, fun.name(), target) for k, (fun, target) in _keys.items()]
     large = sorted(_too_large | {n for _, n, t in kernels if _large(t).exists()})
-    waiting = sorted({n for k, n, t in kernels if k in _queued and k not in _loaded
-                      and n not in large and not t.exists()})
+    waiting = sorted(_waited - set(large))
     if waiting:
-        why.append("not yet in the cache, compiling in the background: " + ", ".join(waiting))
+        why.append("not yet in the cache when first asked for (compiled in the background "
+                   "meanwhile): " + ", ".join(waiting))
     if large:
         why.append(f"over {MAX_SOURCE / 1e6:g} MB of C, never compiled: " + ", ".join(large))
     return {"simulator_runs": {k: USED[k] for k in ("compiled", "interpreted")},
