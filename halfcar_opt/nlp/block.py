@@ -298,6 +298,7 @@ class ShootingBlock:
 
         ``data`` = ``(U, H, v)`` replaces the fixed data (symbols, for sensitivities).
         """
+        data = self.data() if data is None else data
         out = []
         if len(self.full):  # gaps and path rows of an interval together (close in the KKT)
             out.append(ca.vec(ca.vertcat(*self.mapped(self._interval, self.full, W, threads,
@@ -305,15 +306,15 @@ class ShootingBlock:
         if len(self.bare):
             out.append(ca.vec(self.mapped(self._gaps_only, self.bare, W, threads, data)[0]))
         rows = ca.vertcat(*out) if out else ca.MX(0, 1)
-        vp = (self.data() if data is None else data)[2]
-        return rows, self._metric_exprs(W[:, 0], W[:, self.K], vp)
+        return rows, self._metric_exprs(W[:, 0], W[:, self.K], data[2])
 
     def mapped(self, fun: ca.Function, idx: np.ndarray, W: ca.MX, threads: int,
-               data: tuple | None = None, *extra: ca.MX) -> list[ca.MX]:
+               data: tuple, *extra: ca.MX) -> list[ca.MX]:
         """``fun`` (an interval function, or a derivative of one with ``extra`` inputs)
-        evaluated on the intervals ``idx``, side by side: the intervals are independent,
-        so they (and their derivatives) run on ``threads``."""
-        U, H, vp = self.data() if data is None else data
+        evaluated on the intervals ``idx`` with the block's ``data`` (:meth:`data`), side
+        by side: the intervals are independent, so they (and their derivatives) run on
+        ``threads``."""
+        U, H, vp = data
         n, i = len(idx), idx.tolist()
         fm = fun.map(n, "thread", threads) if threads > 1 else fun.map(n)
         return fm.call([W[:, i], W[:, [k + 1 for k in i]], U[:, i], H[:, i],

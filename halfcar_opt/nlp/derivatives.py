@@ -43,16 +43,13 @@ def _local(fun: ca.Function, cache: dict) -> tuple[ca.Function, ca.Function]:
 
 
 def _scatter(values: ca.MX, local: ca.Sparsity, rows0: np.ndarray, cols0: np.ndarray,
-             shape: tuple[int, int], triu: bool = False) -> ca.MX:
+             shape: tuple[int, int]) -> ca.MX:
     """Interval ``j``'s matrix (sparsity ``local``, its nonzeros in ``values`` side by
     side) placed with its first row at ``rows0[j]`` and first column at ``cols0[j]`` in a
     matrix of ``shape``; entries that land on one place are summed."""
     r, c = local.get_triplet()
-    r, c = np.asarray(r), np.asarray(c)
-    R = (rows0[:, None] + r[None, :]).ravel()
-    C = (cols0[:, None] + c[None, :]).ravel()
-    if triu:  # a node pair's block may sit across the diagonal: keep the upper triangle
-        R, C = np.minimum(R, C), np.maximum(R, C)
+    R = (rows0[:, None] + np.asarray(r)[None, :]).ravel()
+    C = (cols0[:, None] + np.asarray(c)[None, :]).ravel()
     sp, mapping = ca.Sparsity.triplet(shape[0], shape[1], R.tolist(), C.tolist(), True)
     n = len(R)
     assemble = ca.DM(ca.Sparsity.triplet(sp.nnz(), n, list(mapping), list(range(n))),
@@ -61,38 +58,35 @@ def _scatter(values: ca.MX, local: ca.Sparsity, rows0: np.ndarray, cols0: np.nda
 
 
 def interval_parts(block: ShootingBlock, W: ca.MX, col0: int, n_x: int, lam: ca.MX,
-                   threads: int, used: list[bool]) -> tuple[ca.MX, ca.MX, ca.MX]:
+                   threads: int) -> tuple[ca.MX, ca.MX, ca.MX, bool]:
     """The rows of ``block``'s intervals (as :meth:`ShootingBlock.rows` stacks them),
-    their Jacobian (rows x ``n_x``, the block's nodes from column ``col0``) and the
-    upper triangle of ``sum lam_i d^2 row_i / dx^2`` (``n_x`` square), ``lam`` the
-    multipliers of those rows; ``used`` is told, per interval function, whether its
-    derivatives run compiled (:mod:`~halfcar_opt.numerics.compiled`)."""
-    nw = block.nw
-    rows, jacs, hessians, at = [], [], [], 0
-    n_rows = block.n_int
+    their Jacobian (rows x ``n_x``, the block's nodes from column ``col0``), the upper
+    triangle of ``sum lam_i d^2 row_i / dx^2`` (``n_x`` square; each interval's block
+    sits on the diagonal, at its own nodes), ``lam`` the multipliers of those rows, and
+    whether the derivatives run compiled (:mod:`~halfcar_opt.numerics.compiled`)."""
+    nw, data = block.nw, block.data()
+    rows, jacs, hessians, fast_all, at = [], [], [], True, 0
     for fun, idx in zip(block.interval_functions, (block.full, block.bare), strict=True):
         if not len(idx):
             continue
         plain = _local(fun, block.model.cache)
         jac, hess = fast = tuple(compiled(f, fun, tag) for f, tag in zip(plain, TAGS,
                                                                           strict=True))
-        used.append(all(f is not g for f, g in zip(fast, plain, strict=True)))
+        fast_all &= all(f is not g for f, g in zip(fast, plain, strict=True))
         ng = fun.size1_out(0) + (fun.size1_out(1) if fun.n_out() > 1 else 0)
         L = ca.reshape(lam[at:at + ng * len(idx)], ng, len(idx))
-        g, J = block.mapped(jac, idx, W, threads)
-        (Hm,) = block.mapped(hess, idx, W, threads, None, L)
+        g, J = block.mapped(jac, idx, W, threads, data)
+        (Hm,) = block.mapped(hess, idx, W, threads, data, L)
         first_row = at + ng * np.arange(len(idx))
         first_col = col0 + nw * np.asarray(idx)
         rows.append(ca.vec(g))
         jacs.append(_scatter(_nonzeros(J), jac.sparsity_out(1), first_row, first_col,
-                             (n_rows, n_x)))
+                             (block.n_int, n_x)))
         hessians.append(_scatter(_nonzeros(Hm), hess.sparsity_out(0), first_col, first_col,
-                                 (n_x, n_x), triu=True))
+                                 (n_x, n_x)))
         at += ng * len(idx)
-    zero = ca.MX(n_x, n_x)
     return (ca.vertcat(*rows) if rows else ca.MX(0, 1),
-            sum(jacs[1:], jacs[0]) if jacs else ca.MX(0, n_x),
-            sum(hessians, zero))
+            sum(jacs, ca.MX(block.n_int, n_x)), sum(hessians, ca.MX(n_x, n_x)), fast_all)
 
 
 def _nonzeros(M: ca.MX) -> ca.MX:
@@ -105,32 +99,32 @@ def derivative_functions(blocks: list[ShootingBlock], ex: dict, threads: int
     """IPOPT's ``jac_g`` ``(x, p) -> (g, dg/dx)`` and ``hess_lag`` ``(x, p, lam_f,
     lam_g) -> triu(d^2 (lam_f f + lam_g'g) / dx^2)`` of the NLP's expressions ``ex``
     (:meth:`~halfcar_opt.nlp.problem.DesignProblem.expressions`: its row ``pieces`` in
-    the order of ``g``, which of them are a block's interval rows, ``intervals``
-    ``{piece: block}``, and the blocks' node matrices ``nodes``)."""
+    the order of ``g``, each ``(s, rows)`` with ``s`` the block whose interval rows they
+    are, else ``None``, and the blocks' node matrices ``nodes``)."""
     x, p, f, g = ex["x"], ex["p"], ex["f"], ex["g"]
     n_x = x.numel()
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
     rows, jacs, hess = [], [], ca.MX(n_x, n_x)
     rest, at = lam_f * f, 0  # the Lagrangian of everything but the intervals
-    used: list[bool] = []
+    fast: list[bool] = []
     starts = np.cumsum([0] + [b.n_var for b in blocks])  # each block's first variable
-    for k, piece in enumerate(ex["pieces"]):
+    for s, piece in ex["pieces"]:
         n = piece.numel()
-        if k in ex["intervals"]:
-            s = ex["intervals"][k]
-            gi, Ji, Hi = interval_parts(blocks[s], ex["nodes"][s], int(starts[s]), n_x,
-                                        lam_g[at:at + n], threads, used)
+        if s is not None:  # block s's interval rows
+            gi, Ji, Hi, ok = interval_parts(blocks[s], ex["nodes"][s], int(starts[s]), n_x,
+                                            lam_g[at:at + n], threads)
             rows.append(gi)
             jacs.append(Ji)
             hess += Hi
+            fast.append(ok)
         else:
             rows.append(piece)
             jacs.append(ca.jacobian(piece, x))
             rest += ca.dot(lam_g[at:at + n], piece)
         at += n
     hess += ca.triu(ca.hessian(rest, x)[0])
-    if used:
-        USED["nlp_compiled" if all(used) else "nlp_interpreted"] += 1
+    if fast:
+        USED["nlp_compiled" if all(fast) else "nlp_interpreted"] += 1
     return {"jac_g": ca.Function("nlp_jac_g", [x, p], [ca.vertcat(*rows), ca.vertcat(*jacs)],
                                  ["x", "p"], ["g", "jac_g_x"]),
             "hess_lag": ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess],

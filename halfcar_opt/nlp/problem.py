@@ -154,7 +154,9 @@ class DesignProblem:
     # ------------------------------------------------------------------ building
     def expressions(self, data: list[tuple] | None = None) -> dict:
         """The NLP as expressions: ``x, p, f, g``, the metric values ``vals`` (per block,
-        stacked) and the row layout of ``g`` (:class:`~halfcar_opt.nlp.rows.RowLayout`),
+        stacked), the row layout of ``g`` (:class:`~halfcar_opt.nlp.rows.RowLayout`), the
+        rows in ``pieces`` as ``g`` stacks them (each ``(s, rows)``: ``s`` the block whose
+        interval rows they are, else ``None``) and the blocks' node matrices ``nodes``,
         with ``data`` (per block ``(U, H, v)``) in place of the fixed data when given
         (symbols, for sensitivities)."""
         S, nm = len(self.blocks), len(self.valued)
@@ -168,32 +170,32 @@ class DesignProblem:
             layout.add("interval", r.numel(), b.name)
             for n in v:
                 layout.add("value", 1, b.name, n)
-            rows += [r, ca.vertcat(*v.values())]
+            rows += [(i, r), (None, ca.vertcat(*v.values()))]
             vals.append([v[n] for n in self.valued])
         P = self.blocks[0].layout.p
         for b, W in zip(self.blocks[1:], Ws[1:], strict=True):  # one design: tie the copies
             layout.add("tie", P.stop - P.start, b.name)
-            rows.append(W[b.layout.p, 0] - Ws[0][P, 0])
+            rows.append((None, W[b.layout.p, 0] - Ws[0][P, 0]))
         if self._agg_rows:
             for n in self.aggregated:
                 layout.add("aggregate", 1, None, n)
-                rows.append(sum(self.omega[s] / self.norms[s][n] * vals[s][self.valued.index(n)]
-                                for s in range(S)))
+                rows.append((None, sum(self.omega[s] / self.norms[s][n]
+                                       * vals[s][self.valued.index(n)] for s in range(S))))
         per_block = [sum(c[j, s] * vals[s][j] for j in range(nm)) if nm else 0
                      for s in range(S)]
         if self.aggregate == "worst_case":
             for b, J in zip(self.blocks, per_block, strict=True):
                 layout.add("worst_case", 1, b.name)
-                rows.append(tau - J)  # tau >= J_s
+                rows.append((None, tau - J))  # tau >= J_s
             f = tau
         else:
             f = sum(per_block)
         x = ca.vertcat(*(ca.vec(W) for W in Ws), tau)
-        g = ca.vertcat(*rows)
+        g = ca.vertcat(*(r for _, r in rows))
         assert layout.size == g.numel()  # the layout is the rows
         return {"x": x, "p": ca.vec(c), "f": f, "g": g, "layout": layout,
                 "vals": ca.vertcat(*(ca.vertcat(*v) for v in vals)), "pieces": rows,
-                "nodes": Ws, "intervals": {2 * i: i for i in range(S)}}
+                "nodes": Ws}
 
     def _build_nlp(self) -> None:
         ex = self.expressions()

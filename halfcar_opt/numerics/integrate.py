@@ -270,8 +270,9 @@ def _kernels(model: HalfCarModel, N: int) -> tuple[tuple[ca.Function, ...], bool
     the exact simulator re-grids every design, and most of its grids repeat a size), and
     whether they run compiled (:mod:`~halfcar_opt.numerics.compiled`: once a kernel is
     compiled, the next simulators of the size use it)."""
-    base = tuple(compiled(f) for f in _base_kernels(model))
-    done = all(b is not f for b, f in zip(base, _base_kernels(model), strict=True))
+    plain = _base_kernels(model)
+    base = tuple(compiled(f) for f in plain)
+    done = all(b is not f for b, f in zip(base, plain, strict=True))
     key = ("simulator", N, done)
     if key in model.cache:
         return model.cache[key], done
