@@ -229,3 +229,23 @@ def test_a_run_rolled_out_in_pieces_is_the_run_in_one_piece(monkeypatch):
     pieced = sim.run(p)
     assert np.array_equal(whole.x, pieced.x) and np.array_equal(whole.q, pieced.q)
     assert np.array_equal(whole.s_samples, pieced.s_samples)
+
+
+def test_evaluate_on_numpy_memory_gives_the_plain_calls_bits():
+    # calls.evaluate hands CasADi the arrays' memory instead of converting them: the
+    # same function on the same numbers, so the same bits, broadcasting as CasADi does
+    from halfcar_opt.numerics.calls import evaluate
+
+    x, p = ca.SX.sym("x", 3), ca.SX.sym("p", 2)
+    f = ca.Function("f", [x, p], [ca.sin(x) * p[0] + p[1], ca.sumsqr(x) * p])
+    fm = f.map(50)
+    rng = np.random.default_rng(1)
+    X, P = rng.standard_normal((3, 50)), rng.standard_normal(2)
+    for got, want in zip(evaluate(fm, X, P), fm(X, P), strict=True):
+        assert got.shape == want.shape and np.array_equal(got, np.array(want))
+    # a C-ordered slice, a scalar argument, and a sparse input (falls back to a plain call)
+    g = ca.Function("g", [x, ca.SX.sym("h")], [x * 2])
+    assert np.array_equal(evaluate(g, X[:, 4], 0.5)[0], np.array(g(X[:, 4], 0.5)))
+    s = ca.SX.sym("s", ca.Sparsity.diag(3))
+    h = ca.Function("h", [s], [ca.sum2(s)])
+    assert np.array_equal(evaluate(h, np.eye(3))[0], np.ones((3, 1)))

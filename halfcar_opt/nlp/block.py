@@ -22,6 +22,7 @@ from halfcar_opt.model.modes import ZETA_METRICS
 from halfcar_opt.model.vehicle import NU, NV, HalfCarModel, design_params
 from halfcar_opt.names import design_names
 from halfcar_opt.nlp.rows import NodeLayout
+from halfcar_opt.numerics.calls import evaluate
 from halfcar_opt.numerics.integrate import INTERIOR, Grid, Trajectory, interior_signals, rk4_step
 from halfcar_opt.numerics.stationary import Stationary
 
@@ -358,9 +359,9 @@ class ShootingBlock:
         Wp = np.zeros((self.nw, self.K + 1))
         Wp[L.x] = traj.x[:, self.nodes]
         # the quadratures along the nodes, from the same RK4 step as the NLP's
-        _, dq = rk4_step(self.model).map(self.grid.N)(traj.x[:, :-1], self.model.params(p),
-                                                       self.grid.U, self.grid.h[None, :])
-        dq = np.array(dq)[self.q_idx]
+        _, dq = evaluate(rk4_step(self.model).map(self.grid.N), traj.x[:, :-1],
+                         self.model.params(p), self.grid.U, self.grid.h[None, :])
+        dq = dq[self.q_idx]
         dq[:, :self.k0] = 0.0
         q = np.hstack([np.zeros((self.nq, 1)), np.cumsum(dq, axis=1)])
         Wp[L.q] = q[:, self.nodes]

@@ -27,6 +27,7 @@ import numpy as np
 from halfcar_opt.model.metrics import metric_set
 from halfcar_opt.model.road import RoadInput
 from halfcar_opt.model.vehicle import NU, HalfCarModel
+from halfcar_opt.numerics.calls import evaluate
 from halfcar_opt.numerics.integrate import INTERIOR, Grid, Simulator, Trajectory
 
 #: Roots closer than this (s) to a node of the base grid are on it.
@@ -92,6 +93,7 @@ class EventSimulator:
             ca.jacobian(sig, x), ca.jacobian(sig, u),
             ca.substitute(sig, ca.vertcat(x, u), ca.DM.zeros(nx + NU))])
         self._ode = self.model.ode
+        self._odes: dict[int, ca.Function] = {}
         ms = metric_set(self.model)
         self._t_air = ms.quadrature.index("t_air") if "t_air" in ms.quadrature else None
         self._tyres = [i for i, n in enumerate(self.names) if n.startswith("tyre_")]
@@ -165,8 +167,11 @@ class EventSimulator:
         """``sigma`` at each step's ends and interior points (:data:`THETA`), shape
         (rows, N, 2 + m), from the step's cubic Hermite interpolant."""
         x0, x1 = tr.x[:, :-1], tr.x[:, 1:]
-        f0 = np.array(self._ode(x0, P, g.u_start))
-        f1 = np.array(self._ode(x1, P, g.u_end))
+        if g.N not in self._odes:  # a run's passes share their grid sizes
+            self._odes = {g.N: self._ode.map(g.N)}
+        ode = self._odes[g.N]
+        (f0,) = evaluate(ode, x0, P, g.u_start)
+        (f1,) = evaluate(ode, x1, P, g.u_end)
         m, N = len(INTERIOR), g.N
         X = _hermite(THETA[None, None, :], g.h[None, :, None], x0[..., None], x1[..., None],
                      f0[..., None], f1[..., None])  # (nx, N, 2 + m)

@@ -16,6 +16,7 @@ import numpy as np
 from halfcar_opt.model.metrics import design_metrics, metric_set, running_integrands, sample_signals
 from halfcar_opt.model.road import RoadInput
 from halfcar_opt.model.vehicle import NU, HalfCarModel
+from halfcar_opt.numerics.calls import evaluate
 from halfcar_opt.numerics.compiled import USED, compiled
 
 #: Interior points of every step (fractions of it) where the peak and floor signals are
@@ -226,9 +227,10 @@ class Trajectory:
     switches: dict | None = None
 
 
-def model_outputs(model: HalfCarModel, x: np.ndarray, p: ca.DM, u: np.ndarray) -> np.ndarray:
+def model_outputs(model: HalfCarModel, x: np.ndarray, p: np.ndarray, u: np.ndarray
+                  ) -> np.ndarray:
     """The model's outputs at many points at once: states ``x`` (nx, n), inputs ``u``."""
-    return np.array(model.outputs.map(x.shape[1])(x, p, u))
+    return evaluate(model.outputs.map(x.shape[1]), x, p, u)[0]
 
 
 #: Steps of one roll-out call at most: CasADi builds a longer ``mapaccum`` about 15x
@@ -298,11 +300,11 @@ class Simulator:
         k, self.compiled = _kernels(model, grid.N)
         rolls, self._signals, self._inner, self._states_between = k
         self._design = design_metrics(model)
-        self._V = ca.DM(grid.V)
-        self._H = ca.DM(grid.h).T
+        self._V = grid.V
+        self._H = grid.h[None, :]
         ends = np.cumsum([0, *pieces(grid.N)])
         #: Per piece of the roll-out: its function, and its steps' inputs and lengths.
-        self._pieces = [(rolls[b - a], ca.DM(grid.U[:, a:b]), ca.DM(grid.h[None, a:b]))
+        self._pieces = [(rolls[b - a], grid.U[:, a:b], grid.h[None, a:b])
                         for a, b in itertools.pairwise(ends)]
 
     def run(self, p: np.ndarray, x0: np.ndarray | None = None) -> Trajectory:
@@ -313,23 +315,23 @@ class Simulator:
         Trajectory
         """
         nx = self.model.nx
-        p = ca.DM(self.model.params(p))
+        p = np.asarray(self.model.params(p), dtype=float)
         x0 = np.zeros(nx) if x0 is None else np.asarray(x0, dtype=float)
         USED["compiled" if self.compiled else "interpreted"] += 1
         start, parts = np.concatenate([x0, np.zeros(self.nq)]), []
         for roll, U, H in self._pieces:
-            parts.append(np.array(roll(start, p, U, H)))
-            start = parts[-1][:, -1]
+            (xa,) = evaluate(roll, start, p, U, H)
+            parts.append(xa)
+            start = xa[:, -1]
         xa = np.hstack(parts)
         x = np.hstack([x0[:, None], xa[:nx]])
-        ss = self._signals(x[:, :-1], p, self.grid.u_start)  # right limits at step starts
-        se = self._signals(x[:, 1:], p, self.grid.u_end)  # left limits at step ends
-        si = self._inner(x[:, :-1], x[:, 1:], p, self.grid.u_start, self.grid.u_end, self._V,
+        g = self.grid
+        (ss,) = evaluate(self._signals, x[:, :-1], p, g.u_start)  # right limits at starts
+        (se,) = evaluate(self._signals, x[:, 1:], p, g.u_end)  # left limits at step ends
+        (si,) = evaluate(self._inner, x[:, :-1], x[:, 1:], p, g.u_start, g.u_end, self._V,
                          self._H)
-        return Trajectory(
-            t=self.grid.t, x=x, q=xa[nx:, -1].copy(),
-            s_samples=np.hstack([np.array(ss), np.array(se), np.array(si)]),
-            design_values=np.array(self._design(p)).ravel())
+        return Trajectory(t=g.t, x=x, q=xa[nx:, -1].copy(), s_samples=np.hstack([ss, se, si]),
+                          design_values=evaluate(self._design, p)[0].ravel())
 
     def dense(self, tr: Trajectory, p: np.ndarray) -> tuple[np.ndarray, ...]:
         """A run at every node and every :data:`INTERIOR` point of every step, for time
@@ -342,9 +344,9 @@ class Simulator:
         if tr.grid is not None and tr.grid is not self.grid:
             return Simulator(self.model, tr.grid).dense(tr, p)
         g, m = self.grid, len(INTERIOR)
-        p = ca.DM(self.model.params(p))
-        Xi = np.array(self._states_between(tr.x[:, :-1], tr.x[:, 1:], p, g.u_start, g.u_end,
-                                           self._H))  # (nx, m N), step-major
+        p = np.asarray(self.model.params(p), dtype=float)
+        (Xi,) = evaluate(self._states_between, tr.x[:, :-1], tr.x[:, 1:], p, g.u_start,
+                         g.u_end, self._H)  # (nx, m N), step-major
         N = g.N
 
         def interleave(node_vals: np.ndarray, inner: np.ndarray, last: np.ndarray) -> np.ndarray:
