@@ -96,3 +96,22 @@ def test_compiled_nlp_derivatives_give_the_interpreters_bits(tmp_path, monkeypat
         for A, B in zip(a if isinstance(a, tuple) else (a,), b if isinstance(b, tuple)
                         else (b,), strict=True):
             assert np.array_equal(np.array(A), np.array(B)), name
+
+
+def test_auto_shooting_steps_are_the_most_whose_hessian_compiles(monkeypatch):
+    # optimize.shooting_steps: auto (the default) takes the most RK4 steps per interval,
+    # up to 10, whose interval Hessian stays within MAX_SOURCE of C; measured here by
+    # generating that code at the chosen count and at one more step
+    monkeypatch.setenv("HALFCAR_OPT_CACHE", "off")  # the model decides, not the machine
+    d = config_dict("avalon")
+    d.pop("pareto")
+    cfg = config_from_dict(d)
+    assert cfg.optimize.shooting_steps == "auto"
+    (b,) = Study(cfg).problem().blocks
+    size = {m: C.code_size(_local(b.interval_for(m)[0], b.model.cache)[1])
+            for m in (b.steps, b.steps + 1)}
+    assert 1 <= b.steps < 10
+    assert size[b.steps] <= C.MAX_SOURCE < size[b.steps + 1], size
+    # the rigid car's kernels are small: the cap of 10 steps
+    (rigid,) = Study(config_from_dict(config_dict("avalon_paper"))).problem().blocks
+    assert rigid.steps == 10

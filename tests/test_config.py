@@ -62,6 +62,11 @@ BAD = [
     ("optimize.constraints", {"d_max": {"max": 0.1, "maxx": 1}},
      "optimize.constraints.d_max.maxx: unknown key, expected one of min, max"),
     ("optimize.bounds", {"Kf": [40000, 80000]}, "vehicle.Kf: 36400 outside optimize.bounds.Kf"),
+    ("optimize.shooting_steps", 0, "optimize.shooting_steps: expected 'auto' or a whole "
+     "number >= 1, got 0"),
+    ("optimize.shooting_steps", 2.5, "optimize.shooting_steps: expected 'auto' or a whole "
+     "number >= 1, got 2.5"),
+    ("optimize.shooting_steps", "max", "optimize.shooting_steps: expected 'auto' or a whole"),
     # physically impossible: RK4 cannot take the step (the 11.5 Hz wheel hop), or the
     # horizon ends before the rear axle has crossed the hump (6.907 s, and the tyre's
     # footprint its half-length a = 0.09 m later: 6.929 s)

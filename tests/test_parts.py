@@ -200,6 +200,11 @@ def test_a_no_lift_off_limit_is_met_on_the_exact_run():
     d = car(contact="unilateral")
     d["optimize"]["constraints"]["t_air"] = {"max": 0.0}
     d["scenario"]["dt"] = "auto"
+    # IPOPT's proof of infeasibility depends on its path, and so on the NLP's layout
+    # (the same discretisation): with 10 RK4 steps per interval it comes in 39
+    # iterations, with 5 in 18, with 2 in 178, with 'auto''s count for these rows not
+    # within the 500 allowed. The claim tested is the tool's answer on one NLP.
+    d["optimize"]["shooting_steps"] = 10
     cfg = config_from_dict(d)
     opt, _ = solve(Study(cfg), sensitivity=False)
     if opt.success:

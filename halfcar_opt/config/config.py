@@ -263,6 +263,11 @@ def _validate_optimize(o: OptimizeConfig, base: dict[str, float], merge: bool,
             if not lo <= val <= hi:
                 raise ConfigError(f"optimize.start.{k}", f"{val:g} outside bounds [{lo:g}, {hi:g}]")
         start = {**base, **start}
+    steps = o.shooting_steps
+    if steps != "auto" and (isinstance(steps, bool) or not isinstance(steps, int)
+                            or steps < 1):
+        raise ConfigError("optimize.shooting_steps", f"expected 'auto' or a whole number "
+                          f">= 1, got {steps!r}")
     return replace(o, bounds=bounds, constraints=cons, start=start)
 
 

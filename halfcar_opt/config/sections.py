@@ -214,9 +214,11 @@ class OptimizeConfig:
     aggregate: str = _f("weighted_sum", doc="with scenarios: weighted_sum (each metric "
                         "normalised by the vehicle's own value in each scenario, weighted "
                         "by the scenarios' weights) or worst_case (the worst scenario's J)")
-    shooting_steps: int = _f(10, doc="RK4 steps of the simulation grid per shooting "
+    shooting_steps: Any = _f("auto", doc="RK4 steps of the simulation grid per shooting "
                              "interval (the discretisation is the same for any value; "
-                             "more steps, fewer NLP variables)", check=">0")
+                             "more steps, fewer NLP variables but larger derivative "
+                             "kernels), or 'auto': the most, up to 10, whose kernels "
+                             "are small enough to compile")
 
 
 @dataclass(frozen=True)

@@ -127,11 +127,13 @@ class ShootingBlock:
         self.n_int = self.ng_int * len(self.full) + self.nw * len(self.bare)
         self.n_var = self.nw * (self.K + 1)
 
-    def rebuilt(self, rows_at: np.ndarray) -> ShootingBlock:
-        """The same block with rows on the intervals ``rows_at``."""
+    def rebuilt(self, rows_at: np.ndarray | None = None, steps: int | None = None
+                ) -> ShootingBlock:
+        """The same block with rows on the intervals ``rows_at`` (default: screened
+        anew), or with ``steps`` RK4 steps per interval (and its intervals screened)."""
         return ShootingBlock(self.model, self.grid, self.T, self.metrics, self.scaling_run,
-                             self.p_ref, self.steps, rows_at, self.name, self.stationary,
-                             self.speed)
+                             self.p_ref, self.steps if steps is None else steps, rows_at,
+                             self.name, self.stationary, self.speed)
 
     # ------------------------------------------------------------------ screening
     def interval_values(self, traj: Trajectory, name: str) -> np.ndarray:
@@ -218,19 +220,25 @@ class ShootingBlock:
         """The interval functions, shared by every block of the same model (and payload
         variants of it), steps and metrics: the scaling is an input, so one function and
         its derivatives serve all of a study's scenarios (built once, not per block)."""
-        key = ("interval", self.steps, *map(tuple, (self.peaks, self.floors, self.q_idx)),
-               len(self.design_names))
-        if key not in self.model.cache:
-            self.model.cache[key] = self._make_interval()
-        self._interval, self._gaps_only, self._floor_rows = self.model.cache[key]
+        self._interval, self._gaps_only, self._floor_rows = self.interval_for(self.steps)
         self._scales = np.concatenate([self.w_scale, self.s_ref,
                                        [self.f_ref[n] for n in self.floors]])
 
-    def _make_interval(self) -> tuple[ca.Function, ca.Function, dict[str, np.ndarray]]:
-        """``(w_k, w_k+1, U, H, v, scales) -> (gaps, path)`` for one shooting interval, in
-        SX; ``v`` the vehicle's numbers, ``scales`` the node scaling, then the peaks' and
-        the floors' reference values."""
-        m, M, nu3 = self.model, self.steps, 3 * NU
+    def interval_for(self, steps: int) -> tuple[ca.Function, ca.Function,
+                                                dict[str, np.ndarray]]:
+        """The interval functions of this block's metrics with ``steps`` RK4 steps
+        (:meth:`_make_interval`), built once per model."""
+        key = ("interval", steps, *map(tuple, (self.peaks, self.floors, self.q_idx)),
+               len(self.design_names))
+        if key not in self.model.cache:
+            self.model.cache[key] = self._make_interval(steps)
+        return self.model.cache[key]
+
+    def _make_interval(self, M: int) -> tuple[ca.Function, ca.Function, dict[str, np.ndarray]]:
+        """``(w_k, w_k+1, U, H, v, scales) -> (gaps, path)`` for one shooting interval of
+        ``M`` RK4 steps, in SX; ``v`` the vehicle's numbers, ``scales`` the node scaling,
+        then the peaks' and the floors' reference values."""
+        m, nu3 = self.model, 3 * NU
         nuv = nu3 + len(INTERIOR) * NU
         wk, wn = ca.SX.sym("wk", self.nw), ca.SX.sym("wn", self.nw)
         U, H, vp = ca.SX.sym("U", nuv * M), ca.SX.sym("H", M), ca.SX.sym("v", NV)

@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 
 from halfcar_opt.nlp.block import ShootingBlock
-from halfcar_opt.numerics.compiled import USED, compiled
+from halfcar_opt.numerics.compiled import MAX_SOURCE, USED, code_size, compiled
 
 #: What each of :func:`_local`'s functions is, for the kernel cache's key (the code of
 #: a derivative is CasADi's, generated deterministically from the interval function).
@@ -39,6 +39,28 @@ def _local(fun: ca.Function, cache: dict) -> tuple[ca.Function, ca.Function]:
         hess = ca.triu(ca.hessian(ca.dot(lam, out), w)[0])
         cache[key] = (ca.Function(f"{fun.name()}_jac", ins, [out, ca.jacobian(out, w)]),
                       ca.Function(f"{fun.name()}_hess", [*ins, lam], [hess]))
+    return cache[key]
+
+
+def compilable_steps(block: ShootingBlock, most: int = 10) -> int:
+    """The most RK4 steps per shooting interval, up to ``most``, whose interval Hessian
+    (the largest kernel) stays within :data:`~halfcar_opt.numerics.compiled.MAX_SOURCE`
+    of C, so that the NLP's derivatives compile.
+
+    The code grows about linearly with the steps (each step's nonzeros depend on both
+    nodes once past the first); it is measured at 1 and 2 steps and extrapolated. The
+    answer depends on the model and the metrics alone, never on the machine or the cache,
+    so a study solves the same NLP everywhere.
+    """
+    if not block.timed:
+        return most
+    key = ("compilable steps", most, *map(tuple, (block.peaks, block.floors, block.q_idx)),
+           len(block.design_names))
+    cache = block.model.cache
+    if key not in cache:
+        one, two = (code_size(_local(block.interval_for(m)[0], cache)[1]) for m in (1, 2))
+        per_step = max(two - one, 1)
+        cache[key] = int(np.clip(1 + (MAX_SOURCE - one) // per_step, 1, most))
     return cache[key]
 
 

@@ -85,6 +85,11 @@ def _source(fun: ca.Function) -> str:
     return cg.dump()
 
 
+def code_size(fun: ca.Function) -> int:
+    """Bytes of C that CasADi generates for ``fun`` (what :data:`MAX_SOURCE` limits)."""
+    return len(_source(fun))
+
+
 def _target(folder: Path, fun: ca.Function, basis: ca.Function | None, tag: str) -> Path:
     """The cache file of ``fun``: named by a hash of CasADi's version, the flags and the
     serialised function (or of ``basis`` and ``tag``, when ``fun`` is a derivative that

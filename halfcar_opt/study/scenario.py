@@ -24,6 +24,7 @@ from halfcar_opt.model.parts import parts_of
 from halfcar_opt.model.road import RoadInput, make_profile, road_input
 from halfcar_opt.model.vehicle import HalfCarModel, build_model, lean_model
 from halfcar_opt.names import DESIGN_NAMES, design_names
+from halfcar_opt.nlp.derivatives import compilable_steps
 from halfcar_opt.nlp.problem import ShootingBlock
 from halfcar_opt.numerics.accuracy import LADDER, Ladder, StepReport, choose_step
 from halfcar_opt.numerics.checks import (
@@ -278,9 +279,13 @@ class Scenario:
         p0 = design_vector(self.cfg.design)
         model, self.nlp_simulator = self.nlp_model(metrics)
         st = (None if self.stationary is None else Stationary(model, self.cfg.road))
-        return ShootingBlock(model, self.grid, self.cfg.scenario.T, metrics,
-                             self.nlp_simulator.run(p0), p0, self.cfg.optimize.shooting_steps,
-                             name=self.name, stationary=st, speed=self.cfg.road.speed)
+        steps = self.cfg.optimize.shooting_steps
+        block = ShootingBlock(model, self.grid, self.cfg.scenario.T, metrics,
+                              self.nlp_simulator.run(p0), p0, 1 if steps == "auto" else steps,
+                              name=self.name, stationary=st, speed=self.cfg.road.speed)
+        if steps == "auto" and (steps := compilable_steps(block)) != 1:
+            block = block.rebuilt(steps=steps)
+        return block
 
     def metrics(self, p: np.ndarray) -> dict[str, float]:
         """All metrics of design ``p`` by forward simulation (cheap: no modal analysis);
