@@ -108,8 +108,8 @@ def test_auto_shooting_steps_are_the_most_whose_hessian_compiles(monkeypatch):
     cfg = config_from_dict(d)
     assert cfg.optimize.shooting_steps == "auto"
     (b,) = Study(cfg).problem().blocks
-    size = {m: C.code_size(_local(b.interval_for(m)[0], b.model.cache)[1])
-            for m in (b.steps, b.steps + 1)}
+    size = {m: max(map(C.code_size, _local(b.interval_for(m)[0], b.model.cache)))
+            for m in (b.steps, b.steps + 1)}  # the largest kernel, Jacobian or Hessian
     assert 1 <= b.steps < 10
     assert size[b.steps] <= C.MAX_SOURCE < size[b.steps + 1], size
     # the rigid car's kernels are small: the cap of 10 steps

@@ -15,6 +15,8 @@ cache, :mod:`~halfcar_opt.numerics.compiled`) another 3.5-4.8x.
 
 from __future__ import annotations
 
+import hashlib
+
 import casadi as ca
 import numpy as np
 
@@ -48,20 +50,31 @@ def compilable_steps(block: ShootingBlock, most: int = 10) -> int:
     of C, so that the NLP's derivatives compile.
 
     The code grows about linearly with the steps (each step's nonzeros depend on both
-    nodes once past the first); it is measured at 1 and 2 steps and extrapolated. The
-    answer depends on the model and the metrics alone, never on the machine or the cache,
-    so a study solves the same NLP everywhere.
+    nodes once past the first): it is measured at 1 and 2 steps, extrapolated, and the
+    count so found measured too (one step fewer while over). The answer depends on the
+    model and the metrics alone, never on the machine or the cache, so a study solves
+    the same NLP everywhere.
     """
     if not block.timed:
         return most
-    key = ("compilable steps", most, *map(tuple, (block.peaks, block.floors, block.q_idx)),
-           len(block.design_names))
     cache = block.model.cache
-    if key not in cache:
-        one, two = (code_size(_local(block.interval_for(m)[0], cache)[1]) for m in (1, 2))
-        per_step = max(two - one, 1)
-        cache[key] = int(np.clip(1 + (MAX_SOURCE - one) // per_step, 1, most))
-    return cache[key]
+    # one answer per interval function in the process (a refined grid's study has new
+    # models of the same functions; hashing the function is ~1 ms, measuring 0.3 s)
+    key = (most, hashlib.sha256(block.interval_for(1)[0].serialize().encode()).hexdigest())
+    def size(m: int) -> int:  # the largest kernel: the Jacobian or Hessian with rows
+        return max(map(code_size, _local(block.interval_for(m)[0], cache)))
+
+    if key not in _STEPS:
+        one, two = size(1), size(2)
+        m = int(np.clip(1 + (MAX_SOURCE - one) // max(two - one, 1), 1, most))
+        while m > 2 and size(m) > MAX_SOURCE:
+            m -= 1
+        _STEPS[key] = 1 if m == 2 and two > MAX_SOURCE else m
+    return _STEPS[key]
+
+
+#: :func:`compilable_steps`' answers in this process.
+_STEPS: dict[tuple[int, str], int] = {}
 
 
 def _scatter(values: ca.MX, local: ca.Sparsity, rows0: np.ndarray, cols0: np.ndarray,
