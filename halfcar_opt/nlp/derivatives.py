@@ -93,13 +93,16 @@ def _scatter(values: ca.MX, local: ca.Sparsity, rows0: np.ndarray, cols0: np.nda
 
 
 def interval_parts(block: ShootingBlock, W: ca.MX, col0: int, n_x: int, lam: ca.MX,
-                   threads: int) -> tuple[ca.MX, ca.MX, ca.MX, bool]:
+                   threads: int, data: tuple | None = None
+                   ) -> tuple[ca.MX, ca.MX, ca.MX, bool]:
     """The rows of ``block``'s intervals (as :meth:`ShootingBlock.rows` stacks them),
     their Jacobian (rows x ``n_x``, the block's nodes from column ``col0``), the upper
     triangle of ``sum lam_i d^2 row_i / dx^2`` (``n_x`` square; each interval's block
     sits on the diagonal, at its own nodes), ``lam`` the multipliers of those rows, and
-    whether the derivatives run compiled (:mod:`~halfcar_opt.numerics.compiled`)."""
-    nw, data = block.nw, block.data()
+    whether the derivatives run compiled (:mod:`~halfcar_opt.numerics.compiled`).
+    ``data`` (``(U, H, v)``, default the block's own) may be expressions."""
+    nw = block.nw
+    data = block.data() if data is None else data
     rows, jacs, hessians, fast_all, at = [], [], [], True, 0
     for fun, idx in zip(block.interval_functions, (block.full, block.bare), strict=True):
         if not len(idx):
@@ -129,25 +132,22 @@ def _nonzeros(M: ca.MX) -> ca.MX:
     return M.nz[:]
 
 
-def derivative_functions(blocks: list[ShootingBlock], ex: dict, threads: int
-                         ) -> dict[str, ca.Function]:
-    """IPOPT's ``jac_g`` ``(x, p) -> (g, dg/dx)`` and ``hess_lag`` ``(x, p, lam_f,
-    lam_g) -> triu(d^2 (lam_f f + lam_g'g) / dx^2)`` of the NLP's expressions ``ex``
-    (:meth:`~halfcar_opt.nlp.problem.DesignProblem.expressions`: its row ``pieces`` in
-    the order of ``g``, each ``(s, rows)`` with ``s`` the block whose interval rows they
-    are, else ``None``, and the blocks' node matrices ``nodes``)."""
-    x, p, f, g = ex["x"], ex["p"], ex["f"], ex["g"]
+def _assembled(blocks: list[ShootingBlock], ex: dict, threads: int, lam_g: ca.MX,
+               rest: ca.MX, data: list[tuple] | None
+               ) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX, list[bool]]:
+    """``g``, ``dg/dx``, the intervals' part of the Lagrangian Hessian (upper triangle),
+    ``rest`` plus the Lagrangian ``lam_g'g`` of the other rows, and per block whether its
+    intervals' derivatives run compiled; ``data`` per block (default the blocks' own)."""
+    x = ex["x"]
     n_x = x.numel()
-    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
-    rows, jacs, hess = [], [], ca.MX(n_x, n_x)
-    rest, at = lam_f * f, 0  # the Lagrangian of everything but the intervals
-    fast: list[bool] = []
+    rows, jacs, hess, fast, at = [], [], ca.MX(n_x, n_x), [], 0
     starts = np.cumsum([0] + [b.n_var for b in blocks])  # each block's first variable
     for s, piece in ex["pieces"]:
         n = piece.numel()
         if s is not None:  # block s's interval rows
             gi, Ji, Hi, ok = interval_parts(blocks[s], ex["nodes"][s], int(starts[s]), n_x,
-                                            lam_g[at:at + n], threads)
+                                            lam_g[at:at + n], threads,
+                                            None if data is None else data[s])
             rows.append(gi)
             jacs.append(Ji)
             hess += Hi
@@ -157,10 +157,32 @@ def derivative_functions(blocks: list[ShootingBlock], ex: dict, threads: int
             jacs.append(ca.jacobian(piece, x))
             rest += ca.dot(lam_g[at:at + n], piece)
         at += n
-    hess += ca.triu(ca.hessian(rest, x)[0])
+    return ca.vertcat(*rows), ca.vertcat(*jacs), hess, rest, fast
+
+
+def constraint_jacobian(blocks: list[ShootingBlock], ex: dict, threads: int,
+                        data: list[tuple] | None = None) -> tuple[ca.MX, ca.MX]:
+    """``g`` and ``dg/dx`` of the NLP's expressions ``ex`` as IPOPT's ``jac_g`` has
+    them, with ``data`` (per block ``(U, H, v)``, may be expressions) in place of the
+    blocks' own: the intervals' parts from their (compiled) Jacobians."""
+    g, J, *_ = _assembled(blocks, ex, threads, ca.MX(ex["g"].numel(), 1), ca.MX(0), data)
+    return g, J
+
+
+def derivative_functions(blocks: list[ShootingBlock], ex: dict, threads: int
+                         ) -> dict[str, ca.Function]:
+    """IPOPT's ``jac_g`` ``(x, p) -> (g, dg/dx)`` and ``hess_lag`` ``(x, p, lam_f,
+    lam_g) -> triu(d^2 (lam_f f + lam_g'g) / dx^2)`` of the NLP's expressions ``ex``
+    (:meth:`~halfcar_opt.nlp.problem.DesignProblem.expressions`: its row ``pieces`` in
+    the order of ``g``, each ``(s, rows)`` with ``s`` the block whose interval rows they
+    are, else ``None``, and the blocks' node matrices ``nodes``)."""
+    x, p, f, g = ex["x"], ex["p"], ex["f"], ex["g"]
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
+    rows, jac, hess, rest, fast = _assembled(blocks, ex, threads, lam_g, lam_f * f, None)
+    hess += ca.triu(ca.hessian(rest, x)[0])  # everything but the intervals
     if fast:
         USED["nlp_compiled" if all(fast) else "nlp_interpreted"] += 1
-    return {"jac_g": ca.Function("nlp_jac_g", [x, p], [ca.vertcat(*rows), ca.vertcat(*jacs)],
-                                 ["x", "p"], ["g", "jac_g_x"]),
+    return {"jac_g": ca.Function("nlp_jac_g", [x, p], [rows, jac], ["x", "p"],
+                                 ["g", "jac_g_x"]),
             "hess_lag": ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess],
                                     ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])}

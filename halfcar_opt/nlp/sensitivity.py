@@ -36,7 +36,9 @@ import numpy as np
 from halfcar_opt.config.config import Config, scenario_configs
 from halfcar_opt.model.road import road_input
 from halfcar_opt.names import DESIGN_UNITS, metric_info
+from halfcar_opt.nlp.derivatives import constraint_jacobian
 from halfcar_opt.nlp.problem import DesignProblem, Solution
+from halfcar_opt.numerics.calls import evaluate
 from halfcar_opt.numerics.checks import with_fade
 from halfcar_opt.numerics.integrate import moved_grid
 
@@ -267,20 +269,24 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
         data.append((U0 + ca.reshape(ca.mtimes(dU, th), U0.shape),
                      H0 + ca.reshape(ca.mtimes(dH, th), H0.shape), v0 + ca.mtimes(dv, th)))
     ex = prob.expressions(data)
-    x, c, f, g = ex["x"], ex["p"], ex["f"], ex["g"]
+    x, c, f = ex["x"], ex["p"], ex["f"]
+    # the rows and their Jacobian with the data moved, the intervals' part from their own
+    # (compiled) Jacobians: grad L = grad f + J' lam without CasADi's reverse sweep
+    # through the whole NLP (the load-case study's sensitivities: 27 s with it, 22 s)
+    g, J = constraint_jacobian(prob.blocks, ex, prob.threads, data)
     lam = ca.MX.sym("lam", g.numel())
-    L = f + ca.dot(lam, g)
     # along each number's direction of the data, the change of the gradient, the rows and
     # L: central differences of these exact functions (they are smooth in the data; a
     # symbolic Jacobian in the data would cost as much as building the NLP again)
-    fun = ca.Function("kkt_data", [x, c, th, lam], [ca.gradient(L, x), g, L])
+    fun = ca.Function("kkt_data", [x, c, th, lam],
+                      [ca.gradient(f, x) + ca.mtimes(J.T, lam), g, f + ca.dot(lam, g)])
     cval = prob.coefficients(weights, f_norm).ravel(order="F")
     B, Gt, dL = np.zeros((prob.n_var, nth)), np.zeros((g.numel(), nth)), np.zeros(nth)
     for j, par in enumerate(params):
         e = np.zeros(nth)
         e[j] = DATA_STEP * max(abs(par.value), par.per)
-        up, dn = fun(sol.w, cval, e, sol.lam_g), fun(sol.w, cval, -e, sol.lam_g)
-        dgrad, drows, dlag = ((np.array(a).ravel() - np.array(b).ravel()) / (2 * e[j])
+        up, dn = (evaluate(fun, sol.w, cval, v, sol.lam_g) for v in (e, -e))
+        dgrad, drows, dlag = ((a.ravel() - b.ravel()) / (2 * e[j])
                               for a, b in zip(up, dn, strict=True))
         B[:, j], Gt[:, j], dL[j] = dgrad, drows, dlag[0]
     B, Gt = ca.DM(B), ca.DM(Gt)

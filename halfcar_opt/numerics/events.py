@@ -28,6 +28,7 @@ from halfcar_opt.model.metrics import metric_set
 from halfcar_opt.model.road import RoadInput
 from halfcar_opt.model.vehicle import NU, HalfCarModel
 from halfcar_opt.numerics.calls import evaluate
+from halfcar_opt.numerics.compiled import compiled
 from halfcar_opt.numerics.integrate import INTERIOR, Grid, Simulator, Trajectory
 
 #: Roots closer than this (s) to a node of the base grid are on it.
@@ -92,7 +93,7 @@ class EventSimulator:
         self._affine = ca.Function("sigma_affine", [p], [
             ca.jacobian(sig, x), ca.jacobian(sig, u),
             ca.substitute(sig, ca.vertcat(x, u), ca.DM.zeros(nx + NU))])
-        self._ode = self.model.ode
+        self._ode = compiled(self.model.ode)  # the Hermite slopes at every node
         self._odes: dict[int, ca.Function] = {}
         ms = metric_set(self.model)
         self._t_air = ms.quadrature.index("t_air") if "t_air" in ms.quadrature else None
