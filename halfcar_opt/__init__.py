@@ -26,7 +26,16 @@ arguments before CasADi is imported. Figures (matplotlib) load only when a bundl
 written.
 """
 
+import os
+
 from halfcar_opt._version import __version__
+
+# MUMPS's BLAS (CasADi's OpenBLAS, loaded with IPOPT) on one thread: the fronts of the
+# banded shooting KKT matrix are small, and its idle threads spin on the cores that
+# evaluate the intervals (measured on configs/avalon.yaml: IPOPT's system time 0.87 s ->
+# 0.13 s, the function evaluations 0.67 s -> 0.47 s); one thread also sums in one order,
+# so a run gives the same bits every time. A value the user set is kept.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 #: Public name -> the module that defines it (imported on first access).
 _EXPORTS = {
