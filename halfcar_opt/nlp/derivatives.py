@@ -45,9 +45,10 @@ def _local(fun: ca.Function, cache: dict) -> tuple[ca.Function, ca.Function]:
 
 
 def compilable_steps(block: ShootingBlock, most: int = 10) -> int:
-    """The most RK4 steps per shooting interval, up to ``most``, whose interval Hessian
-    (the largest kernel) stays within :data:`~halfcar_opt.numerics.compiled.MAX_SOURCE`
-    of C, so that the NLP's derivatives compile.
+    """The most RK4 steps per shooting interval, up to ``most``, whose largest interval
+    kernel (the Jacobian or the Hessian of the intervals with rows) stays within
+    :data:`~halfcar_opt.numerics.compiled.MAX_SOURCE` of C, so that the NLP's
+    derivatives compile.
 
     The code grows about linearly with the steps (each step's nonzeros depend on both
     nodes once past the first): it is measured at 1 and 2 steps, extrapolated, and the
@@ -58,12 +59,13 @@ def compilable_steps(block: ShootingBlock, most: int = 10) -> int:
     if not block.timed:
         return most
     cache = block.model.cache
-    # one answer per interval function in the process (a refined grid's study has new
-    # models of the same functions; hashing the function is ~1 ms, measuring 0.3 s)
-    key = (most, hashlib.sha256(block.interval_for(1)[0].serialize().encode()).hexdigest())
+
     def size(m: int) -> int:  # the largest kernel: the Jacobian or Hessian with rows
         return max(map(code_size, _local(block.interval_for(m)[0], cache)))
 
+    # one answer per interval function in the process (a refined grid's study has new
+    # models of the same functions; hashing the function is ~1 ms, measuring 0.3 s)
+    key = (most, hashlib.sha256(block.interval_for(1)[0].serialize().encode()).hexdigest())
     if key not in _STEPS:
         one, two = size(1), size(2)
         m = int(np.clip(1 + (MAX_SOURCE - one) // max(two - one, 1), 1, most))
@@ -164,7 +166,8 @@ def constraint_jacobian(blocks: list[ShootingBlock], ex: dict, threads: int,
                         data: list[tuple] | None = None) -> tuple[ca.MX, ca.MX]:
     """``g`` and ``dg/dx`` of the NLP's expressions ``ex`` as IPOPT's ``jac_g`` has
     them, with ``data`` (per block ``(U, H, v)``, may be expressions) in place of the
-    blocks' own: the intervals' parts from their (compiled) Jacobians."""
+    blocks' own: the intervals' parts from their (compiled) Jacobians. (The Hessian's
+    nodes that :func:`_assembled` builds with zero multipliers are never evaluated.)"""
     g, J, *_ = _assembled(blocks, ex, threads, ca.MX(ex["g"].numel(), 1), ca.MX(0), data)
     return g, J
 

@@ -168,8 +168,10 @@ class EventSimulator:
         """``sigma`` at each step's ends and interior points (:data:`THETA`), shape
         (rows, N, 2 + m), from the step's cubic Hermite interpolant."""
         x0, x1 = tr.x[:, :-1], tr.x[:, 1:]
-        if g.N not in self._odes:  # a run's passes share their grid sizes
-            self._odes = {g.N: self._ode.map(g.N)}
+        if g.N not in self._odes:  # the base grid's size recurs in every run
+            if len(self._odes) > 8:  # the re-grids' sizes vary with the design
+                self._odes.clear()
+            self._odes[g.N] = self._ode.map(g.N)
         ode = self._odes[g.N]
         (f0,) = evaluate(ode, x0, P, g.u_start)
         (f1,) = evaluate(ode, x1, P, g.u_end)

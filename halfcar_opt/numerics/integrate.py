@@ -300,11 +300,12 @@ class Simulator:
         k, self.compiled = _kernels(model, grid.N)
         rolls, self._signals, self._inner, self._states_between = k
         self._design = design_metrics(model)
-        self._V = grid.V
-        self._H = grid.h[None, :]
+        self._V = np.asfortranarray(grid.V)  # the memory CasADi reads (numerics/calls.py)
+        self._H = np.asfortranarray(grid.h[None, :])
         ends = np.cumsum([0, *pieces(grid.N)])
         #: Per piece of the roll-out: its function, and its steps' inputs and lengths.
-        self._pieces = [(rolls[b - a], grid.U[:, a:b], grid.h[None, a:b])
+        self._pieces = [(rolls[b - a], np.asfortranarray(grid.U[:, a:b]),
+                         np.asfortranarray(grid.h[None, a:b]))
                         for a, b in itertools.pairwise(ends)]
 
     def run(self, p: np.ndarray, x0: np.ndarray | None = None) -> Trajectory:

@@ -280,11 +280,12 @@ class Scenario:
         model, self.nlp_simulator = self.nlp_model(metrics)
         st = (None if self.stationary is None else Stationary(model, self.cfg.road))
         steps = self.cfg.optimize.shooting_steps
+        auto = steps == "auto"  # built on one step first: that measures the kernels' size
         block = ShootingBlock(model, self.grid, self.cfg.scenario.T, metrics,
-                              self.nlp_simulator.run(p0), p0, 1 if steps == "auto" else steps,
+                              self.nlp_simulator.run(p0), p0, 1 if auto else steps,
                               name=self.name, stationary=st, speed=self.cfg.road.speed)
-        if steps == "auto" and (steps := compilable_steps(block)) != 1:
-            block = block.rebuilt(steps=steps)
+        if auto and compilable_steps(block) != 1:
+            block = block.rebuilt(steps=compilable_steps(block))
         return block
 
     def metrics(self, p: np.ndarray) -> dict[str, float]:
