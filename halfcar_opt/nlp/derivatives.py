@@ -60,8 +60,12 @@ def compilable_steps(block: ShootingBlock, most: int = 10) -> int:
         return most
     cache = block.model.cache
 
+    sizes: dict[int, int] = {}
+
     def size(m: int) -> int:  # the largest kernel: the Jacobian or Hessian with rows
-        return max(map(code_size, _local(block.interval_for(m)[0], cache)))
+        if m not in sizes:
+            sizes[m] = max(map(code_size, _local(block.interval_for(m)[0], cache)))
+        return sizes[m]
 
     # one answer per interval function in the process (a refined grid's study has new
     # models of the same functions; hashing the function is ~1 ms, measuring 0.3 s)
@@ -69,9 +73,9 @@ def compilable_steps(block: ShootingBlock, most: int = 10) -> int:
     if key not in _STEPS:
         one, two = size(1), size(2)
         m = int(np.clip(1 + (MAX_SOURCE - one) // max(two - one, 1), 1, most))
-        while m > 2 and size(m) > MAX_SOURCE:
+        while m > 1 and size(m) > MAX_SOURCE:
             m -= 1
-        _STEPS[key] = 1 if m == 2 and two > MAX_SOURCE else m
+        _STEPS[key] = m
     return _STEPS[key]
 
 
@@ -94,15 +98,16 @@ def _scatter(values: ca.MX, local: ca.Sparsity, rows0: np.ndarray, cols0: np.nda
     return ca.MX(sp, ca.mtimes(assemble, values))
 
 
-def interval_parts(block: ShootingBlock, W: ca.MX, col0: int, n_x: int, lam: ca.MX,
+def interval_parts(block: ShootingBlock, W: ca.MX, col0: int, n_x: int, lam: ca.MX | None,
                    threads: int, data: tuple | None = None
-                   ) -> tuple[ca.MX, ca.MX, ca.MX, bool]:
+                   ) -> tuple[ca.MX, ca.MX, ca.MX | None, bool]:
     """The rows of ``block``'s intervals (as :meth:`ShootingBlock.rows` stacks them),
     their Jacobian (rows x ``n_x``, the block's nodes from column ``col0``), the upper
     triangle of ``sum lam_i d^2 row_i / dx^2`` (``n_x`` square; each interval's block
     sits on the diagonal, at its own nodes), ``lam`` the multipliers of those rows, and
     whether the derivatives run compiled (:mod:`~halfcar_opt.numerics.compiled`).
-    ``data`` (``(U, H, v)``, default the block's own) may be expressions."""
+    ``lam`` ``None``: no Hessian (``None`` in its place). ``data`` (``(U, H, v)``,
+    default the block's own) may be expressions."""
     nw = block.nw
     data = block.data() if data is None else data
     rows, jacs, hessians, fast_all, at = [], [], [], True, 0
@@ -114,19 +119,20 @@ def interval_parts(block: ShootingBlock, W: ca.MX, col0: int, n_x: int, lam: ca.
                                                                           strict=True))
         fast_all &= all(f is not g for f, g in zip(fast, plain, strict=True))
         ng = fun.size1_out(0) + (fun.size1_out(1) if fun.n_out() > 1 else 0)
-        L = ca.reshape(lam[at:at + ng * len(idx)], ng, len(idx))
         g, J = block.mapped(jac, idx, W, threads, data)
-        (Hm,) = block.mapped(hess, idx, W, threads, data, L)
         first_row = at + ng * np.arange(len(idx))
         first_col = col0 + nw * np.asarray(idx)
         rows.append(ca.vec(g))
         jacs.append(_scatter(_nonzeros(J), jac.sparsity_out(1), first_row, first_col,
                              (block.n_int, n_x)))
-        hessians.append(_scatter(_nonzeros(Hm), hess.sparsity_out(0), first_col, first_col,
-                                 (n_x, n_x)))
+        if lam is not None:
+            L = ca.reshape(lam[at:at + ng * len(idx)], ng, len(idx))
+            (Hm,) = block.mapped(hess, idx, W, threads, data, L)
+            hessians.append(_scatter(_nonzeros(Hm), hess.sparsity_out(0), first_col,
+                                     first_col, (n_x, n_x)))
         at += ng * len(idx)
-    return (ca.vertcat(*rows) if rows else ca.MX(0, 1),
-            sum(jacs, ca.MX(block.n_int, n_x)), sum(hessians, ca.MX(n_x, n_x)), fast_all)
+    return (ca.vertcat(*rows) if rows else ca.MX(0, 1), sum(jacs, ca.MX(block.n_int, n_x)),
+            None if lam is None else sum(hessians, ca.MX(n_x, n_x)), fast_all)
 
 
 def _nonzeros(M: ca.MX) -> ca.MX:
@@ -134,12 +140,13 @@ def _nonzeros(M: ca.MX) -> ca.MX:
     return M.nz[:]
 
 
-def _assembled(blocks: list[ShootingBlock], ex: dict, threads: int, lam_g: ca.MX,
+def _assembled(blocks: list[ShootingBlock], ex: dict, threads: int, lam_g: ca.MX | None,
                rest: ca.MX, data: list[tuple] | None
                ) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX, list[bool]]:
     """``g``, ``dg/dx``, the intervals' part of the Lagrangian Hessian (upper triangle),
     ``rest`` plus the Lagrangian ``lam_g'g`` of the other rows, and per block whether its
-    intervals' derivatives run compiled; ``data`` per block (default the blocks' own)."""
+    intervals' derivatives run compiled; ``data`` per block (default the blocks' own).
+    ``lam_g`` ``None``: no Hessian and no Lagrangian (``g`` and ``dg/dx`` only)."""
     x = ex["x"]
     n_x = x.numel()
     rows, jacs, hess, fast, at = [], [], ca.MX(n_x, n_x), [], 0
@@ -148,16 +155,18 @@ def _assembled(blocks: list[ShootingBlock], ex: dict, threads: int, lam_g: ca.MX
         n = piece.numel()
         if s is not None:  # block s's interval rows
             gi, Ji, Hi, ok = interval_parts(blocks[s], ex["nodes"][s], int(starts[s]), n_x,
-                                            lam_g[at:at + n], threads,
-                                            None if data is None else data[s])
+                                            None if lam_g is None else lam_g[at:at + n],
+                                            threads, None if data is None else data[s])
             rows.append(gi)
             jacs.append(Ji)
-            hess += Hi
+            if Hi is not None:
+                hess += Hi
             fast.append(ok)
         else:
             rows.append(piece)
             jacs.append(ca.jacobian(piece, x))
-            rest += ca.dot(lam_g[at:at + n], piece)
+            if lam_g is not None:
+                rest += ca.dot(lam_g[at:at + n], piece)
         at += n
     return ca.vertcat(*rows), ca.vertcat(*jacs), hess, rest, fast
 
@@ -166,9 +175,8 @@ def constraint_jacobian(blocks: list[ShootingBlock], ex: dict, threads: int,
                         data: list[tuple] | None = None) -> tuple[ca.MX, ca.MX]:
     """``g`` and ``dg/dx`` of the NLP's expressions ``ex`` as IPOPT's ``jac_g`` has
     them, with ``data`` (per block ``(U, H, v)``, may be expressions) in place of the
-    blocks' own: the intervals' parts from their (compiled) Jacobians. (The Hessian's
-    nodes that :func:`_assembled` builds with zero multipliers are never evaluated.)"""
-    g, J, *_ = _assembled(blocks, ex, threads, ca.MX(ex["g"].numel(), 1), ca.MX(0), data)
+    blocks' own: the intervals' parts from their (compiled) Jacobians."""
+    g, J, *_ = _assembled(blocks, ex, threads, None, ca.MX(0), data)
     return g, J
 
 

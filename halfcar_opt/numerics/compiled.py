@@ -9,8 +9,9 @@ the compiler: a function not yet in the cache is handed to one background thread
 lowest priority, which generates its code, compiles it (0.3 s for a simulator kernel,
 7 s for the rigid car's interval Hessian) and leaves it in the cache, while the
 interpreter serves; the simulators and NLPs built after that use the compiled code, and
-so does every later run. Code over :data:`MAX_SOURCE` (the real car's interval
-derivatives) stays interpreted: the compiler would need gigabytes for it. The compiled
+so does every later run. Code over :data:`MAX_SOURCE` stays interpreted: the compiler
+would need gigabytes for it (``optimize.shooting_steps: auto`` keeps the interval
+derivatives under it, :func:`~halfcar_opt.nlp.derivatives.compilable_steps`). The compiled
 code does the same floating-point operations in the same order as the interpreter (no
 fast-math, no contraction to fused multiply-adds): a run gives the same bits either way
 (``tests/test_compiled.py``).
@@ -234,8 +235,8 @@ def report() -> dict[str, object]:
     why = ["compilation off (HALFCAR_OPT_CACHE=off)" if folder is None else
            "no C compiler" if cc is None else ""]
     with _lock:
-        kernels = [(k, fun.name(), target) for k, (fun, target) in _keys.items()]
-    large = sorted(_too_large | {n for _, n, t in kernels if _large(t).exists()})
+        kernels = [(fun.name(), target) for fun, target in _keys.values()]
+    large = sorted(_too_large | {n for n, t in kernels if _large(t).exists()})
     waiting = sorted(_waited - set(large))
     if waiting:
         why.append("not yet in the cache when first asked for (compiled in the background "

@@ -284,9 +284,8 @@ class Scenario:
         block = ShootingBlock(model, self.grid, self.cfg.scenario.T, metrics,
                               self.nlp_simulator.run(p0), p0, 1 if auto else steps,
                               name=self.name, stationary=st, speed=self.cfg.road.speed)
-        if auto and compilable_steps(block) != 1:
-            block = block.rebuilt(steps=compilable_steps(block))
-        return block
+        most = compilable_steps(block) if auto else 1
+        return block.rebuilt(steps=most) if most != 1 else block
 
     def metrics(self, p: np.ndarray) -> dict[str, float]:
         """All metrics of design ``p`` by forward simulation (cheap: no modal analysis);
