@@ -46,7 +46,11 @@ class PointSolver:
     def __init__(self, study: Study, cfg: Config | None = None) -> None:
         self.study, self.cfg = study, cfg or study.cfg
         self.base = study.baseline()
-        study.problem(tuple(self.cfg.pareto.objectives) if self.cfg.pareto else ())
+        #: The NLP every point starts from. A solve that finds a peak outside its rows
+        #: rebuilds the study's NLP with more; the next point must not inherit that, or
+        #: its NLP would depend on which points this process happened to solve before.
+        self.prob = study.problem(tuple(self.cfg.pareto.objectives) if self.cfg.pareto
+                                  else ())
 
     def solve(self, spec: PointSpec, ranges: dict[str, float], warm: Any
               ) -> tuple[dict, tuple | None]:
@@ -55,8 +59,7 @@ class PointSolver:
         ``warm`` is ``None`` (start from the vehicle's design), a design dict (start from
         its simulation), or ``(w, lam_g, lam_x)`` of a neighbouring solution.
         """
-        st, cfg = self.study, self.cfg
-        prob = st.problem(tuple(cfg.pareto.objectives) if cfg.pareto else ())
+        st, cfg, prob = self.study, self.cfg, self.prob
         limits = {k: (None, eps) for k, eps in spec.limits.items()}  # on the aggregates
         lam = (None, None)
         if isinstance(warm, tuple):
