@@ -61,8 +61,9 @@ def save(fig: Figure, path: Path) -> Path:
     canvas = FigureCanvasAgg(fig)
     canvas.draw()
     image = Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba())
-    # zlib's level 9 gives what PIL's optimize pass gives here, at half its time
-    palette_png(image).save(path, format="png", compress_level=9)
+    # zlib's level 6: a figure 18 % larger than level 9 makes it, at a sixth of the time
+    # (6 ms against 38 ms, measured; level 9 took a fifth of a time history's drawing)
+    palette_png(image).save(path, format="png", compress_level=6)
     return path
 
 
