@@ -57,8 +57,11 @@ def test_assembled_derivatives_are_casadis_own(case):
     d = CASES[case]()
     d.pop("pareto", None)
     prob = Study(config_from_dict(d)).problem()
-    auto = ca.nlpsol("auto", "ipopt", prob._nlp, {"ipopt": {"print_level": 0, "sb": "yes"},
-                                                  "print_time": False})
+    # the reference: CasADi's own derivatives of the whole NLP (the exact statistics from
+    # their definition, not from the design kernels' derivatives)
+    ref = {k: v for k, v in prob.expressions(kernels=False).items() if k in ("x", "p", "f", "g")}
+    auto = ca.nlpsol("auto", "ipopt", ref, {"ipopt": {"print_level": 0, "sb": "yes"},
+                                            "print_time": False})
     ours = prob.solver
     rng = np.random.default_rng(7)
     x = 1 + 0.1 * rng.standard_normal(prob.n_var)

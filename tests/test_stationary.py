@@ -178,6 +178,33 @@ def test_derivatives_are_exact():
         assert J[:, i] == pytest.approx((up - dn) / (2 * h), rel=1e-5, abs=1e-12), i
 
 
+def test_design_kernels_are_casadis_derivatives_of_the_rule():
+    # the NLP that IPOPT solves takes the values, the Jacobian and the Hessian in the
+    # design from per-frequency kernels summed (numerics/stationary.py, DesignKernels):
+    # the same numbers as CasADi's own derivatives of Stationary.function, to rounding
+    cfg = _decoupled(v=20.0, band=(0.011, 2.83))
+    model = build_model(cfg.vehicle, "tyre", (("front", LF),))
+    st = Stationary(model, cfg.road)
+    k = st.kernels
+    d, mu = ca.MX.sym("d", 4), ca.MX.sym("mu", len(st.names))
+    P = model.params(P0)
+    r, v = P[4:], 20.0
+    mean = st.function(ca.vertcat(d, r), v) ** 2  # the RMS values' squares
+    ref = ca.Function("ref", [d, mu], [mean, ca.jacobian(mean, d),
+                                       ca.hessian(ca.dot(mu, mean), d)[0]])
+    rng = np.random.default_rng(3)
+    for design in (P0, P0 * (1 + 0.3 * rng.standard_normal(4))):
+        m = rng.standard_normal(len(st.names))
+        want = [np.array(x) for x in ref(design, m)]
+        got = [np.array(k.mean(design, r, v)), np.array(k.jacobian(design, r, v)),
+               np.array(k.hessian(design, r, v, m))]
+        for a, b in zip(want, got, strict=True):
+            assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(a)), (a, b)
+        # and through CasADi: the mean's own Jacobian is the kernels' (custom_jacobian)
+        J = ca.Function("J", [d], [ca.jacobian(k.mean(d, r, v), d)])(design)
+        assert np.max(np.abs(np.array(J) - want[1])) <= 1e-12 * np.max(np.abs(want[1]))
+
+
 def test_time_domain_estimate_agrees_within_its_statistical_error():
     # a 600 m realisation (40 s at 15 m/s): its RMS values against the exact ones; the
     # fade-in alone removes 10/600 of the mean square (-0.8 %), the finite sum of

@@ -20,11 +20,11 @@ from halfcar_opt.model.metrics import (
 )
 from halfcar_opt.model.modes import ZETA_METRICS
 from halfcar_opt.model.vehicle import NU, NV, HalfCarModel, design_params
-from halfcar_opt.names import design_names
+from halfcar_opt.names import N_DESIGN, design_names
 from halfcar_opt.nlp.rows import NodeLayout
 from halfcar_opt.numerics.calls import evaluate
 from halfcar_opt.numerics.integrate import INTERIOR, Grid, Trajectory, interior_signals, rk4_step
-from halfcar_opt.numerics.stationary import Stationary
+from halfcar_opt.numerics.stationary import ExactCall, Stationary
 
 #: An interval carries the peak (floor) rows where the reference run comes within this
 #: fraction of its peak (deepest dip); a peak elsewhere would have to more than
@@ -299,11 +299,12 @@ class ShootingBlock:
         v = self.model.numbers_of(vehicle)
         return np.append(v, speed) if self.stationary is not None else v
 
-    def rows(self, W: ca.MX, threads: int, data: tuple | None = None
-             ) -> tuple[ca.MX, dict[str, ca.MX]]:
+    def rows(self, W: ca.MX, threads: int, data: tuple | None = None, kernels: bool = True
+             ) -> tuple[ca.MX, dict[str, ca.MX], ExactCall | None]:
         """The block's constraint rows (gaps and path rows, interval by interval: first
-        the intervals with rows, :attr:`full`, then the others, :attr:`bare`) and its
-        metric values, of the node matrix ``W`` (nw, K+1).
+        the intervals with rows, :attr:`full`, then the others, :attr:`bare`), its
+        metric values, of the node matrix ``W`` (nw, K+1), and the call of the exact
+        statistics' design kernels (``kernels``, numeric data) in them, else ``None``.
 
         ``data`` = ``(U, H, v)`` replaces the fixed data (symbols, for sensitivities).
         """
@@ -315,7 +316,7 @@ class ShootingBlock:
         if len(self.bare):
             out.append(ca.vec(self.mapped(self._gaps_only, self.bare, W, threads, data)[0]))
         rows = ca.vertcat(*out) if out else ca.MX(0, 1)
-        return rows, self._metric_exprs(W[:, 0], W[:, self.K], data[2])
+        return (rows, *self._metric_exprs(W[:, 0], W[:, self.K], data[2], kernels))
 
     def mapped(self, fun: ca.Function, idx: np.ndarray, W: ca.MX, threads: int,
                data: tuple, *extra: ca.MX) -> list[ca.MX]:
@@ -335,15 +336,20 @@ class ShootingBlock:
         """The functions of an interval with rows and of one without (gaps only)."""
         return self._interval, self._gaps_only
 
-    def _metric_exprs(self, w0: ca.MX, wN: ca.MX, vp: ca.MX) -> dict[str, ca.MX]:
+    def _metric_exprs(self, w0: ca.MX, wN: ca.MX, vp: ca.MX, kernels: bool = True
+                      ) -> tuple[dict[str, ca.MX], ExactCall | None]:
         """Each metric with a value (:attr:`valued`) as a function of the first and last
-        node."""
+        node, and the call of the stationary kernels among them."""
         _, q, _, s = self._split(wN)
         _, _, p, _ = self._split(w0)
         modes = any(n in ZETA_METRICS for n in self.valued)  # Newton on the modes if used
-        dm = design_metrics(self.model, modes)(design_params(p, vp[:NV]))
-        st = (self.stationary.function(design_params(p, vp[:NV]), vp[NV]) if self.exact
-              else None)
+        P = design_params(p, vp[:NV])
+        dm = design_metrics(self.model, modes)(P)
+        # numeric data: IPOPT differentiates in the design alone, by the kernels'
+        # derivatives (symbolic data, sensitivities: CasADi's own of the rule)
+        st, call = (self.stationary.nlp_values(P, vp[NV], kernels and isinstance(vp, ca.DM)
+                                               and p.numel() == N_DESIGN)
+                    if self.exact else (None, None))
         out = {}
         ms = self.ms
         for name in self.valued:
@@ -359,7 +365,7 @@ class ShootingBlock:
                 out[name] = s[self.peaks.index(name)]
             elif name in ms.design:
                 out[name] = dm[DESIGN.index(name)]
-        return out
+        return out, call
 
     def initial_guess(self, traj: Trajectory, p: np.ndarray) -> np.ndarray:
         """Lifted variables from a forward simulation of design ``p``: zero gaps."""

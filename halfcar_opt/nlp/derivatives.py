@@ -20,7 +20,7 @@ import hashlib
 import casadi as ca
 import numpy as np
 
-from halfcar_opt.nlp.block import ShootingBlock
+from halfcar_opt.nlp.block import ExactCall, ShootingBlock
 from halfcar_opt.numerics.compiled import MAX_SOURCE, USED, code_size, compiled
 
 #: What each of :func:`_local`'s functions is, for the kernel cache's key (the code of
@@ -180,6 +180,32 @@ def constraint_jacobian(blocks: list[ShootingBlock], ex: dict, threads: int,
     return g, J
 
 
+def rest_hessian(rest: ca.MX, x: ca.MX, calls: list[ExactCall]) -> ca.MX:
+    """``d^2 rest / dx^2``; through each call of exact stationary statistics by the chain
+    rule, with the kernels' Hessian in the design.
+
+    With ``u`` the calls' mean integrands (``u_i = m_i(d_i(x))``, ``d_i`` affine):
+    ``H = R_xx + R_xu U + U' R_ux + U' R_uu U + sum_i D_i' M_i(mu_i) D_i``, ``R`` the
+    derivatives of ``rest`` with ``u`` held as symbols, ``U = du/dx`` (the kernels'
+    Jacobian), ``D_i = dd_i/dx``, ``mu_i = dR/du_i`` and ``M_i(mu) = d^2 (mu'm_i) / dd^2``
+    the kernels' Hessian: no derivative of second order goes through the frequency rule.
+    """
+    if not calls or any(ca.depends_on(ca.jacobian(c.d, x), x) for c in calls):
+        return ca.hessian(rest, x)[0]
+    us = [ca.MX.sym(f"u{i}", c.mean.sparsity()) for i, c in enumerate(calls)]
+    means = [c.mean for c in calls]
+    R = ca.graph_substitute([rest], means, us)[0]
+    u = ca.vertcat(*us)
+    U = ca.vertcat(*(c.kernels.jacobian(c.d, c.r, c.v) @ ca.jacobian(c.d, x) for c in calls))
+    Rx = ca.gradient(R, x)
+    Rxu = ca.jacobian(Rx, u) @ U
+    H = (ca.jacobian(Rx, x) + Rxu + Rxu.T + U.T @ ca.hessian(R, u)[0] @ U)
+    for c, ui in zip(calls, us, strict=True):
+        D = ca.jacobian(c.d, x)
+        H += D.T @ c.kernels.hessian(c.d, c.r, c.v, ca.gradient(R, ui)) @ D
+    return ca.graph_substitute([H], us, means)[0]
+
+
 def derivative_functions(blocks: list[ShootingBlock], ex: dict, threads: int
                          ) -> dict[str, ca.Function]:
     """IPOPT's ``jac_g`` ``(x, p) -> (g, dg/dx)`` and ``hess_lag`` ``(x, p, lam_f,
@@ -190,7 +216,7 @@ def derivative_functions(blocks: list[ShootingBlock], ex: dict, threads: int
     x, p, f, g = ex["x"], ex["p"], ex["f"], ex["g"]
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
     rows, jac, hess, rest, fast = _assembled(blocks, ex, threads, lam_g, lam_f * f, None)
-    hess += ca.triu(ca.hessian(rest, x)[0])  # everything but the intervals
+    hess += ca.triu(rest_hessian(rest, x, ex["exact"]))  # everything but the intervals
     if fast:
         USED["nlp_compiled" if all(fast) else "nlp_interpreted"] += 1
     return {"jac_g": ca.Function("nlp_jac_g", [x, p], [rows, jac], ["x", "p"],

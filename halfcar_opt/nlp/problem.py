@@ -152,21 +152,25 @@ class DesignProblem:
                              self.norms, self.aggregate, self.progress)
 
     # ------------------------------------------------------------------ building
-    def expressions(self, data: list[tuple] | None = None) -> dict:
+    def expressions(self, data: list[tuple] | None = None, kernels: bool = True) -> dict:
         """The NLP as expressions: ``x, p, f, g``, the metric values ``vals`` (per block,
         stacked), the row layout of ``g`` (:class:`~halfcar_opt.nlp.rows.RowLayout`), the
         rows in ``pieces`` as ``g`` stacks them (each ``(s, rows)``: ``s`` the block whose
         interval rows they are, else ``None``) and the blocks' node matrices ``nodes``,
         with ``data`` (per block ``(U, H, v)``) in place of the fixed data when given
-        (symbols, for sensitivities)."""
+        (symbols, for sensitivities), and the calls of exact statistics' design kernels
+        in ``exact`` (``kernels`` ``False``: none, CasADi's own derivatives throughout,
+        the reference that tests check the NLP's derivatives against)."""
         S, nm = len(self.blocks), len(self.valued)
         Ws = [ca.MX.sym(f"W{i}", b.nw, b.K + 1) for i, b in enumerate(self.blocks)]
         tau = ca.MX.sym("tau", 1 if self.aggregate == "worst_case" else 0)
         c = ca.MX.sym("c", nm, S)  # objective coefficient of each metric in each block
         layout = RowLayout()
-        rows, vals = [], []
+        rows, vals, exact = [], [], []
         for i, (b, W) in enumerate(zip(self.blocks, Ws, strict=True)):
-            r, v = b.rows(W, self.threads, None if data is None else data[i])
+            r, v, call = b.rows(W, self.threads, None if data is None else data[i], kernels)
+            if call is not None:
+                exact.append(call)
             layout.add("interval", r.numel(), b.name)
             for n in v:
                 layout.add("value", 1, b.name, n)
@@ -195,7 +199,7 @@ class DesignProblem:
         assert layout.size == g.numel()  # the layout is the rows
         return {"x": x, "p": ca.vec(c), "f": f, "g": g, "layout": layout,
                 "vals": ca.vertcat(*(ca.vertcat(*v) for v in vals)), "pieces": rows,
-                "nodes": Ws}
+                "nodes": Ws, "exact": exact}
 
     def _build_nlp(self) -> None:
         ex = self.expressions()

@@ -24,6 +24,7 @@ its error.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import casadi as ca
@@ -35,6 +36,7 @@ from halfcar_opt.model.metrics import MetricSet, metric_set
 from halfcar_opt.model.road import iso8608_psd
 from halfcar_opt.model.vehicle import NU, VEHICLE_PARAMS, HalfCarModel
 from halfcar_opt.names import N_DESIGN
+from halfcar_opt.numerics.compiled import compiled
 
 #: Panels per decade of frequency and Gauss-Legendre nodes per panel: a resonance of
 #: damping ratio 0.05 (half-power width 10 % of its frequency) spans two panels and
@@ -76,6 +78,94 @@ def _weighting(w: ca.SX, weighting: Weighting) -> tuple[ca.SX, ca.SX]:
     return re, im
 
 
+@dataclasses.dataclass(frozen=True)
+class DesignKernels:
+    """The mean integrands ``m(d, r, v) = sum_k per([d; r], v, n_k, g_k)`` of a frequency
+    rule as sums of per-frequency kernels, with their derivatives in the design ``d``.
+
+    CasADi's own second derivatives of the rule (a map over ~400 frequencies of a
+    symbolic 8 x 8 solve) take 0.1 s a call: forward over reverse sweeps through every
+    frequency, in every direction. Here each frequency's Jacobian in ``d`` and its
+    Hessian of ``mu'per`` are differentiated once, symbolically, and summed over the
+    frequencies side by side (compiled where the cache has them). Exact: the same
+    derivatives, summed in another order (``tests/test_stationary.py`` checks them
+    against CasADi's of :attr:`Stationary.function`).
+
+    Attributes
+    ----------
+    mean : casadi.Function
+        ``(d, r, v) -> m``, ``r`` and ``v`` not differentiable (constants of the NLP that
+        IPOPT solves); its Jacobian is :attr:`jacobian` (``custom_jacobian``). CasADi
+        cannot differentiate that Jacobian again (its kernel may be compiled code): the
+        second derivatives are :attr:`hessian`'s, taken by the chain rule
+        (:func:`~halfcar_opt.nlp.derivatives.rest_hessian`).
+    jacobian : casadi.Function
+        ``(d, r, v) -> dm/dd`` (metrics x design).
+    hessian : casadi.Function
+        ``(d, r, v, mu) -> d^2 (mu'm) / dd^2`` (design x design).
+    """
+
+    mean: ca.Function
+    jacobian: ca.Function
+    hessian: ca.Function
+
+
+@dataclasses.dataclass(frozen=True)
+class ExactCall:
+    """Where a block's NLP takes its exact stationary statistics: the ``mean`` integrands
+    from the kernels' :attr:`~halfcar_opt.numerics.stationary.DesignKernels.mean` of the
+    design ``d`` (an affine function of the NLP's variables) and the constants ``r``,
+    ``v``."""
+
+    kernels: DesignKernels
+    d: ca.MX
+    r: ca.MX
+    v: ca.MX
+    mean: ca.MX
+
+    @classmethod
+    def of(cls, kernels: DesignKernels, d: ca.MX, r: ca.MX, v: ca.MX) -> ExactCall:
+        """The call of ``kernels.mean`` on ``(d, r, v)``."""
+        return cls(kernels, d, r, v, kernels.mean(d, r, v))
+
+
+def design_kernels(per: ca.Function, n: np.ndarray, g: np.ndarray) -> DesignKernels:
+    """:class:`DesignKernels` of the per-frequency function ``per(p, v, n, g)`` on the
+    nodes ``n`` with weights ``g``, ``p = [d; r]``, ``d`` the first
+    :data:`~halfcar_opt.names.N_DESIGN` entries."""
+    nd, nr = N_DESIGN, per.size1_in(0) - N_DESIGN
+    nm, k = per.size1_out(0), len(n)
+    d, r, mu = ca.SX.sym("d", nd), ca.SX.sym("r", nr), ca.SX.sym("mu", nm)
+    v, nk, gk = (ca.SX.sym(per.name_in(i)) for i in (1, 2, 3))
+    out = per(ca.vertcat(d, r), v, nk, gk)
+    ins = [d, r, v, nk, gk]
+    terms = compiled(ca.Function("psd_terms", ins, [out]))
+    jac = compiled(ca.Function("psd_design_jac", ins,
+                               [ca.vec(ca.densify(ca.jacobian(out, d)))]))
+    hess = compiled(ca.Function("psd_design_hess", [*ins, mu], [ca.vec(ca.densify(
+        ca.hessian(ca.dot(mu, out), d)[0]))]))
+    D, R, V, MU = ca.MX.sym("d", nd), ca.MX.sym("r", nr), ca.MX.sym("v"), ca.MX.sym("mu", nm)
+
+    def total(kernel: ca.Function, *extra: ca.MX) -> ca.MX:  # over the frequencies
+        return ca.sum2(kernel.map(k, "thread", 2)(
+            ca.repmat(D, 1, k), ca.repmat(R, 1, k), ca.repmat(V, 1, k), ca.DM(n).T,
+            ca.DM(g).T, *(ca.repmat(e, 1, k) for e in extra)))
+
+    J = ca.reshape(total(jac), nm, nd)
+    # CasADi's signature of a Jacobian: the inputs and a (structurally empty) one per
+    # output; an output per input, empty where the input is not differentiable
+    jac_fun = ca.Function("jac_mean", [D, R, V, ca.MX.sym("out_mean", ca.Sparsity(nm, 1))],
+                          [J, ca.MX(nm, nr), ca.MX(nm, 1)], ["d", "r", "v", "out_mean"],
+                          ["jac_mean_d", "jac_mean_r", "jac_mean_v"],
+                          {"is_diff_in": [True, False, False, False]})
+    mean = ca.Function("mean", [D, R, V], [total(terms)], ["d", "r", "v"], ["mean"],
+                       {"custom_jacobian": jac_fun, "jac_penalty": 0,
+                        "is_diff_in": [True, False, False]})
+    return DesignKernels(mean, ca.Function("mean_jac", [D, R, V], [J]),
+                         ca.Function("mean_hess", [D, R, V, MU],
+                                     [ca.reshape(total(hess, MU), nd, nd)]))
+
+
 class Stationary:
     """The exact stationary RMS metrics of one model on one ISO 8608 road.
 
@@ -113,12 +203,15 @@ class Stationary:
         Gd0 = road.Gd0 if road.Gd0 is not None else ISO8608_CLASSES[road.iso_class]
         self.n = n
         key = ("stationary", per_decade, tuple(n), Gd0, road.waviness)
+        self._key, self._rule = key, (n, w * iso8608_psd(n, Gd0, road.waviness))
         if key not in model.cache:  # one build serves every scenario on this road
-            model.cache[key] = self._build(ms, n, w * iso8608_psd(n, Gd0, road.waviness))
-        self.function = model.cache[key]
+            model.cache[key] = self._build(ms, *self._rule)
+        self.function, self._per = model.cache[key]
 
-    def _build(self, ms: MetricSet, n: np.ndarray, g: np.ndarray) -> ca.Function:
-        """``(p, v) -> rms`` over the nodes ``n`` with weights ``g`` (rule x PSD)."""
+    def _build(self, ms: MetricSet, n: np.ndarray, g: np.ndarray
+               ) -> tuple[ca.Function, ca.Function]:
+        """``(p, v) -> rms`` over the nodes ``n`` with weights ``g`` (rule x PSD), and the
+        per-frequency function ``(p, v, n, g) -> mean integrands`` it sums."""
         m = self.model
         nx, nm, ny = m.nx, m.n_mech, len(m.output_names)
         p, x, u = ca.SX.sym("p", m.n_par), ca.SX.sym("x", nx), ca.SX.sym("u", NU)
@@ -184,8 +277,33 @@ class Stationary:
         k = len(n)
         mean = ca.sum2(per.map(k, "thread", 2)(ca.repmat(P, 1, k), ca.repmat(V, 1, k),
                                                ca.DM(n).T, ca.DM(g).T))
-        vals = ca.sqrt(ca.fmax(mean, 0))
-        return ca.Function("stationary", [P, V], [vals], ["p", "v"], ["rms"])
+        vals = self.values(mean)
+        return ca.Function("stationary", [P, V], [vals], ["p", "v"], ["rms"]), per
+
+    @property
+    def kernels(self) -> DesignKernels:
+        """The mean integrands with their derivatives in the design from per-frequency
+        kernels (:class:`DesignKernels`; built on first use: only an NLP needs them)."""
+        key = (*self._key, "kernels")
+        if key not in self.model.cache:
+            self.model.cache[key] = design_kernels(self._per, *self._rule)
+        return self.model.cache[key]
+
+    @staticmethod
+    def values(mean: ca.MX) -> ca.MX:
+        """The RMS values of the mean integrands (as :attr:`function` takes them)."""
+        return ca.sqrt(ca.fmax(mean, 0))
+
+    def nlp_values(self, P: ca.MX, v: ca.MX, kernels: bool
+                   ) -> tuple[ca.MX, ExactCall | None]:
+        """The values in an NLP of the model's parameters ``P`` and the speed ``v``, and
+        the call of the design kernels that gives them: with ``kernels`` (only where
+        ``P`` beyond the design and ``v`` are constants), :attr:`kernels`' mean and its
+        derivatives in the design; else :attr:`function`, CasADi's own derivatives."""
+        if not kernels:
+            return self.function(P, v), None
+        call = ExactCall.of(self.kernels, P[:N_DESIGN], P[N_DESIGN:], v)
+        return self.values(call.mean), call
 
     def metrics(self, design: np.ndarray, speed: float | None = None) -> dict[str, float]:
         """The exact stationary RMS metrics of a design ``[Kf, Kr, Cf, Cr]`` (at the
