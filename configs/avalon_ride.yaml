@@ -85,6 +85,10 @@ optimize:
     d_max: {max: 0.10}
     static_defl_f: {max: 0.15}
     static_defl_r: {max: 0.15}
+  # IPOPT's barrier parameter from a probing step, not the quality function: measured on
+  # this study, the same optimum (J to 1e-10) in 19 iterations instead of 27; on the
+  # load cases it took 50 instead of 19, so it is this study's choice, not the default
+  ipopt: {mu_oracle: probing}
 
 # Comfort (the standard's) against road holding, over the three cases.
 pareto:
