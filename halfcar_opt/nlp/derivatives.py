@@ -190,8 +190,12 @@ def rest_hessian(rest: ca.MX, x: ca.MX, calls: list[ExactCall]) -> ca.MX:
     Jacobian), ``D_i = dd_i/dx``, ``mu_i = dR/du_i`` and ``M_i(mu) = d^2 (mu'm_i) / dd^2``
     the kernels' Hessian: no derivative of second order goes through the frequency rule.
     """
-    if not calls or any(ca.depends_on(ca.jacobian(c.d, x), x) for c in calls):
+    if not calls:
         return ca.hessian(rest, x)[0]
+    if any(ca.depends_on(ca.jacobian(c.d, x), x) for c in calls):
+        # the kernels' Jacobian has no derivatives of its own: the chain rule needs it
+        raise ValueError("the design of exact statistics must be affine in the NLP's "
+                         "variables")
     us = [ca.MX.sym(f"u{i}", c.mean.sparsity()) for i, c in enumerate(calls)]
     means = [c.mean for c in calls]
     R = ca.graph_substitute([rest], means, us)[0]

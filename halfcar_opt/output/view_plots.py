@@ -59,11 +59,11 @@ def frequency_responses(data: dict[str, dict], modes: dict[str, dict], title: st
                                label=(f"{name} {m['f_Hz']:.3g} Hz, zeta {m['zeta']:.2f} "
                                       f"({label})") if ax is axes[0] else None)
     for ax, (name, unit) in zip(axes, _PANELS, strict=True):
-        ax.set_title(name, fontsize=9, y=1.0)  # placed, not fitted: the fit costs 40 %
+        ax.set_title(name, fontsize=9, y=1.0)  # placed: not fitted above the tick labels
         ax.set_ylabel(unit, fontsize=8)
         ax.grid(alpha=0.3, which="both")
         for axis in (ax.xaxis, ax.yaxis):  # minor ticks at 2 and 5 of each decade, not
-            axis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))  # all 8: a third the cost
+            axis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))  # all 8: 0.75 -> 0.42 s
         # fixed corners: "best" searches every line's points for the emptiest one
         ax.legend(fontsize=6, loc="upper left" if name != "suspension travel" else
                   "lower right")
