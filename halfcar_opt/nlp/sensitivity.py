@@ -281,15 +281,16 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
     fun = ca.Function("kkt_data", [x, c, th, lam],
                       [ca.gradient(f, x) + ca.mtimes(J.T, lam), g, f + ca.dot(lam, g)])
     cval = prob.coefficients(weights, f_norm).ravel(order="F")
-    B, Gt, dL = np.zeros((prob.n_var, nth)), np.zeros((g.numel(), nth)), np.zeros(nth)
-    for j, par in enumerate(params):
-        e = np.zeros(nth)
-        e[j] = DATA_STEP * max(abs(par.value), par.per)
-        up, dn = (evaluate(fun, sol.w, cval, v, sol.lam_g) for v in (e, -e))
-        dgrad, drows, dlag = ((a.ravel() - b.ravel()) / (2 * e[j])
-                              for a, b in zip(up, dn, strict=True))
-        B[:, j], Gt[:, j], dL[j] = dgrad, drows, dlag[0]
-    B, Gt = ca.DM(B), ca.DM(Gt)
+    h = np.array([DATA_STEP * max(abs(par.value), par.per) for par in params])
+    # every number's two steps in one call, side by side on the threads (one call each
+    # took as long to set up its work memory as to run: 0.13 s on the load cases)
+    if nth:
+        grad, rows, lag = evaluate(fun.map(2 * nth, "thread", prob.threads), sol.w, cval,
+                                   np.hstack([np.diag(h), -np.diag(h)]), sol.lam_g)
+    else:
+        grad, rows, lag = np.zeros((prob.n_var, 0)), np.zeros((g.numel(), 0)), np.zeros((1, 0))
+    B, Gt, dL = ((a[:, :nth] - a[:, nth:]) / (2 * h) for a in (grad, rows, lag))
+    B, Gt, dL = ca.DM(B), ca.DM(Gt), dL.ravel()
     # the Hessian and the Jacobian at the solution: the solver's own (built for IPOPT)
     triu = prob.solver.get_function("nlp_hess_l")(sol.w, cval, 1.0, sol.lam_g)
     Hs = triu + triu.T - ca.diag(ca.diag(triu))
