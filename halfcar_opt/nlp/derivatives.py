@@ -192,7 +192,8 @@ def rest_hessian(rest: ca.MX, x: ca.MX, calls: list[ExactCall]) -> ca.MX:
     """
     if not calls:
         return ca.hessian(rest, x)[0]
-    if any(ca.depends_on(ca.jacobian(c.d, x), x) for c in calls):
+    Ds = [ca.jacobian(c.d, x) for c in calls]
+    if any(ca.depends_on(D, x) for D in Ds):
         # the kernels' Jacobian has no derivatives of its own: the chain rule needs it
         raise ValueError("the design of exact statistics must be affine in the NLP's "
                          "variables")
@@ -200,12 +201,12 @@ def rest_hessian(rest: ca.MX, x: ca.MX, calls: list[ExactCall]) -> ca.MX:
     means = [c.mean for c in calls]
     R = ca.graph_substitute([rest], means, us)[0]
     u = ca.vertcat(*us)
-    U = ca.vertcat(*(c.kernels.jacobian(c.d, c.r, c.v) @ ca.jacobian(c.d, x) for c in calls))
+    U = ca.vertcat(*(c.kernels.jacobian(c.d, c.r, c.v) @ D
+                     for c, D in zip(calls, Ds, strict=True)))
     Rx = ca.gradient(R, x)
     Rxu = ca.jacobian(Rx, u) @ U
     H = (ca.jacobian(Rx, x) + Rxu + Rxu.T + U.T @ ca.hessian(R, u)[0] @ U)
-    for c, ui in zip(calls, us, strict=True):
-        D = ca.jacobian(c.d, x)
+    for c, D, ui in zip(calls, Ds, us, strict=True):
         H += D.T @ c.kernels.hessian(c.d, c.r, c.v, ca.gradient(R, ui)) @ D
     return ca.graph_substitute([H], us, means)[0]
 
