@@ -1,8 +1,7 @@
 """ISO 2631-1 comfort: the weightings against the standard, the seat metrics against an
-independent realisation integrated adaptively, sines against the closed form, and the
-config's seats."""
+independent realisation integrated adaptively, and the config's seats (the filters'
+exact integration: tests/test_filters.py)."""
 
-import casadi as ca
 import numpy as np
 import pytest
 from conftest import config_dict, one
@@ -11,7 +10,6 @@ from reference import WK_CONSTANTS, Reference, iso_weighting
 from halfcar_opt.config.config import ConfigError, config_from_dict, scenario_configs
 from halfcar_opt.model.iso2631 import WD, WE, WK
 from halfcar_opt.model.metrics import metric_set, metrics_from_samples
-from halfcar_opt.numerics.checks import rk4_stable_radius
 from halfcar_opt.numerics.integrate import Simulator
 from halfcar_opt.study.scenario import design_vector
 from halfcar_opt.study.study import Study
@@ -59,43 +57,6 @@ def test_independent_realisation_agrees():
     f = np.logspace(-1, 2.5, 50)
     H = np.array([C @ np.linalg.solve(2j * np.pi * fi * np.eye(len(B)) - A, B) + D for fi in f])
     assert np.allclose(H, WK.analogue(f), rtol=1e-8)
-
-
-def test_filter_poles_bound_the_rk4_step():
-    # the 100 Hz band limit: |lambda| = 2 pi 100 s^-1 on the 135 degree ray (Q = 1/sqrt 2),
-    # where RK4's stability boundary is |z| = 2.704 (the root of |R(z)| = 1 on that ray)
-    lam = np.linalg.eigvals(WK.state_space()[0])
-    h = min(rk4_stable_radius(x / abs(x)) / abs(x) for x in lam)
-    assert h == pytest.approx(2.704 / (200 * np.pi), rel=2e-3)
-
-
-@pytest.mark.parametrize("f", [1.0, 4.0, 8.0, 16.0])
-def test_weighted_rms_and_vdv_of_a_sine(f):
-    # a sine of amplitude a from its periodic steady state over whole periods:
-    # a_w = |W| a / sqrt 2, VDV = |W| a (3 T / 8)^(1/4)
-    a, periods, n = 2.0, 8, 4000
-    A, B, C = WK.state_space()
-    w = 2 * np.pi * f
-    X = np.linalg.solve(1j * w * np.eye(len(B)) - A, B) * a  # steady state of a e^{jwt}
-    x0 = np.concatenate([X.imag, [0.0, 0.0]])  # sin = Im e^{jwt}; then the quadratures
-    xs, t = ca.SX.sym("x", len(B) + 2), ca.SX.sym("t")
-    y = ca.dot(ca.DM(C), xs[:-2])
-    rhs = ca.vertcat(ca.mtimes(ca.DM(A), xs[:-2]) + ca.DM(B) * a * ca.sin(w * t), y**2, y**4)
-    ode = ca.Function("f", [xs, t], [rhs])
-    h = periods / f / n
-    k1 = ode(xs, t)
-    k2 = ode(xs + h / 2 * k1, t + h / 2)
-    k3 = ode(xs + h / 2 * k2, t + h / 2)
-    k4 = ode(xs + h * k3, t + h)
-    step = ca.Function("s", [xs, t], [xs + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
-    x = ca.DM(x0)
-    for i in range(n):
-        x = step(x, i * h)
-    T = periods / f
-    q = np.array(x).ravel()[-2:]
-    gain = abs(WK.response(f)[0])
-    assert np.sqrt(q[0] / T) == pytest.approx(gain * a / np.sqrt(2), rel=1e-9)
-    assert q[1] ** 0.25 == pytest.approx(gain * a * (3 * T / 8) ** 0.25, rel=1e-9)
 
 
 def _seated(model="tyre", **extra):

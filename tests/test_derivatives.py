@@ -21,7 +21,7 @@ def _real_seated():
     d = config_dict("avalon")
     d["seats"] = [{"name": "driver", "x": -0.12}]
     d["optimize"]["weights"] = {"a_wz": 0.5, "vdv": 0.2, "d_max": 0.3}
-    d["scenario"]["dt"] = 0.003  # the seat filters' 100 Hz pole: RK4 needs <= 4.3 ms
+    d["scenario"]["dt"] = 0.005  # the car's own step (the filters are integrated exactly)
     # the hump, both wheels' lift-off and the moment in 3.5 s (not 10): the derivatives'
     # structure is the same on a shorter horizon, and CasADi's own take a third the time
     d["scenario"]["T"], d["road"]["t_start"], d["moment"]["t_on"] = 3.5, 1.0, 0.5

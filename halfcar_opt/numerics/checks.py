@@ -55,9 +55,12 @@ def rk4_stable_radius(direction: complex) -> float:
 
 
 def _modes(model: HalfCarModel, designs: Iterable[np.ndarray]) -> list[tuple[complex, np.ndarray]]:
-    out = []
+    """The vehicle's modes at each design: the comfort filters' are left out, since the
+    filters are integrated exactly (:mod:`~halfcar_opt.numerics.filters`) and nothing of
+    the vehicle depends on them (``A`` is block triangular)."""
+    out, nm = [], model.n_mech
     for p in designs:
-        out += [(complex(lam), p) for lam in np.linalg.eigvals(model.state_matrix(p))
+        out += [(complex(lam), p) for lam in np.linalg.eigvals(model.state_matrix(p)[:nm, :nm])
                 if abs(lam) > 0]
     return out
 
@@ -109,11 +112,6 @@ def check_step(model: HalfCarModel, dt: float, longest: float,
     h_max, lam = largest_stable_step(model, designs)
     mode = (f"{abs(lam.imag) / (2 * np.pi):.3g} Hz, |lambda| {abs(lam):.4g} 1/s"
             if abs(lam.imag) > 1e-9 * abs(lam) else f"overdamped, decay rate {-lam.real:.4g} 1/s")
-    if model.nx > model.n_mech:  # the comfort filters: is the fastest mode theirs?
-        A = model.state_matrix(designs[0])
-        filt = np.linalg.eigvals(A[model.n_mech:, model.n_mech:])
-        if np.min(np.abs(filt - lam)) <= 1e-9 * abs(lam):
-            mode += ", the ISO 2631-1 filters' 100 Hz band limit"
     if longest > h_max:
         raise ConfigError("scenario.dt", f"{dt:g} s is beyond RK4's stability limit for "
                           f"{what}: its fastest mode ({mode}) needs steps <= {h_max:.3g} s; "

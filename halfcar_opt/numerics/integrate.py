@@ -2,12 +2,14 @@
 
 One RK4 step function integrates the states *and* the running-metric quadratures, so
 the simulator and the optimiser share one discretisation: a design's metrics from the
-forward simulation equal the NLP's to rounding.
+forward simulation equal the NLP's to rounding. The comfort filters' states take their
+exact solution within the step (:mod:`~halfcar_opt.numerics.filters`), the vehicle's RK4.
 """
 
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -18,6 +20,7 @@ from halfcar_opt.model.road import RoadInput
 from halfcar_opt.model.vehicle import NU, HalfCarModel
 from halfcar_opt.numerics.calls import evaluate
 from halfcar_opt.numerics.compiled import USED, compiled
+from halfcar_opt.numerics.filters import FilterBlock, filter_blocks, quadratic
 
 #: Interior points of every step (fractions of it) where the peak and floor signals are
 #: sampled too, on the step's cubic Hermite interpolant of the states. Node samples
@@ -160,7 +163,8 @@ def interior_signals(model: HalfCarModel) -> ca.Function:
 
 
 def rk4_step(model: HalfCarModel) -> ca.Function:
-    """One RK4 step of the states and the running quadratures.
+    """One RK4 step of the states and the running quadratures (the comfort filters'
+    states: their exact solution for the stages' accelerations, :func:`_filtered_step`).
 
     Returns
     -------
@@ -183,15 +187,51 @@ def rk4_step(model: HalfCarModel) -> ca.Function:
         return model.ode(xx, p, uu), c(model.outputs(xx, p, uu), W)
 
     u0, um, u1 = u[:NU], u[NU:2 * NU], u[2 * NU:]
-    k1, c1 = rhs(x, u0)
-    k2, c2 = rhs(x + h / 2 * k1, um)
-    k3, c3 = rhs(x + h / 2 * k2, um)
-    k4, c4 = rhs(x + h * k3, u1)
-    xf = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    dq = h / 6 * (c1 + 2 * c2 + 2 * c3 + c4)
+    blocks = filter_blocks(model)
+    if blocks:
+        xf, dq = _filtered_step(model, blocks, x, p, u0, um, u1, h, rhs)
+    else:
+        k1, c1 = rhs(x, u0)
+        k2, c2 = rhs(x + h / 2 * k1, um)
+        k3, c3 = rhs(x + h / 2 * k2, um)
+        k4, c4 = rhs(x + h * k3, u1)
+        xf = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        dq = h / 6 * (c1 + 2 * c2 + 2 * c3 + c4)
     out = ca.cse(ca.vertcat(xf, dq))  # the stages share the vehicle's derived numbers
     return ca.Function("rk4", [x, p, u, h], [out[:model.nx], out[model.nx:]],
                        ["x", "p", "u", "h"], ["xf", "dq"])
+
+
+def _filtered_step(model: HalfCarModel, blocks: tuple[FilterBlock, ...], x: ca.SX,
+                   p: ca.SX, u0: ca.SX, um: ca.SX, u1: ca.SX, h: ca.SX, rhs: Callable
+                   ) -> tuple[ca.SX, ca.SX]:
+    """One step of a model with comfort filters: RK4 on the vehicle's states, the
+    filters' exact solution for the quadratic through the stages' accelerations
+    (:mod:`~halfcar_opt.numerics.filters`), the quadratures by RK4's weights with the
+    filter states at the stages' times (``t``, ``t + h/2`` twice, ``t + h``)."""
+    nm = model.n_mech
+    w0 = x[nm:]
+    xm = [x[:nm]]
+    k = []
+    for i, (a, uu) in enumerate(((0.0, u0), (0.5, um), (0.5, um), (1.0, u1))):
+        if i:
+            xm.append(x[:nm] + a * h * k[-1])
+        k.append(model.ode(ca.vertcat(xm[-1], w0), p, uu)[:nm])
+    # the filters' inputs at the stages: outputs of the vehicle's states alone
+    y = [model.outputs(ca.vertcat(xs, w0), p, uu) for xs, uu in zip(xm, (u0, um, um, u1),
+                                                                     strict=True)]
+    w_half, w_end = [], []
+    for b in blocks:
+        a = [yi[b.output] for yi in y]
+        c = quadratic(a[0], (a[1] + a[2]) / 2, a[3], h)
+        wb = w0[b.start - nm:b.start - nm + b.n]
+        w_half.append(b.filt.propagate(wb, c, h / 2))
+        w_end.append(b.filt.propagate(wb, c, h))
+    wh, we = ca.vertcat(*w_half), ca.vertcat(*w_end)
+    c = [rhs(ca.vertcat(xs, ws), uu)[1] for xs, ws, uu in
+         zip(xm, (w0, wh, wh, we), (u0, um, um, u1), strict=True)]
+    xf = ca.vertcat(x[:nm] + h / 6 * (k[0] + 2 * k[1] + 2 * k[2] + k[3]), we)
+    return xf, h / 6 * (c[0] + 2 * c[1] + 2 * c[2] + c[3])
 
 
 @dataclass(frozen=True)
