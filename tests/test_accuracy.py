@@ -13,7 +13,7 @@ import halfcar_opt as hc
 from halfcar_opt.config.config import config_from_dict, load_config
 from halfcar_opt.model.metrics import metric_set, metrics_from_samples
 from halfcar_opt.nlp.problem import DesignProblem
-from halfcar_opt.numerics.accuracy import StepReport
+from halfcar_opt.numerics.accuracy import LADDER, SAFETY, StepReport, choose_step
 from halfcar_opt.study.scenario import design_vector
 from halfcar_opt.study.study import Study
 
@@ -41,6 +41,35 @@ def test_auto_step_meets_tol_against_the_adaptive_reference(name):
         assert one(st).step.errors[k] >= 0.5 * _rel(ours, ref, k, static) or \
             _rel(ours, ref, k, static) < 1e-7, k
     assert one(st).dt >= 0.005  # coarser than the old fixed 1 ms: that is the point
+
+
+class _PowerLaw:
+    """A ladder whose one metric's estimated error is ``C h^q`` (its ``errors``)."""
+
+    def __init__(self, C: float, q: float) -> None:
+        self.C, self.q, self.tried = C, q, []
+
+    def errors(self, h, p, names):
+        self.tried.append(h)
+        return {"d_max": self.C * h**self.q}
+
+
+@pytest.mark.parametrize("q", [2.0, 3.3, 4.0, 5.0])
+@pytest.mark.parametrize("C_at_5ms", [1.1e-4, 3e-4, 5e-3, 0.3])
+def test_the_step_search_finds_the_coarsest_rung_that_meets_tol(q, C_at_5ms):
+    # errors that follow a power law in h, from second order (a sampled peak) to fifth:
+    # the search ends on a rung that meets tol, with every coarser rung above
+    # SAFETY tol (the margin for the optimum's check), in a few trials (each predicts
+    # the next from fourth order, never more than a halving down)
+    tol = 1e-4
+    lad = _PowerLaw(C_at_5ms / 0.005**q, q)
+    rep = choose_step(lad, np.zeros(4), ("d_max",), tol, largest=0.02)
+    if lad.C * LADDER[-1] ** q > tol:  # none meets tol: the finest, reported as missing it
+        assert rep.dt == LADDER[-1] and rep.errors["d_max"] > tol
+    else:
+        assert rep.errors["d_max"] == lad.C * rep.dt**q <= tol
+        assert all(lad.C * h**q > SAFETY * tol for h in LADDER if h > rep.dt)
+    assert len(set(lad.tried)) == len(lad.tried) <= 8
 
 
 @pytest.mark.parametrize(("name", "dt"), [("avalon", 0.005), ("avalon_paper", 0.02)])

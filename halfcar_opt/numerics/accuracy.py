@@ -24,8 +24,20 @@ from halfcar_opt.numerics.integrate import Simulator, make_grid
 
 #: Step-doubling factor 2^q / (2^q - 1) for the slowest-converging metrics (q = 2).
 DOUBLING = 4 / 3
-#: The ladder of steps (s) that ``dt: auto`` tries, coarsest first.
-LADDER = (0.02, 0.01, 0.005, 0.0025, 0.002, 0.001, 0.0005, 0.00025, 0.0001)
+#: The ladder of steps (s) that ``dt: auto`` chooses from, coarsest first: rungs 1.25-1.5x
+#: apart, so that the step chosen is within that factor of the coarsest that meets the
+#: tolerance (a ladder of halvings wastes up to 2x: the ride study's hump misses at 5 ms
+#: by 10 % and meets it at 4 ms with 3x to spare).
+LADDER = (0.02, 0.015, 0.01, 0.0075, 0.005, 0.004, 0.003, 0.0025, 0.002, 0.0015, 0.00125,
+          0.001, 0.00075, 0.0005, 0.0004, 0.0003, 0.00025, 0.0002, 0.00015, 0.0001)
+#: After a step ``h`` that misses ``tol`` by ``err``, the next one tried is the ladder's
+#: coarsest below ``h (SAFETY tol / err)^(1/ORDER)`` (fourth order, the integrals') or
+#: ``h/2``, whichever is coarser; the trials step on down from it. A rung skipped on
+#: the way is tried again only if it is predicted within ``SAFETY tol``: the error is
+#: estimated at the start, and a step that meets ``tol`` only just there fails the
+#: optimum's check elsewhere in the box, which halves it and solves again (measured on
+#: the load cases: 7.5 ms at 0.93 tol, refined to 3.75 ms, where 5 ms held).
+SAFETY, ORDER = 0.5, 4
 
 
 @dataclass
@@ -172,8 +184,9 @@ class Ladder:
 
 def choose_step(ladder: Ladder, p: np.ndarray, names: tuple[str, ...], tol: float,
                 largest: float, resolving: float = np.inf) -> StepReport:
-    """The coarsest step of :data:`LADDER` (no larger than ``largest``) on which every
-    metric of ``names`` is estimated within ``tol`` at design ``p``.
+    """A coarse step of :data:`LADDER` (no larger than ``largest``) on which every
+    metric of ``names`` is estimated within ``tol`` at design ``p``: from the coarsest,
+    each miss predicts the next step to try (:data:`SAFETY`, :data:`ORDER`).
 
     ``resolving`` is the longest step that resolves the input (a random road's highest
     frequency); where it is the binding limit it is tried first itself, so that a
@@ -186,11 +199,35 @@ def choose_step(ladder: Ladder, p: np.ndarray, names: tuple[str, ...], tol: floa
     if resolving < largest and resolving not in steps and resolving < LADDER[0]:
         steps.insert(0, resolving)
     report = StepReport(dt=steps[-1], auto=True, tol=tol)
-    for h in steps:
+
+    def trial(h: float) -> float:
+        """Try ``h``: 0 if it meets ``tol``, else the step its error predicts."""
         err = ladder.errors(h, p, names)
         worst = max(err, key=err.get) if err else ""
         report.trials.append({"dt": h, "worst": worst, "error": err.get(worst, 0.0)})
         report.dt, report.errors = h, err
         if not err or err[worst] <= tol:
+            return 0.0
+        return h * (SAFETY * tol / err[worst]) ** (1 / ORDER)
+
+    h, failed = steps[0], None
+    while guess := trial(h):
+        finer = [s for s in steps if s < h]
+        if not finer:
+            return report  # none meets tol: the finest, and the report says so
+        failed = h, report.trials[-1]["error"]
+        # never more than a halving at once, so that a prediction that is pessimistic
+        # (a metric converging faster than fourth order) does not skip far
+        h = next((s for s in finer if s <= max(guess, h / 2)), finer[-1])
+    e = report.trials[-1]["error"]
+    if failed is None or e <= 0.0:
+        return report
+    # the prediction may have skipped rungs that meet tol: the order seen between the
+    # last miss and the pass says which, and those are tried, coarser while they meet it
+    good, q = (report.dt, report.errors), np.log(failed[1] / e) / np.log(failed[0] / h)
+    for s in sorted(s for s in steps if h < s < failed[0]):
+        if e * (s / h) ** q > SAFETY * tol or trial(s):
             break
+        good = report.dt, report.errors
+    report.dt, report.errors = good
     return report
