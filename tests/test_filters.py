@@ -20,10 +20,21 @@ from halfcar_opt.study.study import Study
 
 
 def _propagator(w) -> tuple[ca.Function, np.ndarray, np.ndarray, np.ndarray]:
-    A, B, C = w.state_space()
-    f = ExactFilter(A, B)
+    m = w.modal()
+    A, B, C = m.A, m.B, m.C
+    f = ExactFilter(m)
     w0, c, tau = ca.SX.sym("w", len(B)), ca.SX.sym("c", 3), ca.SX.sym("tau")
     return ca.Function("F", [w0, c, tau], [f.propagate(w0, (c[0], c[1], c[2]), tau)]), A, B, C
+
+
+@pytest.mark.parametrize("w", [WK, WE], ids=["Wk", "We"])
+def test_the_modal_realisation_is_the_standards_filter(w):
+    # the model integrates the filters in their modes: the same transfer function as
+    # the standard's formula, to rounding (the eigenvectors' condition number is 4-5)
+    f = np.logspace(-2, 3, 61)
+    m = w.modal()
+    assert np.allclose(m.response(f), w.analogue(f), rtol=1e-10, atol=0)
+    assert m.B == pytest.approx([abs(lm) if k else 0.0 for lm in m.lam for k in (1, 0)])
 
 
 @pytest.mark.parametrize("w", [WK, WE], ids=["Wk", "We"])
@@ -115,3 +126,16 @@ def test_seat_metrics_on_steps_rk4_could_not_take():
     for k, e in err[0.005].items():
         assert e <= 3e-5, k
         assert err[0.0025][k] <= e / 6, k
+
+
+def test_a_zero_length_step_is_the_identity():
+    # the NLP pads a shooting interval's last steps with h = 0: the filters' step must
+    # pass the states through (its quadratic's coefficients divide by h)
+    from halfcar_opt.numerics.integrate import rk4_step
+
+    cfg = _seated(0.005)
+    model = build_model(cfg.vehicle, cfg.model, tuple((s.name, s.x) for s in cfg.seats))
+    p = model.params(design_vector(cfg.vehicle.design))
+    x = np.random.default_rng(3).normal(size=model.nx)
+    xf, dq = rk4_step(model)(x, p, np.linspace(0.01, 0.1, 15), 0.0)
+    assert np.array_equal(np.array(xf).ravel(), x) and not np.any(np.array(dq))

@@ -126,6 +126,11 @@ class Weighting:
             raise AssertionError("the cascade must be strictly proper")
         return A, B, in_x
 
+    def modal(self) -> Modal:
+        """The cascade in its modes (the realisation the model integrates,
+        :class:`Modal`)."""
+        return Modal.of(*self.state_space())
+
     def response(self, f: np.ndarray) -> np.ndarray:
         """Frequency response of :meth:`state_space` at ``f`` (Hz): ``C (sI - A)^-1 B``."""
         A, B, C = self.state_space()
@@ -137,6 +142,75 @@ class Weighting:
     def n_states(self) -> int:
         """Number of filter states."""
         return 2 * len(self.sections())
+
+
+@dataclass(frozen=True)
+class Modal:
+    """A filter in real modal coordinates: per complex pair ``lam = s + j o`` (``o > 0``)
+    the states ``(Re z, Im z)`` of ``z' = lam z + beta u``, per real pole one state
+    ``z' = lam z + beta u``; ``y = C x``. Each mode's eigenvector is scaled so that
+    ``beta = |lam|``: a mode's state answers a constant input with a response of the
+    input's size, as the cascade's sections do. The filter's poles must be distinct
+    (ISO 2631-1's are): its eigenvectors are then a basis, well conditioned where the
+    poles are well apart (cond 5 for Wk, 4 for We).
+
+    Attributes
+    ----------
+    lam : tuple of complex
+        The poles (1/s), one per mode (of a pair, the one with ``Im > 0``).
+    A, B, C : ndarray
+        ``x' = A x + B u``, ``y = C x`` in the modal states (2x2 blocks ``[[s, -o],
+        [o, s]]`` and the real poles on the diagonal).
+    """
+
+    lam: tuple[complex, ...]
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+
+    @property
+    def sizes(self) -> tuple[int, ...]:
+        """States per mode: 2 for a complex pair, 1 for a real pole."""
+        return tuple(1 if lm.imag == 0 else 2 for lm in self.lam)
+
+    @classmethod
+    def of(cls, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> Modal:
+        """The modal form of ``x' = A x + B u``, ``y = C x``."""
+        lam, V = np.linalg.eig(A)
+        if np.min(np.abs(lam)) == 0.0 or np.linalg.cond(V) > 1e8:
+            raise ValueError("the filter needs distinct, non-zero poles")
+        U = np.linalg.inv(V)
+        poles, Ab, Bb, Cb = [], [], [], []
+        for i in np.argsort(-np.abs(lam), kind="stable"):  # fastest first
+            li = complex(lam[i])
+            pair = abs(li.imag) > 1e-12 * abs(li)
+            if pair and li.imag < 0:
+                continue  # the conjugate's half of the pair
+            beta = complex(U[i] @ B)
+            k = beta / abs(li)  # rescale: z -> z / k, so that beta becomes |lam|
+            cv = complex(C @ V[:, i]) * k
+            if pair:
+                poles.append(li)
+                Ab.append(np.array([[li.real, -li.imag], [li.imag, li.real]]))
+                Bb += [abs(li), 0.0]
+                Cb += [2 * cv.real, -2 * cv.imag]  # y = sum 2 Re(C v z)
+            else:
+                poles.append(complex(li.real, 0.0))
+                Ab.append(np.array([[li.real]]))
+                Bb.append(abs(li))
+                Cb.append(cv.real)
+        n = sum(a.shape[0] for a in Ab)
+        Am, at = np.zeros((n, n)), 0
+        for a in Ab:
+            Am[at:at + a.shape[0], at:at + a.shape[0]] = a
+            at += a.shape[0]
+        return cls(tuple(poles), Am, np.array(Bb), np.array(Cb))
+
+    def response(self, f: np.ndarray) -> np.ndarray:
+        """Frequency response ``C (sI - A)^-1 B`` at ``f`` (Hz)."""
+        eye = np.eye(len(self.B))
+        return np.array([self.C @ np.linalg.solve(2j * np.pi * fi * eye - self.A, self.B)
+                         for fi in np.atleast_1d(np.asarray(f, dtype=float))])
 
 
 #: Vertical acceleration at the seat (ISO 2631-1 Table A.2).

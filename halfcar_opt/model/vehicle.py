@@ -225,7 +225,8 @@ def comfort_names(seats: tuple[tuple[str, float], ...], filtered: tuple[str, ...
     """The filter states and the outputs the comfort filters add for ``seats``.
 
     Per seat ``s``: the output ``a_z@s`` (vertical acceleration of the body at the seat);
-    if ``s`` is ``filtered``, the states ``wk<i>@s`` of its Wk filter and the output
+    if ``s`` is ``filtered``, the states ``wk<i>@s`` of its Wk filter (modal coordinates,
+    :class:`~halfcar_opt.model.iso2631.Modal`) and the output
     ``a_wz@s`` (its Wk-weighted value). With ``pitch``: the states ``we<i>`` of the We
     filter and the output ``a_wtheta`` (the We-weighted pitch acceleration, the same at
     every seat of a rigid body).
@@ -375,11 +376,13 @@ def _comfort(w: ca.SX, zdd: ca.SX, thdd: ca.SX, shift: ca.SX,
     """The comfort filters' state derivatives and outputs (:func:`comfort_names` order).
 
     ``w`` the filter states, ``shift = Lf - Lf0`` how far the CG has moved back from where
-    the seats were measured. The filters are linear with constant matrices
-    (:meth:`~halfcar_opt.model.iso2631.Weighting.state_space`), so their derivatives are exact.
+    the seats were measured. The filters are linear with constant matrices, in their
+    modal coordinates (:meth:`~halfcar_opt.model.iso2631.Weighting.modal`: the
+    realisation whose step :mod:`~halfcar_opt.numerics.filters` takes exactly).
     """
     xdot, outs = [], []
-    Ak, Bk, Ck = (ca.DM(m) for m in WK.state_space())
+    mk = WK.modal()
+    Ak, Bk, Ck = ca.DM(mk.A), ca.DM(mk.B), ca.DM(mk.C)
     nk, at = WK.n_states, 0
     for name, x_seat in seats:
         a = zdd - (x_seat + shift) * thdd  # the seat moves as z - x_s theta
@@ -390,7 +393,8 @@ def _comfort(w: ca.SX, zdd: ca.SX, thdd: ca.SX, shift: ca.SX,
             xdot += ca.vertsplit(ca.mtimes(Ak, wi) + Bk * a)
             outs.append(ca.dot(Ck, wi))
     if pitch:
-        Ae, Be, Ce = (ca.DM(m) for m in WE.state_space())
+        me = WE.modal()
+        Ae, Be, Ce = ca.DM(me.A), ca.DM(me.B), ca.DM(me.C)
         we = w[at:at + WE.n_states]
         xdot += ca.vertsplit(ca.mtimes(Ae, we) + Be * thdd)
         outs.append(ca.dot(Ce, we))

@@ -13,8 +13,10 @@ the input that RK4 implies:
   step is RK4's own velocity increment (Simpson's weights), and it is accurate to
   ``O(h^3)`` like that dense output;
 * for that input ``w(t) = e^{A t} (w_0 - w_p(0)) + w_p(t)``, with ``w_p`` the quadratic
-  particular solution, evaluated in the filter's modes (``A = V diag(lambda) V^-1``):
-  ``e^{lambda t}`` of each mode in closed form, no series and no step limit.
+  particular solution. The model carries the filters in their modal coordinates
+  (:class:`~halfcar_opt.model.iso2631.Modal`), where ``e^{A t}`` is each mode's
+  ``e^{lambda t}`` in closed form: no series, no step limit, and a 2x2 block per mode
+  in the step's derivatives.
 
 A step's filter states are then exact for the quadratic input: the step is set by the
 vehicle and the accuracy control, not by the filters (:func:`~halfcar_opt.numerics.checks.
@@ -27,14 +29,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
-import numpy as np
 
-from halfcar_opt.model.iso2631 import WE, WK, Weighting
+from halfcar_opt.model.iso2631 import WE, WK, Modal, Weighting
 from halfcar_opt.model.vehicle import HalfCarModel
-
-#: The largest condition number of a filter's eigenvector matrix that the modal solution
-#: takes (the shipped weightings' are below 1e3: their poles are well apart).
-MAX_CONDITION = 1e8
 
 Complex = tuple[ca.SX, ca.SX]
 
@@ -44,75 +41,45 @@ def _mul(a: Complex, b: complex) -> Complex:
     return a[0] * b.real - a[1] * b.imag, a[0] * b.imag + a[1] * b.real
 
 
-@dataclass(frozen=True)
-class Mode:
-    """One eigenvalue ``lam`` of a filter (of a complex pair, the one with ``Im > 0``):
-    its right eigenvector ``v``, left eigenvector ``u`` (the row of ``V^-1``) and the
-    modal input ``beta = u B``; ``pair`` when its conjugate is the pair's other half."""
-
-    lam: complex
-    v: np.ndarray
-    u: np.ndarray
-    beta: complex
-    pair: bool
-
-
 class ExactFilter:
-    """One LTI filter ``w' = A w + B a`` with a scalar input, propagated exactly over a
-    fraction of a step for a quadratic input.
+    """One LTI filter with a scalar input in its modal coordinates
+    (:class:`~halfcar_opt.model.iso2631.Modal`), propagated exactly over a fraction of a
+    step for a quadratic input. In modes, each state answers to its own pole alone, so
+    a step's Jacobian in the states is a 2x2 block per mode."""
 
-    Parameters
-    ----------
-    A : ndarray (n, n)
-        State matrix (1/s); its eigenvalues distinct and non-zero (a cascade of
-        second-order sections with distinct poles, as ISO 2631-1's weightings).
-    B : ndarray (n,)
-        Input vector.
-    """
+    def __init__(self, modal: Modal) -> None:
+        self.modal = modal
+        self.n = len(modal.B)
 
-    def __init__(self, A: np.ndarray, B: np.ndarray) -> None:
-        lam, V = np.linalg.eig(A)
-        if np.min(np.abs(lam)) == 0.0 or np.linalg.cond(V) > MAX_CONDITION:
-            raise ValueError("the filter needs distinct, non-zero poles")
-        U = np.linalg.inv(V)
-        self.n = len(B)
-        self.modes: list[Mode] = []
-        for i, li in enumerate(lam):
-            pair = abs(li.imag) > 1e-12 * abs(li)
-            if pair and li.imag < 0:
-                continue  # the conjugate's half of the pair
-            self.modes.append(Mode(complex(li), V[:, i], U[i], complex(U[i] @ B), pair))
+    def propagate(self, z0: ca.SX, c: tuple[ca.SX, ca.SX, ca.SX], tau: ca.SX) -> ca.SX:
+        """The states at time ``tau`` (s) from ``z0`` under ``a(t) = c0 + c1 t + c2 t^2``
+        (``t`` in s from the start of ``z0``).
 
-    def propagate(self, w0: ca.SX, c: tuple[ca.SX, ca.SX, ca.SX], tau: ca.SX) -> ca.SX:
-        """The states at time ``tau`` (s) from ``w0`` under ``a(t) = c0 + c1 t + c2 t^2``
-        (``t`` in s from the start of ``w0``).
-
-        Per mode, ``xi' = lam xi + beta a`` has the particular solution
+        Per mode, ``z' = lam z + beta a`` has the particular solution
         ``p0 + p1 t + p2 t^2`` (``p2 = -beta c2/lam``, ``p1 = (2 p2 - beta c1)/lam``,
         ``p0 = (p1 - beta c0)/lam``), and
-        ``xi(tau) - xi0 = (e^{lam tau} - 1)(xi0 - p0) + p1 tau + p2 tau^2``; the increment
-        is summed back, so ``w0`` itself passes unrounded. ``e^{lam tau} - 1`` takes
-        ``expm1`` and ``cos - 1 = -2 sin^2(/2)``: a short step's increment keeps its digits.
+        ``z(tau) - z0 = (e^{lam tau} - 1)(z0 - p0) + p1 tau + p2 tau^2``; the increment is
+        added to ``z0``. ``e^{lam tau} - 1`` takes ``expm1`` and ``cos - 1 = -2 sin^2(/2)``:
+        a short step's increment keeps its digits.
         """
-        dw = ca.SX.zeros(self.n)
-        for m in self.modes:
-            x0 = (ca.dot(ca.DM(m.u.real), w0), ca.dot(ca.DM(m.u.imag), w0))
-            b = [(ck * m.beta.real, ck * m.beta.imag) for ck in c]
-            inv = 1 / m.lam
-            p2 = _mul(b[2], -inv)
-            p1 = _mul((2 * p2[0] - b[1][0], 2 * p2[1] - b[1][1]), inv)
-            p0 = _mul((p1[0] - b[0][0], p1[1] - b[0][1]), inv)
-            s, o = m.lam.real * tau, m.lam.imag * tau
+        out, at = [], 0
+        for lam, k in zip(self.modal.lam, self.modal.sizes, strict=True):
+            zr, zi = z0[at], (z0[at + 1] if k == 2 else 0.0)
+            beta = float(self.modal.B[at])
+            inv = 1 / lam
+            p2 = _mul((-beta * c[2], 0.0), inv)
+            p1 = _mul((2 * p2[0] - beta * c[1], 2 * p2[1]), inv)
+            p0 = _mul((p1[0] - beta * c[0], p1[1]), inv)
+            s, o = lam.real * tau, lam.imag * tau
             em1 = ca.expm1(s)
-            E = (em1 * ca.cos(o) - 2 * ca.sin(o / 2) ** 2, (em1 + 1) * ca.sin(o))
-            r = (x0[0] - p0[0], x0[1] - p0[1])
-            d = (E[0] * r[0] - E[1] * r[1] + p1[0] * tau + p2[0] * tau**2,
-                 E[0] * r[1] + E[1] * r[0] + p1[1] * tau + p2[1] * tau**2)
-            if m.pair:  # the conjugate adds the complex conjugate: twice the real part
-                dw += 2 * (ca.DM(m.v.real) * d[0] - ca.DM(m.v.imag) * d[1])
-            else:
-                dw += ca.DM(m.v.real) * d[0]
-        return w0 + dw
+            E = (em1 * ca.cos(o) - 2 * ca.sin(o / 2) ** 2, (em1 + 1) * ca.sin(o)) if k == 2 \
+                else (em1, 0.0)
+            r = (zr - p0[0], zi - p0[1])
+            out.append(zr + E[0] * r[0] - E[1] * r[1] + p1[0] * tau + p2[0] * tau**2)
+            if k == 2:
+                out.append(zi + E[0] * r[1] + E[1] * r[0] + p1[1] * tau + p2[1] * tau**2)
+            at += k
+        return ca.vertcat(*out)
 
 
 @dataclass(frozen=True)
@@ -127,8 +94,7 @@ class FilterBlock:
 
 
 def _exact(w: Weighting) -> ExactFilter:
-    A, B, _ = w.state_space()
-    return ExactFilter(A, B)
+    return ExactFilter(w.modal())
 
 
 def filter_blocks(model: HalfCarModel) -> tuple[FilterBlock, ...]:
@@ -156,5 +122,7 @@ def filter_blocks(model: HalfCarModel) -> tuple[FilterBlock, ...]:
 
 def quadratic(a0: ca.SX, am: ca.SX, a1: ca.SX, h: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
     """``(c0, c1, c2)`` of the quadratic ``c0 + c1 t + c2 t^2`` through ``a0`` at ``t = 0``,
-    ``am`` at ``h/2`` and ``a1`` at ``h``."""
+    ``am`` at ``h/2`` and ``a1`` at ``h``. A step of length 0 (the padding of a shooting
+    interval) gets finite coefficients, which it multiplies by ``t = 0``."""
+    h = (h if h > 0 else 1.0) if isinstance(h, float | int) else ca.if_else(h > 0, h, 1.0)
     return a0, (4 * am - 3 * a0 - a1) / h, (2 * a0 - 4 * am + 2 * a1) / h**2
