@@ -1,7 +1,7 @@
 # avalon_ride: optimum over 3 load cases, halfcar-opt 0.2.0.
 # Per-corner springs (N/m) and dampers (N s/m); merge into a config's vehicle: (and the rebound ratios into its dampers:).
 vehicle:
-  Kf: 30715.85938250024
-  Kr: 23075.640630640297
-  Cf: 1785.44229822647
-  Cr: 1675.4737887859785
+  Kf: 30715.859382500064
+  Kr: 23075.64063064024
+  Cf: 1785.4333935323568
+  Cr: 1675.4660116140456
