@@ -137,8 +137,9 @@ def optimize(cfg: Config | str | Path, study: Study | None = None,
     The objective, limits, bounds and start come from ``cfg.optimize``; a config with
     ``scenarios:`` is solved over all its load cases at once. A failed solve does not
     raise: :attr:`Optimization.success` is ``False`` and ``status`` says why. The optimum
-    is checked on half the step; with ``dt: auto`` a check that misses ``tol`` halves the
-    step and solves again from the coarse optimum (at most
+    is checked on half the step; with ``dt: auto`` a check that misses ``tol`` refines the
+    step (to the ladder's rung its error predicts, at least one rung finer) and solves
+    again from the coarse optimum (at most
     :data:`~halfcar_opt.study.optimum.MAX_REFINEMENTS` times). With ``sensitivity``
     (default) the optimum's derivatives with respect to the config's numbers and its
     active limits come too.

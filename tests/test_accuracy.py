@@ -72,6 +72,25 @@ def test_the_step_search_finds_the_coarsest_rung_that_meets_tol(q, C_at_5ms):
     assert len(set(lad.tried)) == len(lad.tried) <= 8
 
 
+@pytest.mark.parametrize(("dt", "errors", "grid", "refined"), [
+    (0.005, 1e-5, 2.87e-4, 0.002),    # the load cases' 25 km/h case: a switch in a step
+    (0.005, 4e-4, 0.0, 0.0015),       # the step's own error, second order: 1.77 ms
+    (0.005, 5e-5, 1.06e-4, 0.003),    # barely over: one rung finer (3.4 ms predicted)
+    (0.0015909, 2e-4, 0.0, 0.00075),  # off the ladder (a random road's): onto it
+    (5e-5, 2e-4, 0.0, 2.5e-5),        # below the ladder: halved
+])
+def test_a_refinement_goes_to_the_rung_its_error_predicts(dt, errors, grid, refined):
+    # the step after an optimum missed tol: dt (0.5 tol / err)^(1/2), err the step's
+    # own error or (where the NLP's grid is the larger part) the NLP-vs-exact difference;
+    # the coarsest rung below that, and at least one rung finer than dt
+    from halfcar_opt.study.optimum import refined_step
+
+    r = StepReport(dt=dt, auto=True, tol=1e-4, errors={"d_max": errors},
+                   smoothing={"d_max": grid} if grid else {},
+                   smoothing_parts={"width": 1e-5, "grid": grid} if grid else {})
+    assert refined_step(r) == refined
+
+
 @pytest.mark.parametrize(("name", "dt"), [("avalon", 0.005), ("avalon_paper", 0.02)])
 def test_peaks_between_samples_match_the_reference_on_a_coarse_step(name, dt):
     # peaks are sampled on each step's Hermite interpolant, not only at the nodes: on

@@ -7,7 +7,7 @@ import pytest
 from conftest import CONFIGS, REPO
 
 from halfcar_opt.config.config import config_to_dict, load_config
-from halfcar_opt.numerics.accuracy import StepReport
+from halfcar_opt.numerics.accuracy import LADDER, StepReport
 from halfcar_opt.output.study_bundle import thin
 from halfcar_opt.study.results import design_run
 from halfcar_opt.study.study import Study
@@ -61,9 +61,13 @@ def test_shipped_series_are_what_the_config_writes(name):
     cfg = load_config(CONFIGS / f"{name}.yaml")
     summary = json.loads((REPO / "results" / name / "summary.json").read_text())
     acc = summary["accuracy"]
-    # the step dt: auto chooses today, halved by each refinement after the optimum's check
+    # the step dt: auto chooses today, refined (each time to a finer rung of the ladder)
+    # after the optimum's check
     auto = Study(cfg).scenarios[cfg.name].dt
-    assert acc["dt"] == auto / 2 ** acc["refinements"]
+    if acc["refinements"]:
+        assert acc["dt"] in LADDER and acc["dt"] < auto
+    else:
+        assert acc["dt"] == auto
     st = Study(cfg, steps={cfg.name: StepReport(dt=acc["dt"], auto=True, tol=cfg.scenario.tol)})
     with open(REPO / "results" / name / "baseline" / "timeseries.csv", newline="") as fh:
         rows = sum(1 for _ in csv.reader(fh)) - 1

@@ -2,8 +2,8 @@
 
 One refinement loop for every study, whatever its number of scenarios: the optimum is
 checked on half of each scenario's step; each scenario with ``dt: auto`` whose check
-misses ``tol`` gets half its step and the problem is solved again from the optimum (at
-most :data:`MAX_REFINEMENTS` times per scenario).
+misses ``tol`` gets the step its error predicts (:func:`refined_step`) and the problem is
+solved again from the optimum (at most :data:`MAX_REFINEMENTS` times per scenario).
 """
 
 from __future__ import annotations
@@ -13,12 +13,31 @@ from collections.abc import Callable
 
 from halfcar_opt.nlp.problem import DesignProblem, Solution
 from halfcar_opt.nlp.sensitivity import sensitivities
-from halfcar_opt.numerics.accuracy import SHRINK
+from halfcar_opt.numerics.accuracy import LADDER, SAFETY, SHRINK, StepReport
 from halfcar_opt.study.results import Optimization, design_run
 from halfcar_opt.study.study import Study
 
-#: Grid halvings after an optimum fails the accuracy check.
+#: Grid refinements after an optimum fails the accuracy check.
 MAX_REFINEMENTS = 3
+#: The order a refinement predicts with: a sampled peak's error, and a switch inside a
+#: fixed step of the NLP (measured 1.3-2.5 between 5 and 1.25 ms on the load cases),
+#: converge at about second order.
+REFINE_ORDER = 2
+
+
+def refined_step(r: StepReport) -> float:
+    """The step for a scenario whose optimum missed ``tol`` on ``r.dt``: the ladder's
+    coarsest rung below ``r.dt`` and below ``r.dt (SAFETY tol / err)^(1/REFINE_ORDER)``,
+    ``err`` the larger of its discretisation error and (where the NLP's grid, a switch
+    inside a step, is the larger part of it) its NLP-vs-exact difference. A miss costs a
+    whole solve, so the prediction aims at ``SAFETY tol`` and takes second order; where
+    no rung is finer, half the step."""
+    parts = r.smoothing_parts
+    grid = parts.get("grid", 0.0) >= parts.get("width", 0.0)
+    err = max(r.worst, r.smoothing_worst if grid else 0.0)
+    guess = r.dt * (SAFETY * r.tol / err) ** (1 / REFINE_ORDER) if err > r.tol else r.dt / 2
+    finer = [s for s in LADDER if s < r.dt * (1 - 1e-9)]
+    return next((s for s in finer if s <= guess), finer[-1]) if finer else r.dt / 2
 #: Shrinks of the parts' smoothing width after the optimum's smoothing check fails.
 MAX_SHRINKS = 3
 
@@ -57,7 +76,7 @@ def solve(study: Study, sensitivity: bool = True,
     ``phase`` (optional) is told each phase as it starts: solving, checking the step,
     refining, simulating, sensitivities.
 
-    Returns the result and the study it was solved on (refined, if its step was halved).
+    Returns the result and the study it was solved on (refined, if its step was).
     """
     say = phase or (lambda _: None)
     say("building and solving the NLP")
@@ -67,7 +86,7 @@ def solve(study: Study, sensitivity: bool = True,
     study.check_smoothing(sol)
     while sol.success:
         # the NLP's error at the optimum has two parts besides the step's own: the
-        # smoothing width (shrink it) and a switch inside one of its steps (halve them)
+        # smoothing width (shrink it) and a switch inside one of its steps (refine them)
         coarse = {n: r for n, r in reports.items()
                   if r.auto and r.refinements < MAX_REFINEMENTS and (
                       r.worst > r.tol or (r.smoothing_worst > r.tol and r.smoothing_parts[
@@ -78,7 +97,7 @@ def solve(study: Study, sensitivity: bool = True,
         if not coarse and not sharp:
             break
         steps = {n: dataclasses.replace(
-            r, dt=r.dt / 2 if n in coarse else r.dt,
+            r, dt=refined_step(r) if n in coarse else r.dt,
             refinements=r.refinements + (n in coarse),
             delta=r.delta / SHRINK if n in sharp else r.delta, shrinks=r.shrinks + (n in sharp))
             for n, r in reports.items()}
