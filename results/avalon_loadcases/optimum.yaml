@@ -1,7 +1,7 @@
 # avalon_loadcases: optimum over 5 load cases, halfcar-opt 0.2.0.
 # Per-corner springs (N/m) and dampers (N s/m); merge into a config's vehicle: (and the rebound ratios into its dampers:).
 vehicle:
-  Kf: 33246.70312875837
-  Kr: 32970.79687794699
-  Cf: 3859.995814897389
-  Cr: 3308.9847828956217
+  Kf: 33246.70312875798
+  Kr: 32970.7968779533
+  Cf: 3861.2603096082216
+  Cr: 3309.975340612466
