@@ -35,8 +35,8 @@ LADDER = (0.02, 0.015, 0.01, 0.0075, 0.005, 0.004, 0.003, 0.0025, 0.002, 0.0015,
 #: ``h/2``, whichever is coarser; the trials step on down from it. A rung skipped on
 #: the way is tried again only if it is predicted within ``SAFETY tol``: the error is
 #: estimated at the start, and a step that meets ``tol`` only just there fails the
-#: optimum's check elsewhere in the box, which halves it and solves again (measured on
-#: the load cases: 7.5 ms at 0.93 tol, refined to 3.75 ms, where 5 ms held).
+#: optimum's check elsewhere in the box, which refines it and solves again (measured on
+#: the load cases: 7.5 ms at 0.93 tol, then refined by halving to 3.75 ms, where 5 ms held).
 SAFETY, ORDER = 0.5, 4
 
 
