@@ -25,6 +25,7 @@ import multiprocessing.process
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
@@ -33,6 +34,7 @@ import numpy as np
 from halfcar_opt.config.config import Config, ConfigError, ParetoConfig, load_config, validate
 from halfcar_opt.errors import SweepError
 from halfcar_opt.names import RATIO_NAMES
+from halfcar_opt.numerics import compiled
 from halfcar_opt.numerics.checks import check_step
 from halfcar_opt.study import optimum
 from halfcar_opt.study.pareto import make_front
@@ -42,7 +44,7 @@ from halfcar_opt.study.study import Study
 from halfcar_opt.study.sweep import PointSolver, run_sweep
 
 __all__ = ["ConfigError", "DesignRun", "Optimization", "ParetoRun", "Simulation", "Study",
-           "load_config", "optimize", "pareto", "simulate"]
+           "load_config", "optimize", "pareto", "simulate", "warm"]
 
 
 GUARD = ("put the script's calls under `if __name__ == \"__main__\":` (worker processes "
@@ -203,3 +205,34 @@ def pareto(cfg: Config | str | Path, journal: str | Path | None = None, *, worke
                      baseline=design_run(local.study, local.base),
                      wall_s=time.perf_counter() - t0, utopia=res.utopia, nadir=res.nadir,
                      anchors=res.anchors, config=study.cfg)
+
+
+def warm(cfg: Config | str | Path, say: Callable[[str], None] | None = None) -> dict:
+    """Compile, now and in this process, every kernel a study of ``cfg`` runs on (its
+    simulators, its NLP's interval derivatives and exact statistics, its sweep's NLP)
+    into the kernel cache (:mod:`~halfcar_opt.numerics.compiled`). A run compiles them
+    in the background, and one that ends first runs interpreted: after ``warm`` the
+    first run is as fast as a later one. Nothing is written but the cache.
+
+    Parameters
+    ----------
+    cfg : Config or path
+        A config (validated here) or the path of a YAML config.
+    say : callable, optional
+        Told each kernel as it is compiled.
+
+    Returns
+    -------
+    dict
+        ``compiled``, ``cached`` (already in the cache), ``too_large``, ``failed``
+        (counts), ``cache`` (its folder, ``None`` where compilation is off) and
+        ``compiler``.
+    """
+    study = _study(cfg, None)
+    study.baseline()
+    study.problem()  # the optimum's NLP (its kernels are asked for as it is built)
+    if study.cfg.pareto is not None:
+        study.problem(tuple(study.cfg.pareto.objectives))
+    counts = compiled.compile_queued(say)
+    return {**counts, "cache": None if compiled.cache_dir() is None
+            else str(compiled.cache_dir()), "compiler": compiled.compiler()}

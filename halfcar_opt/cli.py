@@ -1,5 +1,5 @@
-"""Command line: ``halfcar-opt [run|simulate|pareto] CONFIG`` and ``halfcar-opt report
-BUNDLE``. Thin: parse, load, run, exit.
+"""Command line: ``halfcar-opt [run|simulate|pareto|warm] CONFIG`` and ``halfcar-opt
+report BUNDLE``. Thin: parse, load, run, exit.
 
 Exit codes: 0 success, 1 the solver failed (the bundle says how), 2 bad input (a config
 value, an option or the output folder; nothing is written), 130 interrupted.
@@ -33,6 +33,8 @@ COMMANDS: dict[str, tuple[str, tuple[str, ...]]] = {
     "pareto": ("the Pareto sweep alone (default: a_rms, l_rms, d_max; 25 points) -> "
                "<output>/<name>-pareto/", ("sweep",)),
     "report": ("rebuild BUNDLE/report.html from the bundle's own files", ("bundle",)),
+    "warm": ("compile the kernels a study of CONFIG runs on, now, into the kernel cache "
+             "(a first run then runs compiled; writes nothing else)", ("warm",)),
 }
 
 
@@ -69,6 +71,9 @@ def _parser() -> argparse.ArgumentParser:
             sp.add_argument("--quiet", action="store_true", help="print only errors")
             continue
         sp.add_argument("config", type=Path, help="YAML study config")
+        if "warm" in extras:
+            sp.add_argument("--quiet", action="store_true", help="print only the summary")
+            continue
         sp.add_argument("--out", type=Path, default=None, metavar="DIR",
                         help="bundle folder (default as above); it must not exist, be empty "
                         "or be a bundle halfcar-opt wrote")
@@ -116,6 +121,8 @@ def main(argv: list[str] | None = None) -> int:
                 commands as app,  # heavy imports (CasADi) only after the config is good
             )
 
+            if command == "warm":
+                return app.warm(cfg, **args)
             commands = {"run": app.run, "simulate": app.simulate, "pareto": app.pareto}
             return commands[command](cfg, args.pop("out"), **args)
         except ConfigError as exc:  # the config, an option, the output folder

@@ -195,3 +195,19 @@ def pareto(cfg: Config, out: Path | None, quiet: bool = False, workers: int | No
         say(quiet, line)
     say(quiet, f"wrote {dest} ({time.perf_counter() - t0:.0f} s)")
     return 0
+
+
+def warm(cfg: Config, quiet: bool = False) -> int:
+    """``halfcar-opt warm CONFIG``: compile the study's kernels now (:func:`api.warm`);
+    ``quiet`` prints the summary only."""
+    t0 = time.perf_counter()
+    got = api.warm(cfg, lambda text: say(quiet, "  " + text))
+    if got["cache"] is None or got["compiler"] is None:
+        say(False, "warm: nothing to compile: " + (
+            "compilation is off (HALFCAR_OPT_CACHE=off)" if got["cache"] is None
+            else "no C compiler"))
+        return 0
+    say(False, f"warm: {got['compiled']} kernels compiled in {time.perf_counter() - t0:.0f} "
+        f"s, {got['cached']} already in the cache, {got['too_large']} too large to compile, "
+        f"{got['failed']} failed; cache {got['cache']}")
+    return 0

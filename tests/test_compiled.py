@@ -115,3 +115,40 @@ def test_auto_shooting_steps_are_the_most_whose_hessian_compiles(monkeypatch):
     # the rigid car's kernels are small: the cap of 10 steps
     (rigid,) = Study(config_from_dict(config_dict("avalon_paper"))).problem().blocks
     assert rigid.steps == 10
+
+
+def test_warm_compiles_a_studys_kernels_now_and_a_run_then_uses_them(tmp_path):
+    # `halfcar-opt warm CONFIG` in a fresh cache: every kernel the study asks for is
+    # compiled before it exits (none is left to the background), a second warm finds
+    # them all cached, and a run on that cache runs compiled from its first call
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from conftest import CONFIGS
+
+    env = {**os.environ, "HALFCAR_OPT_CACHE": str(tmp_path / "cache")}
+
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "halfcar_opt.cli", *args],
+                              capture_output=True, text=True, env=env, cwd=tmp_path)
+
+    cfg = str(CONFIGS / "sldemo.yaml")
+    first = cli("warm", cfg)
+    assert first.returncode == 0, first.stderr
+    summary = first.stdout.strip().splitlines()[-1]
+    n = int(summary.split()[1])
+    assert n >= 5 and f"{n} kernels compiled" in summary and "0 failed" in summary
+    assert len(list((tmp_path / "cache").glob("*.so"))) == n
+    second = cli("warm", cfg, "--quiet")
+    assert second.returncode == 0
+    assert second.stdout.strip().startswith(f"warm: 0 kernels compiled in 0 s, {n} already")
+    assert cli("run", cfg, "--out", str(tmp_path / "b"), "--quiet").returncode == 0
+    kernels = json.loads((tmp_path / "b" / "summary.json").read_text())["kernels"]
+    assert kernels["interpreted_because"] is None
+    assert kernels["simulator_runs"]["interpreted"] == 0 < kernels["simulator_runs"][
+        "compiled"]
+    assert kernels["nlp_derivatives"]["interpreted"] == 0 < kernels["nlp_derivatives"][
+        "compiled"]
+    assert not (tmp_path / "results").exists()  # warm writes nothing but the cache

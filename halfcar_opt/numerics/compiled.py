@@ -35,6 +35,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import casadi as ca
@@ -226,6 +227,46 @@ def compiled(fun: ca.Function, basis: ca.Function | None = None, tag: str = "",
         return fun
     _loaded[key] = ext
     return ext
+
+
+def compile_queued(say: Callable[[str], None] | None = None) -> dict[str, int]:
+    """Compile every kernel this process has asked for and not found in the cache, here
+    and now (the calling thread, at normal priority), and wait for the one the
+    background thread may be on: ``halfcar-opt warm``. ``say`` is told each kernel
+    compiled here as it is done.
+
+    Returns
+    -------
+    dict
+        Of the kernels asked for: ``cached`` (in the cache when asked for),
+        ``compiled`` (now), ``too_large`` (over :data:`MAX_SOURCE`, never compiled) and
+        ``failed`` (the compiler refused it or took over :data:`TIMEOUT`).
+    """
+    while True:
+        try:
+            fun, target = _jobs.get_nowait()
+        except queue.Empty:
+            break
+        t0 = time.perf_counter()
+        try:
+            _process(fun, target)
+        except Exception:  # as in the background: a kernel that does not compile
+            pass
+        finally:
+            _jobs.task_done()
+        if say:
+            what = ("compiled" if target.exists() else
+                    "too large" if _large(target).exists() else "failed")
+            say(f"{fun.name()}: {what} ({time.perf_counter() - t0:.1f} s)")
+    _jobs.join()  # the background thread's last one
+    with _lock:
+        kernels = [(key, target) for key, (_, target) in _keys.items()]
+        loaded = set(_loaded)
+    counts = {"cached": 0, "compiled": 0, "too_large": 0, "failed": 0}
+    for key, target in kernels:
+        counts["cached" if key in loaded else "compiled" if target.exists() else
+               "too_large" if _large(target).exists() else "failed"] += 1
+    return counts
 
 
 def report() -> dict[str, object]:
