@@ -207,7 +207,7 @@ def warm(cfg: Config, quiet: bool = False) -> int:
             "compilation is off (HALFCAR_OPT_CACHE=off)" if got["cache"] is None
             else "no C compiler"))
         return 0
-    say(False, f"warm: {got['compiled']} kernels compiled in {time.perf_counter() - t0:.0f} "
-        f"s, {got['cached']} already in the cache, {got['too_large']} too large to compile, "
-        f"{got['failed']} failed; cache {got['cache']}")
+    say(False, f"warm: {got['compiled']} kernels compiled, {got['cached']} already in the "
+        f"cache, {got['too_large']} too large to compile, {got['failed']} failed "
+        f"({time.perf_counter() - t0:.0f} s); cache {got['cache']}")
     return 0

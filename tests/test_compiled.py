@@ -143,7 +143,7 @@ def test_warm_compiles_a_studys_kernels_now_and_a_run_then_uses_them(tmp_path):
     assert len(list((tmp_path / "cache").glob("*.so"))) == n
     second = cli("warm", cfg, "--quiet")
     assert second.returncode == 0
-    assert second.stdout.strip().startswith(f"warm: 0 kernels compiled in 0 s, {n} already")
+    assert second.stdout.strip().startswith(f"warm: 0 kernels compiled, {n} already")
     assert cli("run", cfg, "--out", str(tmp_path / "b"), "--quiet").returncode == 0
     kernels = json.loads((tmp_path / "b" / "summary.json").read_text())["kernels"]
     assert kernels["interpreted_because"] is None

@@ -55,6 +55,7 @@ _queued: set[int] = set()
 _too_large: set[str] = set()  # kernels this process found too large to compile
 _waited: set[str] = set()  # kernels this process ran interpreted while they compiled
 _loaded: dict[int, ca.Function] = {}
+_found: set[int] = set()  # kernels in the cache when first asked for
 _jobs: queue.Queue = queue.Queue()
 _worker: list[threading.Thread] = []
 _procs: set[subprocess.Popen] = set()
@@ -203,6 +204,8 @@ def compiled(fun: ca.Function, basis: ca.Function | None = None, tag: str = "",
         return fun
     if key not in _keys:  # held: the id stays this function's
         _keys[key] = (fun, _target(folder, fun, basis, tag))
+        if _keys[key][1].exists():
+            _found.add(key)
     target = _keys[key][1]
     if wait:
         _process(fun, target)
@@ -261,10 +264,10 @@ def compile_queued(say: Callable[[str], None] | None = None) -> dict[str, int]:
     _jobs.join()  # the background thread's last one
     with _lock:
         kernels = [(key, target) for key, (_, target) in _keys.items()]
-        loaded = set(_loaded)
+        found = set(_found)
     counts = {"cached": 0, "compiled": 0, "too_large": 0, "failed": 0}
     for key, target in kernels:
-        counts["cached" if key in loaded else "compiled" if target.exists() else
+        counts["cached" if key in found else "compiled" if target.exists() else
                "too_large" if _large(target).exists() else "failed"] += 1
     return counts
 
