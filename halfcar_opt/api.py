@@ -228,11 +228,14 @@ def warm(cfg: Config | str | Path, say: Callable[[str], None] | None = None) -> 
         (counts), ``cache`` (its folder, ``None`` where compilation is off) and
         ``compiler``.
     """
+    where = {"cache": None if compiled.cache_dir() is None else str(compiled.cache_dir()),
+             "compiler": compiled.compiler()}
+    if where["cache"] is None or where["compiler"] is None:  # nothing to build it for
+        load_config(cfg) if isinstance(cfg, str | Path) else validate(cfg)  # checked all the same
+        return {"compiled": 0, "cached": 0, "too_large": 0, "failed": 0, **where}
     study = _study(cfg, None)
     study.baseline()
     study.problem()  # the optimum's NLP (its kernels are asked for as it is built)
     if study.cfg.pareto is not None:
         study.problem(tuple(study.cfg.pareto.objectives))
-    counts = compiled.compile_queued(say)
-    return {**counts, "cache": None if compiled.cache_dir() is None
-            else str(compiled.cache_dir()), "compiler": compiled.compiler()}
+    return {**compiled.compile_queued(say), **where}

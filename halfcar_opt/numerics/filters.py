@@ -84,11 +84,10 @@ class ExactFilter:
 
 @dataclass(frozen=True)
 class FilterBlock:
-    """Where one filter sits in a model: its states ``x[start:start + n]`` and the
+    """Where one filter sits in a model: its states ``x[start:start + filt.n]`` and the
     output (by index in ``model.outputs``) that drives it."""
 
     start: int
-    n: int
     output: int
     filt: ExactFilter
 
@@ -107,13 +106,12 @@ def filter_blocks(model: HalfCarModel) -> tuple[FilterBlock, ...]:
     out, at = [], model.n_mech
     names = model.output_names
     wk = _exact(WK) if model.filtered else None
-    for name, _ in model.seats:
-        if name in model.filtered:
-            out.append(FilterBlock(at, WK.n_states, names.index(f"a_z@{name}"), wk))
-            at += WK.n_states
+    drives = [(wk, f"a_z@{name}") for name, _ in model.seats if name in model.filtered]
     if model.pitch_filter:
-        out.append(FilterBlock(at, WE.n_states, names.index("thetadd"), _exact(WE)))
-        at += WE.n_states
+        drives.append((_exact(WE), "thetadd"))
+    for filt, output in drives:
+        out.append(FilterBlock(at, names.index(output), filt))
+        at += filt.n
     if at != model.nx:
         raise AssertionError("the filter states must follow the vehicle's, all of them")
     model.cache[key] = tuple(out)

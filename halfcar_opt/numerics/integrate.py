@@ -224,7 +224,7 @@ def _filtered_step(model: HalfCarModel, blocks: tuple[FilterBlock, ...], x: ca.S
     for b in blocks:
         a = [yi[b.output] for yi in y]
         c = quadratic(a[0], (a[1] + a[2]) / 2, a[3], h)
-        wb = w0[b.start - nm:b.start - nm + b.n]
+        wb = w0[b.start - nm:b.start - nm + b.filt.n]
         w_half.append(b.filt.propagate(wb, c, h / 2))
         w_end.append(b.filt.propagate(wb, c, h))
     wh, we = ca.vertcat(*w_half), ca.vertcat(*w_end)
