@@ -15,6 +15,7 @@ from scipy.integrate import quad
 from halfcar_opt import api
 from halfcar_opt.config.config import ConfigError, config_from_dict
 from halfcar_opt.model.vehicle import build_model
+from halfcar_opt.numerics.integrate import Simulator
 from halfcar_opt.numerics.stationary import Stationary
 from halfcar_opt.study.study import Study
 
@@ -68,7 +69,7 @@ def test_quarter_car_closed_forms():
     assert max(st.error(P0).values()) < 1e-6
 
 
-def test_optimiser_finds_the_comfort_optimal_damper_per_axle():
+def test_optimiser_finds_the_comfort_optimal_damper_per_axle(monkeypatch):
     # minimise the seat accelerations over the axles: each depends on its own axle only,
     # the springs go to their lower bounds and the dampers to c = k sqrt((ms+mu)/kt)
     # (Crolla; Gobbi & Mastinu); issue 10 asks for 0.5 %, the exact statistics give 1e-4
@@ -85,8 +86,17 @@ def test_optimiser_finds_the_comfort_optimal_damper_per_axle():
         ms, mu, kt, _ = _quarter(5.0, axle)
         assert des[key] == pytest.approx(k * np.sqrt((ms + mu) / kt), rel=1e-4), key
     # a block of exact metrics alone needs no shooting: the NLP is the design itself
-    block = Study(_decoupled(optimize=d)).problem().blocks[0]
-    assert block.K == 0 and not block.timed and block.exact
+    st = Study(_decoupled(optimize=d))
+    st.baseline()
+    block = st.problem().blocks[0]
+    assert block.K == 0 and not block.timed and block.exact and block.scaling_run is None
+    # ... and no simulation: neither its scaling, its start nor its screen runs the car
+    runs, run = [], Simulator.run
+    monkeypatch.setattr(Simulator, "run", lambda self, *a, **k: runs.append(a) or run(
+        self, *a, **k))
+    sol = st.optimize()
+    assert runs == []
+    assert sol.design == pytest.approx(des, rel=1e-9)
 
 
 def _independent(cfg, p, speed, weights=True):

@@ -68,6 +68,14 @@ class MetricSet:
         nodes suffice."""
         return frozenset(k for k in self.peak if self.info[k].continuous)
 
+    def shoots(self, metrics: tuple[str, ...], exact: tuple[str, ...] = ()) -> bool:
+        """Whether ``metrics`` need the run: a quadrature that is not one of the ``exact``
+        stationary metrics, a peak or a floor (exact stationary and design metrics alone
+        need no shooting, and no simulation at all)."""
+        return any(m in self.peak or m in self.floor or (m in self.quadrature
+                                                          and m not in exact)
+                   for m in metrics)
+
     def value(self, name: str, q: float, T: float) -> float:
         """A quadrature metric's value from its integral ``q`` over ``[0, T]``: ``sqrt(q /
         T)`` (rms), ``q^(1/4)`` (dose) or ``q`` itself (time)."""

@@ -22,6 +22,7 @@ from halfcar_opt.model.modes import ZETA_METRICS
 from halfcar_opt.model.vehicle import NU, NV, HalfCarModel, design_params
 from halfcar_opt.names import N_DESIGN, design_names
 from halfcar_opt.nlp.rows import NodeLayout
+from halfcar_opt.nlp.screening import interval_values
 from halfcar_opt.numerics.calls import evaluate
 from halfcar_opt.numerics.integrate import INTERIOR, Grid, Trajectory, interior_signals, rk4_step
 from halfcar_opt.numerics.stationary import ExactCall, Stationary
@@ -52,8 +53,9 @@ class ShootingBlock:
         Horizon (s), for the RMS metrics.
     metrics : sequence of str
         Every metric the objective or a constraint may use (now or in a later solve).
-    reference : Trajectory
-        A simulation (of the vehicle's design) that sets the variable scaling.
+    reference : Trajectory or None
+        A simulation (of the vehicle's design) that sets the variable scaling; ``None``
+        for a block that does not shoot (``timed`` false), which needs none.
     p_ref : ndarray
         Design that scales the design variables (the vehicle's own).
     steps : int
@@ -76,7 +78,7 @@ class ShootingBlock:
     """
 
     def __init__(self, model: HalfCarModel, grid: Grid, T: float, metrics: tuple[str, ...],
-                 reference: Trajectory, p_ref: np.ndarray, steps: int = 1,
+                 reference: Trajectory | None, p_ref: np.ndarray, steps: int = 1,
                  rows_at: np.ndarray | None = None, name: str = "",
                  stationary: Stationary | None = None, speed: float | None = None) -> None:
         self.model, self.grid, self.T, self.steps, self.name = model, grid, T, int(steps), name
@@ -95,24 +97,27 @@ class ShootingBlock:
         self.floors = [m for m in self.metrics if m in ms.floor]
         self.q_idx = [ms.quadrature.index(m) for m in self.metrics
                       if m in ms.quadrature and m not in self.exact]
-        #: Whether any metric needs the run (a quadrature, a peak, a floor): a block of
-        #: exact stationary and design metrics alone has no shooting intervals at all.
-        self.timed = bool(self.q_idx or self.peaks or self.floors)
+        #: Whether any metric needs the run (:meth:`~halfcar_opt.model.metrics.MetricSet.
+        #: shoots`): a block without has no shooting intervals at all.
+        self.timed = ms.shoots(self.metrics, self.exact)
         self.nx, self.nq, self.ns = model.nx, len(self.q_idx), len(self.peaks)
         self.design_names = design_names(len(p_ref))  # Rf, Rr too where they are free
         self.layout = NodeLayout.of(self.nx, self.nq, len(self.design_names), self.ns)
         self.nw = self.layout.size
         self._chunk_grid()
         # --- scaling from the reference run: every variable O(1)
-        sig = reference.s_samples
-        self.x_ref = _floor(np.max(np.abs(reference.x), axis=1), 1e-6)
-        self.q_ref = _floor(reference.q[self.q_idx], 1e-12)
         self.p_ref = np.asarray(p_ref, dtype=float)
-        rows = ms.signal_rows
-        self.s_ref = np.array([_floor(np.max(np.abs(sig[rows[m]])), 1e-9) for m in self.peaks])
-        self.f_ref = {m: _floor(np.max(np.abs(sig[rows[m]])), 1e-9) for m in self.floors}
-        self.w_scale = np.concatenate([self.x_ref, self.q_ref, self.p_ref, self.s_ref])
         self.scaling_run = reference
+        if self.timed:
+            sig, rows = reference.s_samples, ms.signal_rows
+            self.x_ref = _floor(np.max(np.abs(reference.x), axis=1), 1e-6)
+            self.q_ref = _floor(reference.q[self.q_idx], 1e-12)
+            self.s_ref = np.array([_floor(np.max(np.abs(sig[rows[m]])), 1e-9)
+                                   for m in self.peaks])
+            self.f_ref = {m: _floor(np.max(np.abs(sig[rows[m]])), 1e-9) for m in self.floors}
+        else:  # one node, its states fixed at rest: any scale is exact for them
+            self.x_ref, self.q_ref, self.s_ref, self.f_ref = np.ones(self.nx), [], [], {}
+        self.w_scale = np.concatenate([self.x_ref, self.q_ref, self.p_ref, self.s_ref])
         self.rows_at = self.screen(reference) if rows_at is None else np.asarray(rows_at, bool)
         self.full, self.bare = np.flatnonzero(self.rows_at), np.flatnonzero(~self.rows_at)
         if self.timed:
@@ -139,22 +144,13 @@ class ShootingBlock:
     def interval_values(self, traj: Trajectory, name: str) -> np.ndarray:
         """Per shooting interval: the peak ``max |s|`` (peak metric) or the smallest value
         ``min s`` (floor metric) of ``name``'s signals over all the samples of its steps."""
-        N, n_in = self.grid.N, len(INTERIOR)
-        sig = traj.s_samples[self.ms.signal_rows[name]]
-        start, end, mid = sig[:, :N], sig[:, N:2 * N], sig[:, 2 * N:].reshape(-1, N, n_in)
-        if name in self.ms.peak:
-            per_step = np.maximum(np.abs(start).max(0), np.abs(end).max(0))
-            per_step = np.maximum(per_step, np.abs(mid).max(axis=(0, 2)))
-        else:
-            per_step = np.minimum(np.minimum(start.min(0), end.min(0)), mid.min(axis=(0, 2)))
-        steps = per_step[self.k0:]
-        pad = self.K * self.steps - len(steps)
-        steps = np.concatenate([steps, np.full(pad, steps[-1])]).reshape(self.K, self.steps)
-        return steps.max(1) if name in self.ms.peak else steps.min(1)
+        return interval_values(traj, self.ms.signal_rows[name], name in self.ms.peak,
+                               self.k0, self.K, self.steps)
 
-    def screen(self, traj: Trajectory) -> np.ndarray:
+    def screen(self, traj: Trajectory | None) -> np.ndarray:
         """The intervals where a run comes within :data:`SCREEN` of its peak (or its
-        deepest dip below the static tyre load, for a floor): where rows are needed."""
+        deepest dip below the static tyre load, for a floor): where rows are needed (none,
+        and no run, in a block that does not shoot)."""
         keep = np.zeros(self.K, dtype=bool)
         for name in self.peaks:
             v = self.interval_values(traj, name)
@@ -165,7 +161,7 @@ class ShootingBlock:
             keep |= depth >= SCREEN * depth.max()
         return keep
 
-    def missed(self, traj: Trajectory, values: dict[str, float],
+    def missed(self, traj: Trajectory | None, values: dict[str, float],
                limits: dict[str, tuple[float | None, float | None]]) -> np.ndarray:
         """Intervals without rows where the run of a solution breaks what the NLP assumed:
         a peak above the NLP's epigraph bound (``values``: this block's metrics at the
@@ -367,10 +363,14 @@ class ShootingBlock:
                 out[name] = dm[DESIGN.index(name)]
         return out, call
 
-    def initial_guess(self, traj: Trajectory, p: np.ndarray) -> np.ndarray:
-        """Lifted variables from a forward simulation of design ``p``: zero gaps."""
+    def initial_guess(self, traj: Trajectory | None, p: np.ndarray) -> np.ndarray:
+        """Lifted variables from a forward simulation of design ``p``: zero gaps (a block
+        that does not shoot takes no simulation, ``None``: its one node is the design)."""
         L = self.layout
         Wp = np.zeros((self.nw, self.K + 1))
+        if not self.timed:
+            Wp[L.p] = np.asarray(p, dtype=float)[:, None]
+            return (Wp / self.w_scale[:, None]).ravel(order="F")
         Wp[L.x] = traj.x[:, self.nodes]
         # the quadratures along the nodes, from the same RK4 step as the NLP's
         _, dq = evaluate(rk4_step(self.model).map(self.grid.N), traj.x[:, :-1],

@@ -255,12 +255,17 @@ class Scenario:
         step's)."""
         return tuple(k for k in names if k not in self.exact)
 
+    def lean_model(self, metrics: tuple[str, ...]) -> HalfCarModel:
+        """The scenario's model with only the comfort filters ``metrics`` read, at the
+        parts' smoothing width."""
+        return lean_model(self.model, *needed_filters(self.model, metrics)).with_width(
+            self.delta)
+
     def nlp_model(self, metrics: tuple[str, ...]) -> tuple[HalfCarModel, Simulator]:
         """The model an NLP over ``metrics`` needs and its simulator on this grid: the
         scenario's model with only the comfort filters those metrics read (a filter the
         report alone needs is 8 states at every node of the NLP for nothing)."""
-        m = lean_model(self.model, *needed_filters(self.model, metrics)).with_width(
-            self.delta)
+        m = self.lean_model(metrics)
         key = (m.filtered, m.pitch_filter, self.delta)
         if key not in self._nlp_sims:
             self._nlp_sims[key] = Simulator(m, self.grid)
@@ -270,19 +275,24 @@ class Scenario:
         """This scenario's shooting block for ``metrics`` (scaled by a simulation of the
         vehicle's own design), on :meth:`nlp_model`; :attr:`nlp_simulator` becomes its
         simulator."""
-        if not self._box_checked:  # the optimiser may visit the whole box (start included)
+        shoots = metric_set(self.model).shoots(metrics, self.exact)
+        if shoots and not self._box_checked:  # the optimiser may visit the whole box
             self.warnings += check_step(
                 self.model, self.dt, float(self.grid.h.max()),
                 box_corners(self.cfg.optimize.bounds, DESIGN_NAMES),
                 "the design box (optimize.bounds)")
             self._box_checked = True
         p0 = design_vector(self.cfg.design)
-        model, self.nlp_simulator = self.nlp_model(metrics)
+        if shoots:  # a block without shooting needs neither a simulator nor a run
+            model, self.nlp_simulator = self.nlp_model(metrics)
+        else:
+            model = self.lean_model(metrics)
         st = (None if self.stationary is None else Stationary(model, self.cfg.road))
         steps = self.cfg.optimize.shooting_steps
         auto = steps == "auto"  # built on one step first: that measures the kernels' size
         block = ShootingBlock(model, self.grid, self.cfg.scenario.T, metrics,
-                              self.nlp_simulator.run(p0), p0, 1 if auto else steps,
+                              self.nlp_simulator.run(p0) if shoots else None, p0,
+                              1 if auto else steps,
                               name=self.name, stationary=st, speed=self.cfg.road.speed)
         most = compilable_steps(block) if auto else 1
         return block.rebuilt(steps=most) if most != 1 else block

@@ -315,7 +315,8 @@ class Study:
     def initial_guess(self, prob: DesignProblem, design: dict[str, float]) -> np.ndarray:
         """Lifted variables of ``prob`` from simulations of ``design`` in every scenario."""
         p = design_vector(design)
-        return prob.initial_guess([sc.nlp_simulator.run(p) for sc in self.scenarios.values()],
+        return prob.initial_guess([sc.nlp_simulator.run(p) if b.timed else None for sc, b
+                                   in zip(self.scenarios.values(), prob.blocks, strict=True)],
                                   p)
 
     def solve(self, prob: DesignProblem, **kw) -> Solution:
@@ -332,7 +333,8 @@ class Study:
         sol = prob.solve(**kw)
         for rounds in range(1, MAX_SCREEN_ROUNDS + 1):
             p = design_vector(sol.design)
-            trs = [sim.run(p) for sim in sims]
+            trs = [sim.run(p) if b.timed else None  # a block without shooting: no run
+                   for sim, b in zip(sims, prob.blocks, strict=True)]
             missed = [b.missed(tr, sol.scenario_metrics[s], sol.scenario_limits[s])
                       for s, (b, tr) in enumerate(zip(prob.blocks, trs, strict=True))]
             if not sol.success or not any(m.any() for m in missed):
