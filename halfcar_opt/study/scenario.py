@@ -274,7 +274,8 @@ class Scenario:
     def block(self, metrics: tuple[str, ...]) -> ShootingBlock:
         """This scenario's shooting block for ``metrics`` (scaled by a simulation of the
         vehicle's own design), on :meth:`nlp_model`; :attr:`nlp_simulator` becomes its
-        simulator."""
+        simulator. A block without shooting (exact stationary and design metrics alone)
+        is built on :meth:`lean_model` with no simulator and no run."""
         shoots = metric_set(self.model).shoots(metrics, self.exact)
         if shoots and not self._box_checked:  # the optimiser may visit the whole box
             self.warnings += check_step(

@@ -34,6 +34,7 @@ from halfcar_opt.model.vehicle import HalfCarModel, build_model
 from halfcar_opt.names import metric_info
 from halfcar_opt.nlp.problem import ROUGH_IPOPT, DesignProblem, Solution
 from halfcar_opt.numerics.accuracy import StepReport, smoothing_check
+from halfcar_opt.numerics.integrate import Trajectory
 from halfcar_opt.study.scenario import (
     Limits,
     Scenario,
@@ -315,9 +316,13 @@ class Study:
     def initial_guess(self, prob: DesignProblem, design: dict[str, float]) -> np.ndarray:
         """Lifted variables of ``prob`` from simulations of ``design`` in every scenario."""
         p = design_vector(design)
-        return prob.initial_guess([sc.nlp_simulator.run(p) if b.timed else None for sc, b
-                                   in zip(self.scenarios.values(), prob.blocks, strict=True)],
-                                  p)
+        return prob.initial_guess(self._runs(prob, p), p)
+
+    def _runs(self, prob: DesignProblem, p: np.ndarray) -> list[Trajectory | None]:
+        """Each block's run of design ``p`` on its scenario's NLP simulator (``None`` for a
+        block without shooting, which needs none)."""
+        return [sc.nlp_simulator.run(p) if b.timed else None
+                for sc, b in zip(self.scenarios.values(), prob.blocks, strict=True)]
 
     def solve(self, prob: DesignProblem, **kw) -> Solution:
         """``prob.solve(**kw)`` with every scenario's own limits, then the forward
@@ -329,12 +334,9 @@ class Study:
         full NLP's would; ``Solution.screen_rounds`` counts the rebuilds.
         """
         kw = {**kw, "scenario_limits": self.scenario_limits}
-        sims = [sc.nlp_simulator for sc in self.scenarios.values()]
         sol = prob.solve(**kw)
         for rounds in range(1, MAX_SCREEN_ROUNDS + 1):
-            p = design_vector(sol.design)
-            trs = [sim.run(p) if b.timed else None  # a block without shooting: no run
-                   for sim, b in zip(sims, prob.blocks, strict=True)]
+            trs = self._runs(prob, design_vector(sol.design))
             missed = [b.missed(tr, sol.scenario_metrics[s], sol.scenario_limits[s])
                       for s, (b, tr) in enumerate(zip(prob.blocks, trs, strict=True))]
             if not sol.success or not any(m.any() for m in missed):
