@@ -192,10 +192,13 @@ def test_pareto_over_load_cases_sweeps_the_aggregates():
     run = api.pareto(cfg)
     assert all(r["success"] for r in run.records)
     lc = Study(cfg)
-    # the comfort anchor is the joint problem's optimum of the a_rms aggregate alone
+    # the comfort anchor's first stage is the joint problem's optimum of the a_rms
+    # aggregate alone; its second stage keeps a_rms within scenario.tol of it
     anchor = next(r for r in run.records if r["id"] == "anchor-a_rms")
     own = lc.optimize(weights={"a_rms": 1.0})
-    assert anchor["metrics"]["a_rms"] == pytest.approx(own.metrics["a_rms"], rel=1e-7)
+    a = anchor["first_stage"]["metrics"]["a_rms"]
+    assert a == pytest.approx(own.metrics["a_rms"], rel=1e-7)
+    assert a * (1 - 1e-7) <= anchor["metrics"]["a_rms"] <= a * (1 + cfg.scenario.tol) * (1 + 1e-7)
     # every front point's values are the aggregates of its design, re-simulated
     for x, f in zip(run.X, run.F, strict=True):
         m = lc.metrics(x)

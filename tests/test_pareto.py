@@ -113,7 +113,9 @@ def test_epsilon_front_points_succeed_meet_limits_and_do_not_dominate(eps2):
     for r in res.records:
         for k, eps in r["limits"].items():
             assert r["metrics"][k] <= eps * (1 + 1e-7), (r["id"], k)
-        assert r["metrics"]["d_max"] <= 0.10 and r["metrics"]["static_defl_f"] <= 0.15
+        # the config's own limits, to the same solver tolerance
+        assert r["metrics"]["d_max"] <= 0.10 * (1 + 1e-7)
+        assert r["metrics"]["static_defl_f"] <= 0.15 * (1 + 1e-7)
     # the epsilon levels lie strictly between the anchors, so the front spans them
     F = F_of(res.records, obj)
     assert F[:, 0].min() == pytest.approx(res.utopia["a_rms"])
@@ -143,19 +145,35 @@ def test_three_objective_epsilon_rows_are_feasible_distinct_and_meet_their_limit
     assert np.all(non_dominated(F, 1e-9 * (F.max(axis=0) - F.min(axis=0))))
 
 
-def test_anchors_equal_separate_single_objective_solves(eps2):
+def test_anchors_are_lexicographic_minima(eps2):
+    """Each anchor's first stage is its objective's own minimum, as a separate solve finds
+    it; its second stage holds that objective within ``scenario.tol`` of the minimum and
+    minimises the others there, as a separate solve with that limit finds it."""
     cfg, res = eps2
     st = Study(cfg)
-    for o in cfg.pareto.objectives:
-        w = {k: (1.0 if k == o else AUGMENT) for k in cfg.pareto.objectives}
-        sol = st.optimize(weights=w)
+    obj, rtol = cfg.pareto.objectives, cfg.scenario.tol
+    norm = st.baseline().metrics
+    for o in obj:
         rec = next(r for r in res.records if r["id"] == f"anchor-{o}")
+        first = rec["first_stage"]
+        sol = st.optimize(weights={k: (1.0 if k == o else AUGMENT) for k in obj})
         assert sol.success
-        np.testing.assert_allclose(design_vector(rec["design"]), design_vector(sol.design),
+        np.testing.assert_allclose(design_vector(first["design"]), design_vector(sol.design),
                                    rtol=1e-5)
-        # the augmentation is too small to move the anchor off the plain minimum
+        # the augmentation is too small to move the first stage off the plain minimum
         plain = st.optimize(weights={o: 1.0})
-        assert rec["metrics"][o] == pytest.approx(plain.metrics[o], rel=1e-4)
+        v = first["metrics"][o]
+        assert v == pytest.approx(plain.metrics[o], rel=1e-4)
+        # the second stage: within the band, and no worse in the others
+        assert rec["limits"] == {o: pytest.approx(v * (1 + rtol), rel=1e-12)}
+        assert rec["metrics"][o] <= v * (1 + rtol) * (1 + 1e-7)
+        assert (sum(rec["metrics"][k] / norm[k] for k in obj if k != o)
+                <= sum(first["metrics"][k] / norm[k] for k in obj if k != o) * (1 + 1e-9))
+        lex = st.optimize(weights={k: (AUGMENT if k == o else 1.0) for k in obj},
+                          limits={o: (None, v * (1 + rtol))}, start=first["design"])
+        assert lex.success
+        np.testing.assert_allclose(design_vector(rec["design"]), design_vector(lex.design),
+                                   rtol=1e-5)
 
 
 def test_weighted_sum_points_are_best_in_their_own_objective(tmp_path):

@@ -54,8 +54,7 @@ def write_pareto(folder: Path, prun: ParetoRun, journal: Path, meta: dict,
         "axes": labels,
         "front": {"ids": front.ids, "X": front.X, "F": front.F,
                   "designs": [by_id[i]["design"] for i in front.ids]},
-        "anchors": {a: {"design": by_id[a]["design"],
-                        "F": [by_id[a]["metrics"][k] for k in obj]} for a in prun.anchors},
+        "anchors": {a: _anchor(by_id[a], obj) for a in prun.anchors},
         "knee": None if kid is None else {"id": kid, "design": by_id[kid]["design"],
                                           "metrics": by_id[kid]["metrics"]},
         "hypervolume": front.hypervolume, "reference": front.reference,
@@ -79,6 +78,17 @@ def write_pareto(folder: Path, prun: ParetoRun, journal: Path, meta: dict,
                                            cfg.optimize.bounds, cfg.name, labels[0],
                                            spring_floors(prun)),
                     folder / "front_designs.png"))
+
+
+def _anchor(rec: dict, obj: tuple[str, ...]) -> dict:
+    """An anchor's design and objectives, and its first stage's (the minimum of its own
+    objective before the others were minimised with it held)."""
+    out = {"design": rec["design"], "F": [rec["metrics"][k] for k in obj]}
+    if "first_stage" in rec:
+        first = rec["first_stage"]
+        out["first_stage"] = {"design": first["design"],
+                              "F": [first["metrics"][k] for k in obj]}
+    return out
 
 
 def spring_floors(prun: ParetoRun) -> dict[str, float]:

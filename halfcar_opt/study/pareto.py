@@ -73,10 +73,35 @@ class PointSpec:
 
 
 def anchor_specs(objectives: tuple[str, ...]) -> list[PointSpec]:
-    """Minimise each objective alone (lightly augmented by the others)."""
+    """Minimise each objective alone (lightly augmented by the others): the first stage
+    of each anchor (:func:`lexicographic_spec` is its second)."""
     return [PointSpec(f"anchor-{o}", "anchor",
                       {k: (1.0 if k == o else AUGMENT) for k in objectives}, chain=-1 - i)
             for i, o in enumerate(objectives)]
+
+
+def anchor_objective(spec: PointSpec) -> str:
+    """The objective an anchor minimises (its id names it)."""
+    return spec.id.removeprefix("anchor-")
+
+
+def lexicographic_spec(anchor: PointSpec, value: float, rtol: float) -> PointSpec:
+    """An anchor's second stage: the other objectives, with its own held within ``rtol``
+    of the minimum ``value`` the first stage found.
+
+    The anchors' other values make the nadir, which sets every epsilon level and the
+    hypervolume's reference. But a minimum of one objective is often not unique in the
+    others: ``d_max`` is set by the front axle while the rear spring is free, and a
+    1e-4 augmentation leaves the rear wherever the solver's path stopped (two runs of
+    ``configs/avalon.yaml`` put it at 54 and 77 kN/m, and the nadir moved by 7 %).
+    Designs within the metrics' own accuracy ``rtol`` of the minimum are equally
+    minimal; among them the anchor is the best in the others (lexicographic
+    optimisation, as in the payoff table of AUGMECON, Mavrotas 2009).
+    """
+    own = anchor_objective(anchor)
+    return PointSpec(anchor.id, anchor.kind,
+                     {k: (AUGMENT if k == own else 1.0) for k in anchor.weights},
+                     {own: value + rtol * abs(value)}, anchor.chain)
 
 
 def _levels(lo: float, hi: float, n: int) -> np.ndarray:

@@ -26,7 +26,14 @@ from halfcar_opt.errors import SweepError
 from halfcar_opt.model.metrics import objective_value
 from halfcar_opt.study.executors import SerialExecutor, executor, first_done
 from halfcar_opt.study.journal import Journal, Progress
-from halfcar_opt.study.pareto import PointSpec, anchor_specs, sweep_specs, utopia_nadir
+from halfcar_opt.study.pareto import (
+    PointSpec,
+    anchor_objective,
+    anchor_specs,
+    lexicographic_spec,
+    sweep_specs,
+    utopia_nadir,
+)
 from halfcar_opt.study.scenario import design_vector
 from halfcar_opt.study.study import Study
 
@@ -57,8 +64,27 @@ class PointSolver:
         """Solve one sweep point; return its record and its warm-start data for the next.
 
         ``warm`` is ``None`` (start from the vehicle's design), a design dict (start from
-        its simulation), or ``(w, lam_g, lam_x)`` of a neighbouring solution.
+        its simulation), or ``(w, lam_g, lam_x)`` of a neighbouring solution. An anchor
+        is solved in two stages (:func:`~halfcar_opt.study.pareto.lexicographic_spec`,
+        its own objective held within the scenarios' tolerance ``scenario.tol``); its
+        record is the second's, with the first's in ``first_stage``.
         """
+        record, nxt = self._solve(spec, ranges, warm)
+        if spec.kind != "anchor" or not record["success"]:
+            return record, nxt
+        first = {k: record[k] for k in ("status", "iterations", "design", "metrics")}
+        lex = lexicographic_spec(spec, record["metrics"][anchor_objective(spec)],
+                                 self.cfg.scenario.tol)
+        second, nxt2 = self._solve(lex, ranges, nxt)
+        if not second["success"]:  # the first stage stands, and says why it is alone
+            return {**record, "second_stage": second["status"]}, nxt
+        return {**second, "iterations": first["iterations"] + second["iterations"],
+                "time_s": record["time_s"] + second["time_s"], "warm": record["warm"],
+                "first_stage": first}, nxt2
+
+    def _solve(self, spec: PointSpec, ranges: dict[str, float], warm: Any
+               ) -> tuple[dict, tuple | None]:
+        """One solve of ``spec`` from ``warm`` (as :meth:`solve`)."""
         st, cfg, prob = self.study, self.cfg, self.prob
         limits = {k: (None, eps) for k, eps in spec.limits.items()}  # on the aggregates
         lam = (None, None)
@@ -93,10 +119,16 @@ def _solve_remote(cfg: Config, spec: PointSpec, ranges: dict[str, float], warm: 
     return _WORKER[key].solve(spec, ranges, warm)
 
 
+#: The sweep plan's version, in every journal's key: a journal of an older plan (2:
+#: lexicographic anchors) holds other points and is not resumed.
+PLAN = 2
+
+
 def config_key(cfg: Config) -> str:
     """A hash of everything that changes the solves (not where results are written)."""
     d = config_to_dict(cfg)
     d.pop("output", None)
+    d["plan"] = PLAN
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
 
