@@ -148,7 +148,13 @@ def _nearest_anchor(spec: PointSpec, anchors: list[dict], objectives: tuple[str,
     if spec.limits:
         def dist(a):
             return sum(((a["metrics"][k] - v) / span[k]) ** 2 for k, v in spec.limits.items())
-        return min(anchors, key=dist)
+
+        # a start that breaks the point's limits sends the warm start (barrier 1e-6) into
+        # IPOPT's restoration phase: on configs/avalon.yaml the middle row's first point
+        # took 157 iterations from the nearer a_rms anchor (d_max above the row's level),
+        # 14 from the d_max anchor (below it), to the same optimum
+        ok = [a for a in anchors if all(a["metrics"][k] <= v for k, v in spec.limits.items())]
+        return min(ok or anchors, key=dist)
     best = max(objectives, key=lambda k: spec.weights.get(k, 0.0))
     return next(a for a in anchors if a["id"] == f"anchor-{best}")
 
