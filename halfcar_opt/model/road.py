@@ -60,12 +60,14 @@ class CircularHump(Profile):
 
     def eval_on(self, s: np.ndarray, piece: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         R, c = self.radius, self.length / 2
-        on = piece == 1
+        s = np.asarray(s, dtype=float)
+        on = piece == 1  # the arc alone: most of a run is on the flat road around it
+        h, dh = np.zeros(s.shape), np.zeros(s.shape)
+        x = s[on] - c
         # clip: at the chord ends the radicand is 0 up to rounding
-        root = np.sqrt(np.clip(R**2 - (s - c) ** 2, 0.0, None))
-        h = np.where(on, root - (R - self.height), 0.0)
-        with np.errstate(divide="ignore", invalid="ignore"):  # past the chord ends
-            dh = np.where(on, -(s - c) / np.where(on & (root > 0), root, 1.0), 0.0)
+        root = np.sqrt(np.clip(R**2 - x**2, 0.0, None))
+        h[on] = root - (R - self.height)
+        dh[on] = -x / np.where(root > 0, root, 1.0)
         return h, dh
 
 
@@ -196,21 +198,24 @@ class Footprint(Profile):
         lo_p, hi_p = self.base.piece(ref - a), self.base.piece(ref + a)
         h_hi, _ = self.base.eval_on(s + a, hi_p)
         h_lo, _ = self.base.eval_on(s - a, lo_p)
-        # the window's integral, piece by piece of the base (cuts at its breaks inside)
+        # the window's integral, piece by piece of the base (cuts at its breaks inside),
+        # the rule applied only where the window meets the piece: a hump's pieces each
+        # meet a part of the run (the rule on every point of every piece took 3x longer)
         x, wq = _GAUSS
-        total = np.zeros_like(s)
+        flat = s.ravel()
+        total = np.zeros_like(flat)
         for j in range(len(b) + 1):
-            left = np.maximum(s - a, b[j - 1] if j else -np.inf)
-            right = np.minimum(s + a, b[j] if j < len(b) else np.inf)
-            on = right > left
-            if not on.any():
+            left = np.maximum(flat - a, b[j - 1] if j else -np.inf)
+            right = np.minimum(flat + a, b[j] if j < len(b) else np.inf)
+            on = np.flatnonzero(right > left)
+            if not on.size:
                 continue
-            lf, rt = np.where(on, left, s), np.where(on, right, s)
+            lf, rt = left[on], right[on]
             mid, half = (lf + rt) / 2, (rt - lf) / 2
-            nodes = mid[..., None] + half[..., None] * x
+            nodes = mid[:, None] + half[:, None] * x
             h, _ = self.base.eval_on(nodes, np.full(nodes.shape, j))
-            total += np.where(on, half * (h @ wq), 0.0)
-        return total / (2 * a), (h_hi - h_lo) / (2 * a)
+            total[on] += half * (h @ wq)
+        return total.reshape(s.shape) / (2 * a), (h_hi - h_lo) / (2 * a)
 
 
 #: Gauss-Legendre nodes per smooth piece of a footprint's window.
