@@ -1,6 +1,8 @@
 """Figures an engineer reads without the code: units, limits, static levels, legends,
 and which study and design they show."""
 
+import itertools
+
 import numpy as np
 import pytest
 from conftest import CONFIGS
@@ -98,3 +100,11 @@ def test_dense_lines_are_decimated_without_losing_a_peak():
     assert set(zip(td, yd, strict=True)) <= set(zip(t, y, strict=True))  # no new points
     short = np.arange(10.0)
     assert plots.decimate(short, short)[0] is short  # a short line is drawn as it is
+    # every bucket keeps its first minimum and first maximum, as argmin and argmax find
+    # them bucket by bucket (ties on purpose: a rounded signal; and with a NaN)
+    for yy in (y, np.round(y, 1), np.where(t > 9.0, np.nan, y)):
+        edges = np.linspace(0, len(t), plots.MAX_POINTS // 2 + 1).astype(int)
+        keep = [0, len(t) - 1]
+        for a, b in itertools.pairwise(edges):
+            keep += [a + int(np.argmin(yy[a:b])), a + int(np.argmax(yy[a:b]))]
+        np.testing.assert_array_equal(plots.decimate(t, yy)[0], t[np.unique(keep)])

@@ -159,12 +159,22 @@ def decimate(t: np.ndarray, y: np.ndarray, n: int = MAX_POINTS) -> tuple[np.ndar
     order (so every peak and dip of the line survives)."""
     if len(t) <= n:
         return t, y
+    # the buckets are never empty (len(t) > n): each one's first minimum and maximum, as
+    # argmin and argmax would give them, found for all buckets at once (a loop over the
+    # buckets was a quarter of a time history's drawing)
     edges = np.linspace(0, len(t), n // 2 + 1).astype(int)
-    keep = [0, len(t) - 1]
-    for a, b in itertools.pairwise(edges):
-        if b > a:
+    if np.isnan(y).any():
+        keep = [0, len(t) - 1]
+        for a, b in itertools.pairwise(edges):
             keep += [a + int(np.argmin(y[a:b])), a + int(np.argmax(y[a:b]))]
-    idx = np.unique(keep)
+        idx = np.unique(keep)
+        return t[idx], y[idx]
+    bucket = np.repeat(np.arange(len(edges) - 1), np.diff(edges))
+    first = []
+    for extreme in (np.minimum, np.maximum):
+        at = np.flatnonzero(y == extreme.reduceat(y, edges[:-1])[bucket])
+        first.append(at[np.unique(bucket[at], return_index=True)[1]])
+    idx = np.unique(np.concatenate([[0, len(t) - 1], *first]))
     return t[idx], y[idx]
 
 
