@@ -16,7 +16,7 @@ from conftest import CONFIGS, config_dict
 
 from halfcar_opt.cli import main
 from halfcar_opt.config.config import ConfigError, config_from_dict, config_to_dict, load_config
-from halfcar_opt.study.pareto import AUGMENT, hypervolume, knee, non_dominated
+from halfcar_opt.study.pareto import AUGMENT, PointSpec, hypervolume, knee, non_dominated
 from halfcar_opt.study.scenario import design_vector
 from halfcar_opt.study.study import Study
 from halfcar_opt.study.sweep import PointSolver, run_sweep
@@ -174,6 +174,26 @@ def test_anchors_are_lexicographic_minima(eps2):
         assert lex.success
         np.testing.assert_allclose(design_vector(rec["design"]), design_vector(lex.design),
                                    rtol=1e-5)
+
+
+def test_a_chain_starts_from_the_nearest_anchor_that_meets_its_limits():
+    """From an anchor that breaks a point's limit IPOPT's warm start falls into its
+    restoration phase; the nearest one that meets the limit is the start, and the nearest
+    of all only where none does."""
+    from halfcar_opt.study.sweep import _nearest_anchor
+
+    obj = ("a_rms", "d_max", "l_rms")
+    anchors = [{"id": f"anchor-{o}", "metrics": dict(zip(obj, m, strict=True))}
+               for o, m in (("a_rms", (0.74, 0.0822, 0.098)), ("d_max", (1.37, 0.0551, 0.186)),
+                            ("l_rms", (0.75, 0.0827, 0.096)))]
+    span = {"a_rms": 0.63, "d_max": 0.0276, "l_rms": 0.09}
+    w = {"a_rms": AUGMENT, "d_max": AUGMENT, "l_rms": 1.0}
+    row = PointSpec("eps-02-lo", "epsilon", w, {"d_max": 0.0689}, chain=2)
+    assert _nearest_anchor(row, anchors, obj, span)["id"] == "anchor-d_max"
+    high = PointSpec("eps-04-lo", "epsilon", w, {"d_max": 0.0824}, chain=4)
+    assert _nearest_anchor(high, anchors, obj, span)["id"] == "anchor-a_rms"
+    none = PointSpec("x", "epsilon", w, {"a_rms": 0.5}, chain=5)
+    assert _nearest_anchor(none, anchors, obj, span)["id"] == "anchor-a_rms"
 
 
 def test_weighted_sum_points_are_best_in_their_own_objective(tmp_path):
