@@ -92,8 +92,9 @@ def lexicographic_spec(anchor: PointSpec, value: float, rtol: float) -> PointSpe
     The anchors' other values make the nadir, which sets every epsilon level and the
     hypervolume's reference. But a minimum of one objective is often not unique in the
     others: ``d_max`` is set by the front axle while the rear spring is free, and a
-    1e-4 augmentation leaves the rear wherever the solver's path stopped (two runs of
-    ``configs/avalon.yaml`` put it at 54 and 77 kN/m, and the nadir moved by 7 %).
+    1e-4 augmentation leaves the rear wherever the solver's path stopped (on
+    ``configs/avalon.yaml`` 77 kN/m, and 54 kN/m with one IPOPT option changed: the
+    nadir moved by 7 %).
     Designs within the metrics' own accuracy ``rtol`` of the minimum are equally
     minimal; among them the anchor is the best in the others (lexicographic
     optimisation, as in the payoff table of AUGMECON, Mavrotas 2009).
