@@ -32,8 +32,9 @@ class Journal:
                               "journal; it is left alone")
         if resume and head is not None:
             if head.get("sweep") != key:
-                raise SweepError(f"{self.path} is the journal of another sweep (config "
-                                 "changed); remove it or run without --resume")
+                raise SweepError(f"{self.path} is the journal of another sweep (its "
+                                 "config or this version's sweep plan changed); remove it "
+                                 "or run without --resume")
             for line in self.path.read_text(encoding="utf-8").splitlines()[1:]:
                 try:
                     rec = json.loads(line)
