@@ -263,9 +263,11 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
     data = []
     for s, b in enumerate(prob.blocks):
         U0, H0, v0 = b.data()
-        dU = ca.horzcat(*(ca.vec(ca.DM(dd[j][s][0])) for j in range(nth)))
-        dH = ca.horzcat(*(ca.vec(ca.DM(dd[j][s][1])) for j in range(nth)))
-        dv = ca.horzcat(*(ca.DM(dd[j][s][2]) for j in range(nth)))
+        # each datum's directions as one column-major matrix, one conversion to DM
+        dU, dH, dv = (ca.DM(np.column_stack([np.ravel(dd[j][s][k], order="F")
+                                             for j in range(nth)]) if nth
+                            else np.zeros((d0.numel(), 0)))
+                      for k, d0 in enumerate((U0, H0, v0)))
         data.append((U0 + ca.reshape(ca.mtimes(dU, th), U0.shape),
                      H0 + ca.reshape(ca.mtimes(dH, th), H0.shape), v0 + ca.mtimes(dv, th)))
     ex = prob.expressions(data)
@@ -290,7 +292,7 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
     else:
         grad, rows, lag = np.zeros((prob.n_var, 0)), np.zeros((g.numel(), 0)), np.zeros((1, 0))
     B, Gt, dL = ((a[:, :nth] - a[:, nth:]) / (2 * h) for a in (grad, rows, lag))
-    B, Gt, dL = ca.DM(B), ca.DM(Gt), dL.ravel()
+    dL = dL.ravel()
     # the Hessian and the Jacobian at the solution: the solver's own (built for IPOPT)
     triu = prob.solver.get_function("nlp_hess_l")(sol.w, cval, 1.0, sol.lam_g)
     Hs = triu + triu.T - ca.diag(ca.diag(triu))
@@ -307,20 +309,20 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
     Hf = Hs[free.tolist(), free.tolist()]
     Af = A[act_g.tolist(), free.tolist()]
     K = ca.blockcat([[Hf, Af.T], [Af, ca.DM(m, m)]])
-    # right sides: the parameters, then a unit change of each active limit's bound
-    R = ca.vertcat(-B[free.tolist(), :], -Gt[act_g.tolist(), :])
-    E = ca.DM(n + m, len(limit_rows))
+    # right sides: the parameters, then a unit change of each active limit's bound (in
+    # numpy, one conversion to DM: the load cases' 105 349 x 22 took 2 s as DM algebra)
+    E = np.zeros((n + m, len(limit_rows)))
     pos = {int(r): i for i, r in enumerate(act_g)}
     for k, (row, *_rest) in enumerate(limit_rows):
         E[n + pos[row], k] = 1.0
-    rhs = ca.horzcat(R, E)
-    sol_kkt = ca.solve(K, rhs, "qr")  # sparse QR: stable on the indefinite KKT matrix
+    rhs = np.hstack([np.vstack([-B[free], -Gt[act_g]]), E])
+    sol_kkt = ca.solve(K, ca.DM(rhs), "qr")  # sparse QR: stable on the indefinite KKT matrix
     # relative residual of each right side (the columns' units differ: kg, m/s, N m ...)
-    res = np.abs(np.array(ca.mtimes(K, sol_kkt) - rhs))
-    size = np.maximum(np.abs(np.array(rhs)).max(0), 1e-300)
+    res = np.abs(np.array(ca.mtimes(K, sol_kkt)) - rhs)
+    size = np.maximum(np.abs(rhs).max(0), 1e-300)
     resid = res.max(0) / size
     dz = np.zeros((prob.n_var, rhs.shape[1]))
-    dz[free] = np.array(sol_kkt[:n, :])
+    dz[free] = np.array(sol_kkt)[:n]
     b0 = prob.blocks[0]
     dp = dz[b0.layout.p] * b0.p_ref[:, None]  # design per unit of each right side
     dJ = dL
