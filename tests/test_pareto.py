@@ -19,7 +19,7 @@ from halfcar_opt.config.config import ConfigError, config_from_dict, config_to_d
 from halfcar_opt.study.pareto import AUGMENT, PointSpec, hypervolume, knee, non_dominated
 from halfcar_opt.study.scenario import design_vector
 from halfcar_opt.study.study import Study
-from halfcar_opt.study.sweep import PointSolver, run_sweep
+from halfcar_opt.study.sweep import PointSolver, _nearest_anchor, run_sweep
 
 RNG = np.random.default_rng(7)
 
@@ -180,8 +180,6 @@ def test_a_chain_starts_from_the_nearest_anchor_that_meets_its_limits():
     """From an anchor that breaks a point's limit IPOPT's warm start falls into its
     restoration phase; the nearest one that meets the limit is the start, and the nearest
     of all only where none does."""
-    from halfcar_opt.study.sweep import _nearest_anchor
-
     obj = ("a_rms", "d_max", "l_rms")
     anchors = [{"id": f"anchor-{o}", "metrics": dict(zip(obj, m, strict=True))}
                for o, m in (("a_rms", (0.74, 0.0822, 0.098)), ("d_max", (1.37, 0.0551, 0.186)),
