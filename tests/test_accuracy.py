@@ -172,3 +172,28 @@ def test_a_peak_outside_the_screened_rows_is_found_and_the_solve_repeated(tyre_s
     assert d_max == pytest.approx(sol.metrics["d_max"], rel=1e-7)  # no sample above S
     ref = st.optimize()
     assert sol.J == pytest.approx(ref.J, rel=1e-8)
+
+
+def test_a_rebuild_carries_each_rows_multiplier_to_the_same_row(tyre_study):
+    # the warm repeat after a missed peak moves each row's multiplier to where that row
+    # sits in the rebuilt NLP: a row is the same function there, so carrying the old
+    # rows' values must give the new rows' values, and the rows only the rebuild has
+    # (the path rows of the intervals that gain them) get 0
+    st, base = tyre_study
+    prob = st.problem()  # as another test left it: screen anew
+    old = DesignProblem([prob.blocks[0].rebuilt()], prob.ipopt_options, prob.threads)
+    b = old.blocks[0]
+    more = b.rows_at.copy()
+    more[np.flatnonzero(~b.rows_at)[::3]] = True  # every third interval without rows
+    new = old.rebuilt([more])
+    p = design_vector(st.cfg.vehicle.design) * np.array([1.2, 0.9, 0.7, 1.3])
+    w = new.initial_guess(one(st).nlp_simulator.run(p), p)  # gaps closed, S at the peaks
+    w += 1e-3 * np.sin(np.arange(len(w)))  # and not: every row takes its own value
+    c = new.coefficients(st.cfg.optimize.weights, base.metrics).ravel(order="F")
+    g_old = np.array(old.solver.get_function("nlp_g")(w, c)).ravel()
+    g_new = np.array(new.solver.get_function("nlp_g")(w, c)).ravel()
+    carried = new.carried(old, g_old)
+    gained = (more & ~b.rows_at).sum() * (b.ng_int - b.nw)
+    assert 0 < gained == np.count_nonzero(carried == 0.0) == new.n_con - old.n_con
+    kept = carried != 0.0
+    np.testing.assert_array_equal(carried[kept], g_new[kept])

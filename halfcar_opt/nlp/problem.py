@@ -54,6 +54,7 @@ from halfcar_opt.nlp.block import ShootingBlock
 from halfcar_opt.nlp.derivatives import derivative_functions
 from halfcar_opt.nlp.progress import SolveProgress
 from halfcar_opt.nlp.rows import RowLayout
+from halfcar_opt.nlp.screening import carried_rows
 from halfcar_opt.nlp.solution import Solution
 from halfcar_opt.numerics.integrate import Trajectory
 
@@ -150,6 +151,20 @@ class DesignProblem:
         return DesignProblem([b.rebuilt(r) for b, r in zip(self.blocks, rows_at, strict=True)],
                              self.ipopt_options, self.threads, list(self.omega),
                              self.norms, self.aggregate, self.progress)
+
+    def carried(self, old: DesignProblem, lam_g: np.ndarray) -> np.ndarray:
+        """Multipliers of ``old``'s rows (``lam_g``) on this problem's rows, where this is
+        ``old`` rebuilt with more path rows: each row keeps its own, a new row gets 0."""
+        by = {b.name: (b, o) for b, o in zip(self.blocks, old.blocks, strict=True)}
+        out = np.zeros(self.n_con)
+        for grp in self.rows.groups:
+            src = np.asarray(lam_g)[old.rows.find(grp.kind, grp.block, grp.metric).rows]
+            if grp.kind == "interval":
+                b, o = by[grp.block]
+                at = carried_rows(o.rows_at, b.rows_at, b.nw, b.ng_int)
+                src = np.where(at >= 0, src[np.maximum(at, 0)], 0.0)
+            out[grp.rows] = src
+        return out
 
     # ------------------------------------------------------------------ building
     def expressions(self, data: list[tuple] | None = None, kernels: bool = True) -> dict:

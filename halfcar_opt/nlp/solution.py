@@ -22,7 +22,7 @@ class Solution:
     message : str
         One line for people.
     iterations : int
-        IPOPT iterations.
+        IPOPT iterations, of every solve (a screening round's repeat included).
     build_s, solve_s : float
         Wall time to build the NLP and solver (s; 0 when a build was reused) and to solve.
     design : dict

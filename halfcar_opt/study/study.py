@@ -335,16 +335,27 @@ class Study:
         """
         kw = {**kw, "scenario_limits": self.scenario_limits}
         sol = prob.solve(**kw)
+        its, secs = sol.iterations, sol.solve_s  # over every solve of every round
         for rounds in range(1, MAX_SCREEN_ROUNDS + 1):
             trs = self._runs(prob, design_vector(sol.design))
             missed = [b.missed(tr, sol.scenario_metrics[s], sol.scenario_limits[s])
                       for s, (b, tr) in enumerate(zip(prob.blocks, trs, strict=True))]
             if not sol.success or not any(m.any() for m in missed):
                 break
-            prob = prob.rebuilt([b.rows_at | m | b.screen(tr)
-                                 for b, m, tr in zip(prob.blocks, missed, trs, strict=True)])
-            sol = dataclasses.replace(prob.solve(**{**kw, "w0": sol.w, "lam_g0": None,
-                                                    "lam_x0": None}), screen_rounds=rounds)
+            new = prob.rebuilt([b.rows_at | m | b.screen(tr)
+                                for b, m, tr in zip(prob.blocks, missed, trs, strict=True)])
+            # warm from the solution: its multipliers on the rows it had, its run as the
+            # lifted point (the epigraph bounds raised to the run's peaks, so that the new
+            # rows hold where its states are). On configs/avalon.yaml's d_max anchor: 12
+            # iterations to the same optimum (to 1e-12) instead of 28 from a cold start
+            again = new.solve(**{**kw, "w0": new.initial_guess(trs, design_vector(sol.design)),
+                                 "lam_g0": new.carried(prob, sol.lam_g), "lam_x0": sol.lam_x})
+            its, secs = its + again.iterations, secs + again.solve_s
+            if not again.success:  # a cold start from the solution's point, as it was
+                again = new.solve(**{**kw, "w0": sol.w, "lam_g0": None, "lam_x0": None})
+                its, secs = its + again.iterations, secs + again.solve_s
+            prob, sol = new, dataclasses.replace(again, screen_rounds=rounds, iterations=its,
+                                                 solve_s=secs)
         self._problem = prob
         return sol
 

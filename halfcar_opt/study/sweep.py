@@ -24,6 +24,7 @@ import numpy as np
 from halfcar_opt.config.config import Config, config_to_dict
 from halfcar_opt.errors import SweepError
 from halfcar_opt.model.metrics import objective_value
+from halfcar_opt.nlp.problem import DesignProblem
 from halfcar_opt.study.executors import SerialExecutor, executor, first_done
 from halfcar_opt.study.journal import Journal, Progress
 from halfcar_opt.study.pareto import (
@@ -56,8 +57,8 @@ class PointSolver:
         #: The NLP every point starts from. A solve that finds a peak outside its rows
         #: rebuilds the study's NLP with more; the next point must not inherit that, or
         #: its NLP would depend on which points this process happened to solve before.
-        self.prob = study.problem(tuple(self.cfg.pareto.objectives) if self.cfg.pareto
-                                  else ())
+        self.objectives = tuple(self.cfg.pareto.objectives) if self.cfg.pareto else ()
+        self.prob = study.problem(self.objectives)
 
     def solve(self, spec: PointSpec, ranges: dict[str, float], warm: Any
               ) -> tuple[dict, tuple | None]:
@@ -75,17 +76,20 @@ class PointSolver:
         first = {k: record[k] for k in ("status", "iterations", "design", "metrics")}
         lex = lexicographic_spec(spec, record["metrics"][anchor_objective(spec)],
                                  self.cfg.scenario.tol)
-        second, nxt2 = self._solve(lex, ranges, nxt)
+        # on the NLP the first stage ended on (with the rows of any peak it found outside
+        # the screened ones), so that its multipliers fit: a warm start
+        second, nxt2 = self._solve(lex, ranges, nxt, self.study.problem(self.objectives))
         if not second["success"]:  # the first stage stands, and says why it is alone
             return {**record, "second_stage": second["status"]}, nxt
         return {**second, "iterations": first["iterations"] + second["iterations"],
                 "time_s": record["time_s"] + second["time_s"], "warm": record["warm"],
                 "first_stage": first}, nxt2
 
-    def _solve(self, spec: PointSpec, ranges: dict[str, float], warm: Any
-               ) -> tuple[dict, tuple | None]:
-        """One solve of ``spec`` from ``warm`` (as :meth:`solve`)."""
-        st, cfg, prob = self.study, self.cfg, self.prob
+    def _solve(self, spec: PointSpec, ranges: dict[str, float], warm: Any,
+               prob: DesignProblem | None = None) -> tuple[dict, tuple | None]:
+        """One solve of ``spec`` from ``warm`` (as :meth:`solve`) on ``prob`` (default
+        the sweep's NLP, :attr:`prob`)."""
+        st, cfg, prob = self.study, self.cfg, prob or self.prob
         limits = {k: (None, eps) for k, eps in spec.limits.items()}  # on the aggregates
         lam = (None, None)
         if isinstance(warm, tuple):
