@@ -262,14 +262,20 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
     th = ca.MX.sym("theta", nth)
     data = []
     for s, b in enumerate(prob.blocks):
-        U0, H0, v0 = b.data()
-        # each datum's directions as one column-major matrix, one conversion to DM
-        dU, dH, dv = (ca.DM(np.column_stack([np.ravel(dd[j][s][k], order="F")
-                                             for j in range(nth)]) if nth
-                            else np.zeros((d0.numel(), 0)))
-                      for k, d0 in enumerate((U0, H0, v0)))
-        data.append((U0 + ca.reshape(ca.mtimes(dU, th), U0.shape),
-                     H0 + ca.reshape(ca.mtimes(dH, th), H0.shape), v0 + ca.mtimes(dv, th)))
+        d0 = b.data()
+        moved = []
+        for k, base in enumerate(d0):
+            # the numbers that move this datum (a mass moves no road input, a scenario's
+            # speed no other scenario's): only their directions, as one column-major
+            # matrix, one conversion to DM (all of them, mostly zeros, took 2 s to
+            # convert on the load cases)
+            cols = [np.ravel(dd[j][s][k], order="F") for j in range(nth)]
+            use = [j for j in range(nth) if np.any(cols[j])]
+            if use:
+                step = ca.mtimes(ca.DM(np.column_stack([cols[j] for j in use])), th[use])
+                base = base + ca.reshape(step, base.shape)
+            moved.append(base)
+        data.append(tuple(moved))
     ex = prob.expressions(data)
     x, c, f = ex["x"], ex["p"], ex["f"]
     # the rows and their Jacobian with the data moved, the intervals' part from their own
@@ -316,13 +322,19 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
     for k, (row, *_rest) in enumerate(limit_rows):
         E[n + pos[row], k] = 1.0
     rhs = np.hstack([np.vstack([-B[free], -Gt[act_g]]), E])
-    sol_kkt = ca.solve(K, ca.DM(rhs), "qr")  # sparse QR: stable on the indefinite KKT matrix
+    # sparse QR: stable on the indefinite KKT matrix; K x and the solve as functions of
+    # numpy arrays (evaluate: no dense DM of the 105 349 x 22 right sides and solutions
+    # converted both ways, 2.5 s of the load cases' call)
+    X = ca.MX.sym("X", *rhs.shape)
+    Km = ca.MX(K)
+    sol_kkt = evaluate(ca.Function("kkt", [X], [ca.solve(Km, X, "qr")]), rhs)[0]
+    KX = evaluate(ca.Function("kkt_times", [X], [ca.mtimes(Km, X)]), sol_kkt)[0]
     # relative residual of each right side (the columns' units differ: kg, m/s, N m ...)
-    res = np.abs(np.array(ca.mtimes(K, sol_kkt)) - rhs)
+    res = np.abs(KX - rhs)
     size = np.maximum(np.abs(rhs).max(0), 1e-300)
     resid = res.max(0) / size
     dz = np.zeros((prob.n_var, rhs.shape[1]))
-    dz[free] = np.array(sol_kkt)[:n]
+    dz[free] = sol_kkt[:n]
     b0 = prob.blocks[0]
     dp = dz[b0.layout.p] * b0.p_ref[:, None]  # design per unit of each right side
     dJ = dL
