@@ -16,7 +16,14 @@ from conftest import CONFIGS, config_dict
 
 from halfcar_opt.cli import main
 from halfcar_opt.config.config import ConfigError, config_from_dict, config_to_dict, load_config
-from halfcar_opt.study.pareto import AUGMENT, PointSpec, hypervolume, knee, non_dominated
+from halfcar_opt.study.pareto import (
+    AUGMENT,
+    PointSpec,
+    hypervolume,
+    knee,
+    non_dominated,
+    sweep_specs,
+)
 from halfcar_opt.study.scenario import design_vector
 from halfcar_opt.study.study import Study
 from halfcar_opt.study.sweep import PointSolver, _nearest_anchor, run_sweep
@@ -341,3 +348,21 @@ def test_a_load_case_sweep_gives_one_front_whatever_the_worker_count(tmp_path):
     assert table.count("<tr") == 1 + len(one_["front"]["ids"])
     assert all(f"<td>{i}" in table for i in one_["front"]["ids"])
     assert "(knee)" in table
+
+
+@pytest.mark.parametrize("method", ["epsilon", "weighted_sum"])
+@pytest.mark.parametrize(("points", "lengths"), [(8, [4, 4]), (7, [4, 3]), (5, [5]),
+                                                 (12, [4, 4, 4]), (25, [5] * 5)])
+def test_a_two_objective_sweeps_chains_are_as_long_as_each_other(method, points, lengths):
+    # the fewest chains of at most 5, of lengths within one point of each other (the
+    # ride study's 8 points: 4 + 4, where 5 + 3 left a worker waiting for the longer),
+    # each in the order of its limits (epsilon: loosening, so each start meets the next
+    # point's limit) and every level exactly once
+    specs = sweep_specs(method, ("a_wz", "l_rms"), points, {"a_wz": 0.4, "l_rms": 0.1},
+                        {"a_wz": 0.8, "l_rms": 0.3})
+    chains = [[s for s in specs if s.chain == c] for c in sorted({s.chain for s in specs})]
+    assert [len(c) for c in chains] == lengths
+    key = ((lambda s: s.limits["l_rms"]) if method == "epsilon"
+           else (lambda s: s.weights["a_wz"]))
+    flat = [key(s) for c in chains for s in c]
+    assert flat == sorted(flat) and len(set(flat)) == points

@@ -110,6 +110,15 @@ def _levels(lo: float, hi: float, n: int) -> np.ndarray:
     return lo + (hi - lo) * np.arange(1, n + 1) / (n + 1)
 
 
+def _chains(items: list, chain_length: int) -> list[list]:
+    """``items`` in order, cut into the fewest chains of at most ``chain_length``, of
+    lengths that differ by at most one (8 points: 4 + 4, not 5 + 3, whose longer chain
+    the other worker would wait for)."""
+    n = -(-len(items) // chain_length)
+    return [items[int(c[0]):int(c[-1]) + 1]
+            for c in np.array_split(np.arange(len(items)), n)]
+
+
 def _serpentine(rows: list[list]) -> list[list]:
     """Reverse every other row so consecutive rows start next to where the last ended."""
     return [r if i % 2 == 0 else r[::-1] for i, r in enumerate(rows)]
@@ -132,7 +141,8 @@ def sweep_specs(method: str, objectives: tuple[str, ...], points: int,
     utopia, nadir : dict
         From the anchors: best and worst value of each objective among them.
     chain_length : int
-        Points per chain (2 objectives); for 3, a chain is one row of the grid.
+        Most points per chain (2 objectives: the fewest chains, of equal lengths to one
+        point); for 3, a chain is one row of the grid.
     """
     m = len(objectives)
     specs: list[PointSpec] = []
@@ -142,7 +152,7 @@ def sweep_specs(method: str, objectives: tuple[str, ...], points: int,
         if m == 2:
             lev = _levels(utopia[others[0]], nadir[others[0]], points)
             cells = [{others[0]: float(e)} for e in lev]
-            rows = [cells[i:i + chain_length] for i in range(0, points, chain_length)]
+            rows = _chains(cells, chain_length)
             k = 0
             for c, row in enumerate(rows):
                 for lim in row:
@@ -172,7 +182,7 @@ def sweep_specs(method: str, objectives: tuple[str, ...], points: int,
     elif method == "weighted_sum":
         if m == 2:
             ws = [(a, 1 - a) for a in _levels(0.0, 1.0, points)]
-            rows = [ws[i:i + chain_length] for i in range(0, points, chain_length)]
+            rows = _chains(ws, chain_length)
         else:
             H = 3
             while (H - 1) * (H - 2) // 2 < points:

@@ -124,8 +124,9 @@ def _solve_remote(cfg: Config, spec: PointSpec, ranges: dict[str, float], warm: 
 
 
 #: The sweep plan's version, in every journal's key: a journal of an older plan (2:
-#: lexicographic anchors) holds other points and is not resumed.
-PLAN = 2
+#: lexicographic anchors; 3: a 2-objective sweep's chains of equal lengths) holds other
+#: points and is not resumed.
+PLAN = 3
 
 
 def config_key(cfg: Config) -> str:
