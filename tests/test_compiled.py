@@ -125,7 +125,9 @@ def test_warm_compiles_a_studys_kernels_now_and_a_run_then_uses_them(tmp_path):
     import os
     import subprocess
     import sys
+    from pathlib import Path
 
+    import yaml
     from conftest import CONFIGS
 
     env = {**os.environ, "HALFCAR_OPT_CACHE": str(tmp_path / "cache")}
@@ -134,7 +136,12 @@ def test_warm_compiles_a_studys_kernels_now_and_a_run_then_uses_them(tmp_path):
         return subprocess.run([sys.executable, "-m", "halfcar_opt.cli", *args],
                               capture_output=True, text=True, env=env, cwd=tmp_path)
 
-    cfg = str(CONFIGS / "sldemo.yaml")
+    # sldemo's study with one RK4 step per shooting interval: the same kernels, small
+    # (its 10-step interval Hessian took most of this test's 35 s to compile)
+    d = yaml.safe_load((CONFIGS / "sldemo.yaml").read_text())
+    d.setdefault("optimize", {})["shooting_steps"] = 1
+    cfg = str(tmp_path / "sldemo.yaml")
+    Path(cfg).write_text(yaml.safe_dump(d))
     first = cli("warm", cfg)
     assert first.returncode == 0, first.stderr
     summary = first.stdout.strip().splitlines()[-1]
