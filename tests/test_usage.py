@@ -5,7 +5,6 @@ command line's small refusals."""
 
 import copy
 import json
-import os
 import subprocess
 import sys
 import textwrap
@@ -59,18 +58,30 @@ def test_a_design_the_step_cannot_take_is_refused(Kf):
     assert 0 < ok.metrics["a_rms"] < 10
 
 
-def _peak_rss_mb_of(cmd):
-    """Run ``cmd``; its exit code, stderr and its own peak memory (MB), from ``wait4``
-    (the rusage of that child alone, not of every child this process has had)."""
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True)
-    _, status, usage = os.wait4(proc.pid, 0)  # its stderr is one line: no pipe stall
-    err = proc.stderr.read()
-    proc.stderr.close()
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    return subprocess.CompletedProcess(cmd, proc.returncode, "", err), usage.ru_maxrss / 1024
+#: Runs the CLI (its arguments after ``--``) and, on the way out, writes the peak resident
+#: memory of its own address space (``VmHWM``, which starts afresh at ``exec``) to the
+#: file named first. A child's ``ru_maxrss`` would not do: Linux carries the forking
+#: parent's peak into it, so a test process that had grown (the suite on one process)
+#: made a light child look heavy.
+_HWM = ("import atexit, re, runpy, sys\n"
+        "out = sys.argv.pop(1)\n"
+        "def hwm():\n"
+        "    kb = re.search(r'VmHWM:\\s+(\\d+)', open('/proc/self/status').read()).group(1)\n"
+        "    open(out, 'w').write(kb)\n"
+        "atexit.register(hwm)\n"
+        "sys.argv = ['halfcar-opt', *sys.argv[2:]]\n"
+        "runpy.run_module('halfcar_opt.cli', run_name='__main__')\n")
 
 
+def _peak_rss_mb_of(args, tmp_path):
+    """Run the CLI with ``args``; its exit code, stderr and its own peak memory (MB)."""
+    hwm = tmp_path / "hwm.kb"
+    r = subprocess.run([sys.executable, "-c", _HWM, str(hwm), "--", *args],
+                       capture_output=True, text=True)
+    return r, int(hwm.read_text()) / 1024
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 @pytest.mark.parametrize(("key", "path"), [("components", "road.components"),
                                            ("T", "scenario.T")])
 def test_a_run_too_big_to_fit_is_refused_before_it_allocates(tmp_path, key, path):
@@ -85,8 +96,7 @@ def test_a_run_too_big_to_fit_is_refused_before_it_allocates(tmp_path, key, path
         d["scenario"] = {"T": 28800.0, "dt": "auto"}
     cfg = tmp_path / "big.yaml"
     cfg.write_text(yaml.safe_dump(d))
-    r, mb = _peak_rss_mb_of([sys.executable, "-m", "halfcar_opt.cli", "simulate", str(cfg),
-                             "--out", str(tmp_path / "out")])
+    r, mb = _peak_rss_mb_of(["simulate", str(cfg), "--out", str(tmp_path / "out")], tmp_path)
     assert r.returncode == 2 and r.stderr.startswith(f"halfcar-opt: error: {path}:"), r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
     # the interpreter, numpy, CasADi and the model's functions (400-480 MB); the run
