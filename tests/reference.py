@@ -16,6 +16,8 @@ starts there in the other mode. The footprint uses the profiles' closed-form int
 from __future__ import annotations
 
 import itertools
+import math
+from bisect import bisect_right
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -55,22 +57,26 @@ def ramp_step(s, piece, Hs, ramp):
 
 
 def hump_integral(s, Lh, H):
-    """``int_0^s h`` of the circular hump (closed form of the circle's area)."""
+    """``int_0^s h`` of the circular hump (closed form of the circle's area); a scalar
+    ``s`` (the integrator's right-hand side) in ``math``, which is 5x quicker there."""
     R = (Lh**2 / 4 + H**2) / (2 * H)
-    x = np.clip(s, 0.0, Lh) - Lh / 2
+    if np.ndim(s) == 0:
+        sqrt, asin, x = math.sqrt, math.asin, min(max(float(s), 0.0), Lh) - Lh / 2
+    else:
+        sqrt, asin, x = np.sqrt, np.arcsin, np.clip(s, 0.0, Lh) - Lh / 2
 
     def F(x):
-        return 0.5 * (x * np.sqrt(R**2 - x**2) + R**2 * np.arcsin(x / R)) - (R - H) * x
+        return 0.5 * (x * sqrt(R**2 - x**2) + R**2 * asin(x / R)) - (R - H) * x
     return F(x) - F(-Lh / 2)
 
 
 def cosine_integral(s, Lh, H):
-    x, w = np.clip(s, 0.0, Lh), 2 * np.pi / Lh
+    x, w = np.minimum(np.maximum(s, 0.0), Lh), 2 * np.pi / Lh
     return H / 2 * (x - np.sin(w * x) / w)
 
 
 def step_integral(s, Hs, ramp):
-    x = np.clip(s, 0.0, ramp)
+    x = np.minimum(np.maximum(s, 0.0), ramp)
     return Hs * x**2 / (2 * ramp) + Hs * np.maximum(s - ramp, 0.0)
 
 
@@ -175,12 +181,14 @@ class Reference:
             sref = self.speed * (tref - self.t0) - shift
             if self.a:  # the footprint's mean: closed-form integral, ends on their pieces
                 a = self.a
-                hi = self.prof(s + a, int(np.searchsorted(self.breaks, sref + a, side="right")))
-                lo = self.prof(s - a, int(np.searchsorted(self.breaks, sref - a, side="right")))
+                hi = self.prof(s + a, bisect_right(self.breaks, sref + a))
+                lo = self.prof(s - a, bisect_right(self.breaks, sref - a))
                 h = (self.integral(s + a) - self.integral(s - a)) / (2 * a)
                 dh = (hi[0] - lo[0]) / (2 * a)
             else:
-                piece = int(np.searchsorted(self.breaks, sref, side="right"))
+                # the piece of a scalar time (bisect on the list: searchsorted converted
+                # the list to an array on every right-hand side)
+                piece = bisect_right(self.breaks, sref)
                 h, dh = self.prof(s, piece)
             out += [h, self.speed * dh]
         M = self.M0 if tref >= self.tM else 0.0

@@ -10,6 +10,7 @@ for the response to settle) are warnings that the result files keep.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Iterable
 from dataclasses import replace
@@ -35,6 +36,7 @@ SETTLE_TIME_CONSTANTS = 4.0
 LONGEST_STEP = 4 / 3
 
 
+@functools.lru_cache(maxsize=4096)  # a study asks for the same modes' directions again
 def rk4_stable_radius(direction: complex) -> float:
     """Largest ``r`` with ``|R(r * direction)| <= 1`` on the whole segment ``[0, r]``.
 
