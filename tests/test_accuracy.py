@@ -197,3 +197,32 @@ def test_a_rebuild_carries_each_rows_multiplier_to_the_same_row(tyre_study):
     assert 0 < gained == np.count_nonzero(carried == 0.0) == new.n_con - old.n_con
     kept = carried != 0.0
     np.testing.assert_array_equal(carried[kept], g_new[kept])
+
+
+def test_a_ladder_reuses_a_runs_metrics_without_sharing_them():
+    # the same run asked for again (an optimum's result, its smoothing check, its error
+    # estimate) is simulated once; each caller gets its own dict (scenario.metrics adds
+    # the stationary values to it), and another design or step is another run
+    from halfcar_opt.numerics import accuracy
+
+    cfg = load_config(CONFIGS / "avalon_paper.yaml")
+    sc = one(Study(cfg))
+    lad, p = sc.ladder, design_vector(cfg.vehicle.design) * 0.9  # not run yet
+    runs = []
+    sim = lad.simulator(sc.dt)
+    real_run = sim.run
+    sim.run = lambda q: runs.append(1) or real_run(q)
+    first = lad.metrics(sc.dt, p)
+    first["a_rms"] = -1.0  # a caller's change stays its own
+    again = lad.metrics(sc.dt, p)
+    assert len(runs) == 1 and again["a_rms"] > 0
+    tr = real_run(p)
+    fresh = accuracy.metrics_from_samples(accuracy.metric_set(sc.model), tr.q, tr.s_samples,
+                                          tr.design_values, cfg.scenario.T)
+    assert again == fresh  # the same bits as a run of its own
+    other = lad.metrics(sc.dt, p * 1.1)
+    assert len(runs) == 2 and other["a_rms"] != again["a_rms"]
+    for k in range(accuracy.RUNS_KEPT + 1):  # bounded: the oldest run is dropped
+        lad.metrics(sc.dt, p * (1.2 + 0.01 * k))
+    lad.metrics(sc.dt, p)
+    assert len(runs) == 2 + accuracy.RUNS_KEPT + 2

@@ -11,6 +11,7 @@ static tyre load.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -152,12 +153,21 @@ def error_scale(name: str, value: float, model: HalfCarModel) -> float:
     return max(abs(value), 1e-300)
 
 
+#: Runs whose metrics a :class:`Ladder` keeps.
+RUNS_KEPT = 16
+
+
 class Ladder:
     """Simulators of one model and road on several steps, built on first use."""
 
     def __init__(self, model: HalfCarModel, road: RoadInput, T: float) -> None:
         self.model, self.road, self.T = model, road, T
         self._sims: dict[float, Simulator] = {}
+        #: The metrics of the last runs by ``(dt, design)``: a study asks for the same run
+        #: again (an optimum's result, its smoothing check and its error estimate; the
+        #: step choice's half step is its next trial), and a run gives the same bits
+        #: each time. Small: an entry is a dict of floats.
+        self._runs: OrderedDict[tuple[float, bytes], dict[str, float]] = OrderedDict()
 
     def simulator(self, dt: float) -> Simulator | EventSimulator:
         """The exact simulator on step ``dt`` (built once): with parts that switch, the
@@ -169,10 +179,16 @@ class Ladder:
         return self._sims[dt]
 
     def metrics(self, dt: float, p: np.ndarray) -> dict[str, float]:
-        """Every metric of design ``p`` on step ``dt``."""
-        tr = self.simulator(dt).run(p)
-        return metrics_from_samples(metric_set(self.model), tr.q, tr.s_samples,
-                                    tr.design_values, self.T)
+        """Every metric of design ``p`` on step ``dt`` (a new dict each call)."""
+        key = (float(dt), np.asarray(p, dtype=float).tobytes())
+        if key not in self._runs:
+            tr = self.simulator(dt).run(p)
+            self._runs[key] = metrics_from_samples(metric_set(self.model), tr.q,
+                                                   tr.s_samples, tr.design_values, self.T)
+            if len(self._runs) > RUNS_KEPT:
+                self._runs.popitem(last=False)
+        self._runs.move_to_end(key)
+        return dict(self._runs[key])
 
     def errors(self, dt: float, p: np.ndarray, names: tuple[str, ...]) -> dict[str, float]:
         """Estimated relative discretisation error of each of ``names`` on step ``dt``
