@@ -13,7 +13,7 @@ import halfcar_opt as hc
 from halfcar_opt.config.config import config_from_dict, load_config
 from halfcar_opt.model.metrics import metric_set, metrics_from_samples
 from halfcar_opt.nlp.problem import DesignProblem
-from halfcar_opt.numerics.accuracy import LADDER, SAFETY, StepReport, choose_step
+from halfcar_opt.numerics.accuracy import LADDER, RUNS_KEPT, SAFETY, StepReport, choose_step
 from halfcar_opt.study.scenario import design_vector
 from halfcar_opt.study.study import Study
 
@@ -203,8 +203,6 @@ def test_a_ladder_reuses_a_runs_metrics_without_sharing_them():
     # the same run asked for again (an optimum's result, its smoothing check, its error
     # estimate) is simulated once; each caller gets its own dict (scenario.metrics adds
     # the stationary values to it), and another design or step is another run
-    from halfcar_opt.numerics import accuracy
-
     cfg = load_config(CONFIGS / "avalon_paper.yaml")
     sc = one(Study(cfg))
     lad, p = sc.ladder, design_vector(cfg.vehicle.design) * 0.9  # not run yet
@@ -217,12 +215,12 @@ def test_a_ladder_reuses_a_runs_metrics_without_sharing_them():
     again = lad.metrics(sc.dt, p)
     assert len(runs) == 1 and again["a_rms"] > 0
     tr = real_run(p)
-    fresh = accuracy.metrics_from_samples(accuracy.metric_set(sc.model), tr.q, tr.s_samples,
-                                          tr.design_values, cfg.scenario.T)
+    fresh = metrics_from_samples(metric_set(sc.model), tr.q, tr.s_samples, tr.design_values,
+                                 cfg.scenario.T)
     assert again == fresh  # the same bits as a run of its own
     other = lad.metrics(sc.dt, p * 1.1)
     assert len(runs) == 2 and other["a_rms"] != again["a_rms"]
-    for k in range(accuracy.RUNS_KEPT + 1):  # bounded: the oldest run is dropped
+    for k in range(RUNS_KEPT + 1):  # bounded: the oldest run is dropped
         lad.metrics(sc.dt, p * (1.2 + 0.01 * k))
     lad.metrics(sc.dt, p)
-    assert len(runs) == 2 + accuracy.RUNS_KEPT + 2
+    assert len(runs) == 2 + RUNS_KEPT + 2

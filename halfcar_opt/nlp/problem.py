@@ -156,9 +156,10 @@ class DesignProblem:
         """Multipliers of ``old``'s rows (``lam_g``) on this problem's rows, where this is
         ``old`` rebuilt with more path rows: each row keeps its own, a new row gets 0."""
         by = {b.name: (b, o) for b, o in zip(self.blocks, old.blocks, strict=True)}
+        lam_g = np.asarray(lam_g)
         out = np.zeros(self.n_con)
         for grp in self.rows.groups:
-            src = np.asarray(lam_g)[old.rows.find(grp.kind, grp.block, grp.metric).rows]
+            src = lam_g[old.rows.find(grp.kind, grp.block, grp.metric).rows]
             if grp.kind == "interval":
                 b, o = by[grp.block]
                 at = carried_rows(o.rows_at, b.rows_at, b.nw, b.ng_int)
