@@ -99,10 +99,12 @@ def test_optimiser_finds_the_comfort_optimal_damper_per_axle(monkeypatch):
     assert sol.design == pytest.approx(des, rel=1e-9)
 
 
-def _independent(cfg, p, speed, weights=True):
+def _independent(cfg, p, speed, weights=True, footprint=0.0):
     """The metrics from docs/model.md's tyre model written out in numpy, its frequency
     response integrated over the band by scipy's adaptive quad (per output), with the
-    reference simulator's tf2ss weightings: shares no code with Stationary."""
+    reference simulator's tf2ss weightings: shares no code with Stationary. A footprint
+    ``2a`` averages the road over its window: the wheel sees ``sin(k a) / (k a)`` of each
+    wave, ``k = 2 pi n``."""
     v = cfg.vehicle
     Kf, Kr, Cf, Cr = p
     m, Iyy, Lf, Lr = v.mass, v.Iyy, v.Lf, v.Lr
@@ -144,7 +146,10 @@ def _independent(cfg, p, speed, weights=True):
         def f(n):
             y = outputs(n)[key]
             y = y if isinstance(y, tuple) else (y,)
-            return sum(abs(c) ** 2 for c in y) / len(y) * gd * (n / 0.1) ** -2.0
+            a = footprint / 2
+            gain = np.sin(2 * np.pi * n * a) / (2 * np.pi * n * a) if a else 1.0
+            return (sum(abs(c) ** 2 for c in y) / len(y) * gd * (n / 0.1) ** -2.0
+                    * gain**2)
         edges = np.geomspace(*band, 40)
         return sum(quad(f, a, b, epsabs=0, epsrel=1e-11, limit=200)[0]
                    for a, b in itertools.pairwise(edges))
@@ -153,21 +158,25 @@ def _independent(cfg, p, speed, weights=True):
             ("a_rms", "a_wz", "a_wtheta", "rms_thetadd", "l_rms", "rms_defl")}
 
 
-@pytest.mark.parametrize("speed", [8.0, 25.0])
-def test_exact_statistics_agree_with_an_independent_computation(speed):
+@pytest.mark.parametrize(("speed", "footprint"), [(8.0, 0.0), (25.0, 0.0), (8.0, 0.18)])
+def test_exact_statistics_agree_with_an_independent_computation(speed, footprint):
     # the Avalon on a class C road: both wheels, a wheelbase apart, pitch coupled (the
-    # delay matters), the weighted seat and pitch values; to 1e-6 (issue 10: 0.1 %)
+    # delay matters), the weighted seat and pitch values; to 1e-6 (issue 10: 0.1 %);
+    # with the shipped real car's 0.18 m footprint (at 8 m/s it takes 0.5-8 % off them)
     d = linear_car(config_dict("avalon"))
+    d["vehicle"]["contact_length"] = footprint
     d.pop("pareto")
     d["moment"] = {"M0": 0.0, "t_on": 0.0}
     d["road"] = {"kind": "iso8608", "class": "C", "speed": speed}
     d["seats"] = [{"name": "driver", "x": 0.35}]
     cfg = config_from_dict(d)
     model = build_model(cfg.vehicle, "tyre", (("driver", 0.35),))
-    ours = Stationary(model, cfg.road).metrics(P0)
-    ref = _independent(cfg, P0, speed)
+    ours = Stationary(model, cfg.road, contact_length=footprint).metrics(P0)
+    ref = _independent(cfg, P0, speed, footprint=footprint)
     for k, val in ref.items():
         assert ours[k] == pytest.approx(val, rel=1e-6), k
+    # and the study takes the footprint from its vehicle
+    assert one(Study(cfg)).stationary.metrics(P0) == ours
 
 
 def test_derivatives_are_exact():

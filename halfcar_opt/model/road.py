@@ -232,6 +232,14 @@ def footprint(profile: Profile, length: float) -> Profile:
                      profile, a)
 
 
+def footprint_gain(n: np.ndarray, length: float) -> np.ndarray:
+    """The frequency response of a footprint of ``length`` ``2a`` (m) at spatial
+    frequencies ``n`` (cycles/m): the window mean's ``sin(k a) / (k a)``, ``k = 2 pi n``
+    (real: the window is symmetric; 1 for point contact)."""
+    n = np.asarray(n, dtype=float)
+    return np.sinc(n * length) if length > 0 else np.ones_like(n)
+
+
 def iso8608_psd(n: np.ndarray, Gd0: float, waviness: float) -> np.ndarray:
     """ISO 8608's displacement PSD ``Gd(n) = Gd(n0) (n / n0)^-w`` (m^3), n0 = 0.1."""
     return Gd0 * (np.asarray(n, dtype=float) / 0.1) ** (-waviness)

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from halfcar_opt.model.road import footprint_gain
 from halfcar_opt.model.vehicle import INPUT_NAMES, NU, HalfCarModel
 
 #: The band of the frequency responses (Hz): from below the body modes to above the
@@ -60,8 +61,7 @@ def road_input(f: np.ndarray, speed: float, wheelbase: float,
     """``U(j w)`` per unit road displacement at the front wheel, shape ``(NU, len(f))``:
     rows :data:`~halfcar_opt.model.vehicle.INPUT_NAMES` (the pitch moment's row is 0)."""
     w = 2 * np.pi * np.asarray(f, dtype=float)
-    a = contact_length / 2
-    F = np.sinc(w * a / speed / np.pi) if a > 0 else np.ones_like(w)  # sin(ka)/(ka)
+    F = footprint_gain(w / (2 * np.pi * speed), contact_length)  # at n = f / v
     delay = np.exp(-1j * w * wheelbase / speed)
     U = np.zeros((NU, w.size), dtype=complex)
     U[_IN.index("h_f")], U[_IN.index("hd_f")] = F, 1j * w * F

@@ -33,7 +33,7 @@ import numpy as np
 from halfcar_opt.config.config import ISO8608_CLASSES, RoadConfig
 from halfcar_opt.model.iso2631 import WE, WK, Weighting
 from halfcar_opt.model.metrics import MetricSet, metric_set
-from halfcar_opt.model.road import iso8608_psd
+from halfcar_opt.model.road import footprint_gain, iso8608_psd
 from halfcar_opt.model.vehicle import NU, VEHICLE_PARAMS, HalfCarModel
 from halfcar_opt.names import N_DESIGN
 from halfcar_opt.numerics.compiled import compiled
@@ -179,6 +179,11 @@ class Stationary:
         n``, ``G(f) df = Gd(n) dn``), so a speed's sensitivity is exact too.
     per_decade : int
         Panels per decade of the frequency rule.
+    contact_length : float
+        The tyre's footprint ``2a`` (m; 0: point contact). Both wheels see the road
+        through it (:func:`~halfcar_opt.model.road.footprint_gain` ``F(n)``, real), so
+        every output's response carries the factor ``F`` and every mean square ``F^2``:
+        it weighs the rule's nodes with the PSD.
 
     Attributes
     ----------
@@ -191,9 +196,10 @@ class Stationary:
     """
 
     def __init__(self, model: HalfCarModel, road: RoadConfig,
-                 per_decade: int = PANELS_PER_DECADE) -> None:
+                 per_decade: int = PANELS_PER_DECADE, contact_length: float = 0.0) -> None:
         ms = metric_set(model)
         self.model, self.road, self.per_decade = model, road, per_decade
+        self.contact_length = contact_length
         self.names = tuple(k for k in ms.quadrature if ms.info[k].kind == "rms")
         # a third of the delay's period per panel (a payload moves the CG, not the
         # wheelbase)
@@ -202,8 +208,9 @@ class Stationary:
                               DELAY_PANELS * PANELS_PER_DECADE / (per_decade * L))
         Gd0 = road.Gd0 if road.Gd0 is not None else ISO8608_CLASSES[road.iso_class]
         self.n = n
-        key = ("stationary", per_decade, tuple(n), Gd0, road.waviness)
-        self._key, self._rule = key, (n, w * iso8608_psd(n, Gd0, road.waviness))
+        key = ("stationary", per_decade, tuple(n), Gd0, road.waviness, contact_length)
+        g = w * iso8608_psd(n, Gd0, road.waviness) * footprint_gain(n, contact_length) ** 2
+        self._key, self._rule = key, (n, g)
         if key not in model.cache:  # one build serves every scenario on this road
             model.cache[key] = self._build(ms, *self._rule)
         self.function, self._per = model.cache[key]
@@ -316,6 +323,7 @@ class Stationary:
         """Estimated relative error of the frequency rule per metric: the difference to
         the rule on half the panels, twice as wide (far less accurate than this one, so
         the estimate bounds the error in practice)."""
-        coarse = Stationary(self.model, self.road, self.per_decade // 2).metrics(design)
+        coarse = Stationary(self.model, self.road, self.per_decade // 2,
+                            self.contact_length).metrics(design)
         fine = self.metrics(design)
         return {k: abs(fine[k] - coarse[k]) / max(abs(fine[k]), 1e-300) for k in fine}

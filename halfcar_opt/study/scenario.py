@@ -164,9 +164,10 @@ class Scenario:
         self.road: RoadInput = road_input(cfg)
         #: The exact stationary statistics of a random road (``statistics: exact``): the
         #: RMS metrics come from them, the peaks and the VDV from the run.
+        exact = cfg.road.kind == "iso8608" and cfg.road.statistics == "exact"
         self.stationary: Stationary | None = (
-            Stationary(self.model, cfg.road) if cfg.road.kind == "iso8608"
-            and cfg.road.statistics == "exact" else None)
+            Stationary(self.model, cfg.road, contact_length=cfg.vehicle.contact_length or 0.0)
+            if exact else None)
         T, p0 = cfg.scenario.T, design_vector(cfg.design)
         self.ladder = Ladder(self.model, self.road, T)
         #: Physics warnings about the scenario (coarse step, unsettled horizon), one line each.
@@ -288,7 +289,8 @@ class Scenario:
             model, self.nlp_simulator = self.nlp_model(metrics)
         else:
             model = self.lean_model(metrics)
-        st = (None if self.stationary is None else Stationary(model, self.cfg.road))
+        st = (None if self.stationary is None else
+              Stationary(model, self.cfg.road, contact_length=self.stationary.contact_length))
         steps = self.cfg.optimize.shooting_steps
         auto = steps == "auto"  # built on one step first: that measures the kernels' size
         block = ShootingBlock(model, self.grid, self.cfg.scenario.T, metrics,
