@@ -108,6 +108,7 @@ def ours(cfg):
     sol = st.optimize()
     t3 = time.perf_counter()
     return {"design": design_vector(sol.design), "time": t3 - t2, "setup": t1 - t0,
+            "baseline": t2 - t1,
             "iterations": sol.iterations, "status": sol.status,
             "build": sol.stats["build_s"], "solve": sol.stats["solve_s"]}
 
@@ -162,7 +163,9 @@ def main() -> None:
           f"medians of {args.repeat}")
     for k, v in runs.items():
         r = v[0]
-        extra = (f"{r['iterations']} it (build {r['build']:.2f} s, solve {r['solve']:.2f} s)"
+        extra = (f"{r['iterations']} it (build {r['build']:.3f} s, solve {r['solve']:.3f} s; "
+                 f"not timed: the study's set-up {r['setup']:.2f} s, its baseline "
+                 f"{r['baseline']:.2f} s)"
                  if "iterations" in r else f"{r['evaluations']} evaluations")
         print(f"{k:26s} {med[k]:7.3f} s  J {score(r['design']):.8f}  {extra}  "
               f"design {np.round(r['design']).tolist()}")

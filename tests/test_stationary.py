@@ -199,29 +199,37 @@ def test_derivatives_are_exact():
 
 def test_design_kernels_are_casadis_derivatives_of_the_rule():
     # the NLP that IPOPT solves takes the values, the Jacobian and the Hessian in the
-    # design from per-frequency kernels summed (numerics/stationary.py, DesignKernels):
-    # the same numbers as CasADi's own derivatives of Stationary.function, to rounding
+    # design from numpy over all frequencies at once (numerics/spectral.py: the design
+    # derivatives by hand, the Hessian's second part by an adjoint solve): the same
+    # numbers as CasADi's own derivatives of the symbolic rule Stationary.function, to
+    # rounding; at two speeds and two loads (what the kernels keep per speed and load),
+    # under a footprint
     cfg = _decoupled(v=20.0, band=(0.011, 2.83))
     model = build_model(cfg.vehicle, "tyre", (("front", LF),))
-    st = Stationary(model, cfg.road)
+    st = Stationary(model, cfg.road, contact_length=0.18)
     k = st.kernels
     d, mu = ca.MX.sym("d", 4), ca.MX.sym("mu", len(st.names))
     P = model.params(P0)
-    r, v = P[4:], 20.0
-    mean = st.function(ca.vertcat(d, r), v) ** 2  # the RMS values' squares
-    ref = ca.Function("ref", [d, mu], [mean, ca.jacobian(mean, d),
-                                       ca.hessian(ca.dot(mu, mean), d)[0]])
+    heavier = P[4:].copy()
+    heavier[0] += 75.0  # the mass (kg)
     rng = np.random.default_rng(3)
-    for design in (P0, P0 * (1 + 0.3 * rng.standard_normal(4))):
-        m = rng.standard_normal(len(st.names))
-        want = [np.array(x) for x in ref(design, m)]
-        got = [np.array(k.mean(design, r, v)), np.array(k.jacobian(design, r, v)),
-               np.array(k.hessian(design, r, v, m))]
-        for a, b in zip(want, got, strict=True):
-            assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(a)), (a, b)
-        # and through CasADi: the mean's own Jacobian is the kernels' (custom_jacobian)
-        J = ca.Function("J", [d], [ca.jacobian(k.mean(d, r, v), d)])(design)
-        assert np.max(np.abs(np.array(J) - want[1])) <= 1e-12 * np.max(np.abs(want[1]))
+    for r, v in ((P[4:], 20.0), (heavier, 12.0)):
+        mean = st.function(ca.vertcat(d, r), v) ** 2  # the RMS values' squares
+        ref = ca.Function("ref", [d, mu], [mean, ca.jacobian(mean, d),
+                                           ca.hessian(ca.dot(mu, mean), d)[0]])
+        for design in (P0, P0 * (1 + 0.3 * rng.standard_normal(4))):
+            m = rng.standard_normal(len(st.names))
+            want = [np.array(x) for x in ref(design, m)]
+            got = [np.array(k.mean(design, r, v)), np.array(k.jacobian(design, r, v)),
+                   np.array(k.hessian(design, r, v, m))]
+            for a, b in zip(want, got, strict=True):
+                assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(a)), (a, b)
+            # and through CasADi: the mean's own Jacobian is the kernels' (custom_jacobian)
+            J = ca.Function("J", [d], [ca.jacobian(k.mean(d, r, v), d)])(design)
+            assert np.max(np.abs(np.array(J) - want[1])) <= 1e-12 * np.max(np.abs(want[1]))
+            if v == 20.0:  # the values a study reports (its own load) are the same numbers
+                vals = np.array(list(st.metrics(design, v).values()))
+                assert vals**2 == pytest.approx(want[0].ravel(), rel=1e-12)
 
 
 def test_time_domain_estimate_agrees_within_its_statistical_error():

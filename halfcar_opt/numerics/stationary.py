@@ -31,12 +31,18 @@ import casadi as ca
 import numpy as np
 
 from halfcar_opt.config.config import ISO8608_CLASSES, RoadConfig
-from halfcar_opt.model.iso2631 import WE, WK, Weighting
+from halfcar_opt.model.iso2631 import WE, WK
 from halfcar_opt.model.metrics import MetricSet, metric_set
 from halfcar_opt.model.road import footprint_gain, iso8608_psd
 from halfcar_opt.model.vehicle import NU, VEHICLE_PARAMS, HalfCarModel
 from halfcar_opt.names import N_DESIGN
-from halfcar_opt.numerics.compiled import compiled
+from halfcar_opt.numerics.spectral import (
+    DesignKernels,
+    FrequencyForm,
+    Responses,
+    design_kernels,
+    weighting_response,
+)
 
 #: Panels per decade of frequency and Gauss-Legendre nodes per panel: a resonance of
 #: damping ratio 0.05 (half-power width 10 % of its frequency) spans two panels and
@@ -65,51 +71,6 @@ def frequency_rule(n_lo: float, n_hi: float, per_decade: int = PANELS_PER_DECADE
             (half[:, None] * wx[None, :]).ravel())
 
 
-def _weighting(w: ca.SX, weighting: Weighting) -> tuple[ca.SX, ca.SX]:
-    """Real and imaginary part of a weighting at ``j w`` (``w`` symbolic, rad/s): the
-    product of its sections, each ``(b0 - b2 w^2 + j b1 w) / (w_i^2 - w^2 + j w w_i/Q)``."""
-    re, im = ca.SX(1.0), ca.SX(0.0)
-    for sc in weighting.sections():
-        nr, ni = sc.b0 - sc.b2 * w**2, sc.b1 * w
-        dr, di = sc.w**2 - w**2, w * sc.w / sc.Q
-        den = dr**2 + di**2
-        hr, hi = (nr * dr + ni * di) / den, (ni * dr - nr * di) / den
-        re, im = re * hr - im * hi, re * hi + im * hr
-    return re, im
-
-
-@dataclasses.dataclass(frozen=True)
-class DesignKernels:
-    """The mean integrands ``m(d, r, v) = sum_k per([d; r], v, n_k, g_k)`` of a frequency
-    rule as sums of per-frequency kernels, with their derivatives in the design ``d``.
-
-    CasADi's own second derivatives of the rule (a map over ~400 frequencies of a
-    symbolic 8 x 8 solve) take 0.1 s a call: forward over reverse sweeps through every
-    frequency, in every direction. Here each frequency's Jacobian in ``d`` and its
-    Hessian of ``mu'per`` are differentiated once, symbolically, and summed over the
-    frequencies side by side (compiled where the cache has them). Exact: the same
-    derivatives, summed in another order (``tests/test_stationary.py`` checks them
-    against CasADi's of :attr:`Stationary.function`).
-
-    Attributes
-    ----------
-    mean : casadi.Function
-        ``(d, r, v) -> m``, ``r`` and ``v`` not differentiable (constants of the NLP that
-        IPOPT solves); its Jacobian is :attr:`jacobian` (``custom_jacobian``). CasADi
-        cannot differentiate that Jacobian again (its kernel may be compiled code): the
-        second derivatives are :attr:`hessian`'s, taken by the chain rule
-        (:func:`~halfcar_opt.nlp.derivatives.rest_hessian`).
-    jacobian : casadi.Function
-        ``(d, r, v) -> dm/dd`` (metrics x design).
-    hessian : casadi.Function
-        ``(d, r, v, mu) -> d^2 (mu'm) / dd^2`` (design x design).
-    """
-
-    mean: ca.Function
-    jacobian: ca.Function
-    hessian: ca.Function
-
-
 @dataclasses.dataclass(frozen=True)
 class ExactCall:
     """Where a block's NLP takes its exact stationary statistics: the ``mean`` integrands
@@ -127,43 +88,6 @@ class ExactCall:
     def of(cls, kernels: DesignKernels, d: ca.MX, r: ca.MX, v: ca.MX) -> ExactCall:
         """The call of ``kernels.mean`` on ``(d, r, v)``."""
         return cls(kernels, d, r, v, kernels.mean(d, r, v))
-
-
-def design_kernels(per: ca.Function, n: np.ndarray, g: np.ndarray) -> DesignKernels:
-    """:class:`DesignKernels` of the per-frequency function ``per(p, v, n, g)`` on the
-    nodes ``n`` with weights ``g``, ``p = [d; r]``, ``d`` the first
-    :data:`~halfcar_opt.names.N_DESIGN` entries."""
-    nd, nr = N_DESIGN, per.size1_in(0) - N_DESIGN
-    nm, k = per.size1_out(0), len(n)
-    d, r, mu = ca.SX.sym("d", nd), ca.SX.sym("r", nr), ca.SX.sym("mu", nm)
-    v, nk, gk = (ca.SX.sym(per.name_in(i)) for i in (1, 2, 3))
-    out = per(ca.vertcat(d, r), v, nk, gk)
-    ins = [d, r, v, nk, gk]
-    terms = compiled(ca.Function("psd_terms", ins, [out]))
-    jac = compiled(ca.Function("psd_design_jac", ins,
-                               [ca.vec(ca.densify(ca.jacobian(out, d)))]))
-    hess = compiled(ca.Function("psd_design_hess", [*ins, mu], [ca.vec(ca.densify(
-        ca.hessian(ca.dot(mu, out), d)[0]))]))
-    D, R, V, MU = ca.MX.sym("d", nd), ca.MX.sym("r", nr), ca.MX.sym("v"), ca.MX.sym("mu", nm)
-
-    def total(kernel: ca.Function, *extra: ca.MX) -> ca.MX:  # over the frequencies
-        return ca.sum2(kernel.map(k, "thread", 2)(
-            ca.repmat(D, 1, k), ca.repmat(R, 1, k), ca.repmat(V, 1, k), ca.DM(n).T,
-            ca.DM(g).T, *(ca.repmat(e, 1, k) for e in extra)))
-
-    J = ca.reshape(total(jac), nm, nd)
-    # CasADi's signature of a Jacobian: the inputs and a (structurally empty) one per
-    # output; an output per input, empty where the input is not differentiable
-    jac_fun = ca.Function("jac_mean", [D, R, V, ca.MX.sym("out_mean", ca.Sparsity(nm, 1))],
-                          [J, ca.MX(nm, nr), ca.MX(nm, 1)], ["d", "r", "v", "out_mean"],
-                          ["jac_mean_d", "jac_mean_r", "jac_mean_v"],
-                          {"is_diff_in": [True, False, False, False]})
-    mean = ca.Function("mean", [D, R, V], [total(terms)], ["d", "r", "v"], ["mean"],
-                       {"custom_jacobian": jac_fun, "jac_penalty": 0,
-                        "is_diff_in": [True, False, False]})
-    return DesignKernels(mean, ca.Function("mean_jac", [D, R, V], [J]),
-                         ca.Function("mean_hess", [D, R, V, MU],
-                                     [ca.reshape(total(hess, MU), nd, nd)]))
 
 
 class Stationary:
@@ -190,9 +114,6 @@ class Stationary:
     names : tuple of str
         The metrics computed (the model's ``rms`` metrics; a VDV or a peak is not a
         stationary moment and stays with the time-domain run).
-    function : casadi.Function
-        ``(p, v) -> values`` in :attr:`names` order; ``p`` the model's parameters, ``v``
-        the speed (m/s).
     """
 
     def __init__(self, model: HalfCarModel, road: RoadConfig,
@@ -211,14 +132,28 @@ class Stationary:
         key = ("stationary", per_decade, tuple(n), Gd0, road.waviness, contact_length)
         g = w * iso8608_psd(n, Gd0, road.waviness) * footprint_gain(n, contact_length) ** 2
         self._key, self._rule = key, (n, g)
-        if key not in model.cache:  # one build serves every scenario on this road
-            model.cache[key] = self._build(ms, *self._rule)
-        self.function, self._per = model.cache[key]
+        if ("frequency_form",) not in model.cache:  # one per model: every road, every rule
+            model.cache["frequency_form",] = self._build(ms)
+        self._form, self._sx = model.cache["frequency_form",]
+        if key not in model.cache:  # one evaluator serves every scenario on this road
+            model.cache[key] = Responses(self._form, n, g)
+        #: The rule's mean integrands and their design derivatives, in numpy.
+        self.responses: Responses = model.cache[key]
 
-    def _build(self, ms: MetricSet, n: np.ndarray, g: np.ndarray
-               ) -> tuple[ca.Function, ca.Function]:
-        """``(p, v) -> rms`` over the nodes ``n`` with weights ``g`` (rule x PSD), and the
-        per-frequency function ``(p, v, n, g) -> mean integrands`` it sums."""
+    @property
+    def function(self) -> ca.Function:
+        """``(p, v) -> values`` in :attr:`names` order; ``p`` the model's parameters,
+        ``v`` the speed (m/s): the rule as CasADi SX, for its derivatives in everything
+        (built on first use: only sensitivities and the tests need it)."""
+        key = (*self._key, "function")
+        if key not in self.model.cache:
+            self.model.cache[key] = self._rule_function(self._sx, *self._rule)
+        return self.model.cache[key]
+
+    def _build(self, ms: MetricSet) -> tuple[FrequencyForm, dict]:
+        """The model's second-order form (:class:`~halfcar_opt.numerics.spectral.
+        FrequencyForm`) and its SX expressions of the parameters ``p``, which
+        :attr:`function` takes the rule of."""
         m = self.model
         nx, nm, ny = m.nx, m.n_mech, len(m.output_names)
         p, x, u = ca.SX.sym("p", m.n_par), ca.SX.sym("x", nx), ca.SX.sym("u", NU)
@@ -231,69 +166,85 @@ class Stationary:
         want = np.hstack([np.eye(nx)[[i + 1 for i in rows]], np.zeros((len(rows), NU))])
         if ca.depends_on(top, p) or not np.allclose(np.array(ca.evalf(top)), want):
             raise AssertionError("the states must be (position, velocity) pairs")
-        lv = dict(zip(VEHICLE_PARAMS, ca.vertsplit(p[N_DESIGN:N_DESIGN + len(VEHICLE_PARAMS)]),
-                      strict=True))
-        nk, gk, v = ca.SX.sym("n"), ca.SX.sym("g"), ca.SX.sym("v")
-        wk = 2 * np.pi * v * nk
-        tau = (lv["Lf"] + lv["Lr"]) / v  # the rear wheel's delay, exactly
-        cr, sn = ca.cos(wk * tau), ca.sin(wk * tau)
-        Ur = ca.vertcat(1, 0, cr, wk * sn, 0)
-        Ui = ca.vertcat(0, wk, -sn, wk * cr, 0)
         # second-order form: the states are (position, velocity) pairs, x_pos' = x_vel and
         # the inputs act on the accelerations, so (K~ - w^2 I + j w C~) q = B~ U with
-        # K~ = -A[vel, pos], C~ = -A[vel, vel]: half the size of (j w I - A), an eighth
-        # of the work per frequency (and of its derivatives)
+        # K~ = -A[vel, pos], C~ = -A[vel, vel]: half the size of (j w I - A)
         pos, vel = list(range(0, nm, 2)), list(range(1, nm, 2))
-        nd = len(pos)
-        Kt, Ct, Bv = -A[vel, pos], -A[vel, vel], B[vel, :]
-        eye = ca.SX.eye(nd)
-        Zr, Zi = Kt - wk**2 * eye, wk * Ct
-        Z = ca.blockcat([[Zr, -Zi], [Zi, Zr]])
-        q = ca.solve(Z, ca.vertcat(ca.mtimes(Bv, Ur), ca.mtimes(Bv, Ui)))
-        qr, qi = q[:nd], q[nd:]
-        Xr, Xi = ca.SX(nm, 1), ca.SX(nm, 1)
-        Xr[pos], Xi[pos] = qr, qi
-        Xr[vel], Xi[vel] = -wk * qi, wk * qr  # x_vel = j w x_pos
-        # the mechanical outputs; a seat's acceleration a_z is one of them
-        Yr = ca.mtimes(C[:, :nm], Xr) + ca.mtimes(D, Ur)
-        Yi = ca.mtimes(C[:, :nm], Xi) + ca.mtimes(D, Ui)
+        Kt, Ct, Bv, Cy = -A[vel, pos], -A[vel, vel], B[vel, :], C[:, :nm]
         # the weighted outputs: the weighting's response times the signal it weights
         # (what the filter states do in the time domain)
         names = list(m.output_names)
-        rows_r, rows_i = ca.vertsplit(Yr), ca.vertsplit(Yi)
+        source, weighting = list(range(ny)), [None] * ny
         for i, k in enumerate(names):
-            source = {"a_wtheta": ("thetadd", WE)}.get(k)
+            pair = {"a_wtheta": ("thetadd", WE)}.get(k)
             if k.startswith("a_wz@"):
-                source = ("a_z@" + k.split("@", 1)[1], WK)
-            if source is not None:
-                j = names.index(source[0])
-                hr, hi = _weighting(wk, source[1])
-                rows_r[i] = hr * Yr[j] - hi * Yi[j]
-                rows_i[i] = hr * Yi[j] + hi * Yr[j]
-        Yr, Yi = ca.vertcat(*rows_r), ca.vertcat(*rows_i)
+                pair = ("a_z@" + k.split("@", 1)[1], WK)
+            if pair is not None:
+                source[i], weighting[i] = names.index(pair[0]), pair[1]
         # each metric's mean integrand: E c = tr(H_c S) / 2 with S = int Re(Y Y^H) Gd dn
-        # and H_c the Hessian of its (quadratic) integrand; per frequency only these
-        # few numbers, not the whole covariance (the derivatives cost as many outputs)
+        # and H_c the Hessian of its (quadratic) integrand
         ys, W = ca.SX.sym("y", ny), m.static_load(p)
         named = {name: ys[i] for i, name in enumerate(names)}
         Hs = [ca.hessian(ms.info[name].terms(named, (W[0], W[1]))[0], ys)[0]
               for name in self.names]
-        per_metric = [gk * (ca.bilin(H, Yr, Yr) + ca.bilin(H, Yi, Yi)) / 2 for H in Hs]
+        lv = dict(zip(VEHICLE_PARAMS, ca.vertsplit(p[N_DESIGN:N_DESIGN + len(VEHICLE_PARAMS)]),
+                      strict=True))
+        L = lv["Lf"] + lv["Lr"]  # a payload moves the CG, not the wheelbase
+        lin = ca.vertcat(*(ca.vec(e) for e in (Kt, Ct, Bv, Cy, D)))
+        slopes = ca.jacobian(lin, p)[:, :N_DESIGN]
+        H = ca.vertcat(*Hs)
+        d = p[:N_DESIGN]
+        if ca.depends_on(slopes, d) or ca.depends_on(H, d):
+            raise AssertionError("the linear car's form must be affine in the design")
+        form = FrequencyForm(ca.Function("frequency_form", [p], [Kt, Ct, Bv, Cy, D, L]),
+                             ca.Function("frequency_slopes", [p], [slopes]),
+                             ca.Function("metric_hessians", [p], [H]),
+                             tuple(pos), tuple(vel), tuple(source), tuple(weighting))
+        return form, {"p": p, "Kt": Kt, "Ct": Ct, "Bv": Bv, "Cy": Cy, "D": D, "Hs": Hs,
+                      "L": L}
+
+    def _rule_function(self, sx: dict, n: np.ndarray, g: np.ndarray) -> ca.Function:
+        """``(p, v) -> rms`` over the nodes ``n`` with weights ``g``: the form solved
+        symbolically at each frequency, for CasADi's derivatives in everything."""
+        p, Kt, Ct, Bv, Cy, D = (sx[k] for k in ("p", "Kt", "Ct", "Bv", "Cy", "D"))
+        nk, gk, v = ca.SX.sym("n"), ca.SX.sym("g"), ca.SX.sym("v")
+        wk = 2 * np.pi * v * nk
+        tau = sx["L"] / v  # the rear wheel's delay, exactly
+        cr, sn = ca.cos(wk * tau), ca.sin(wk * tau)
+        Ur = ca.vertcat(1, 0, cr, wk * sn, 0)
+        Ui = ca.vertcat(0, wk, -sn, wk * cr, 0)
+        f = self._form
+        nq, nm = len(f.pos), len(f.pos) + len(f.vel)
+        Zr, Zi = Kt - wk**2 * ca.SX.eye(nq), wk * Ct
+        q = ca.solve(ca.blockcat([[Zr, -Zi], [Zi, Zr]]),
+                     ca.vertcat(ca.mtimes(Bv, Ur), ca.mtimes(Bv, Ui)))
+        qr, qi = q[:nq], q[nq:]
+        Xr, Xi = ca.SX(nm, 1), ca.SX(nm, 1)
+        Xr[list(f.pos)], Xi[list(f.pos)] = qr, qi
+        Xr[list(f.vel)], Xi[list(f.vel)] = -wk * qi, wk * qr  # x_vel = j w x_pos
+        Yr, Yi = ca.mtimes(Cy, Xr) + ca.mtimes(D, Ur), ca.mtimes(Cy, Xi) + ca.mtimes(D, Ui)
+        rows_r, rows_i = ca.vertsplit(Yr), ca.vertsplit(Yi)
+        for i, (j, wt) in enumerate(zip(f.source, f.weighting, strict=True)):
+            if wt is not None:
+                hr, hi = weighting_response(wk, wt)
+                rows_r[i], rows_i[i] = hr * Yr[j] - hi * Yi[j], hr * Yi[j] + hi * Yr[j]
+        Yr, Yi = ca.vertcat(*rows_r), ca.vertcat(*rows_i)
+        per_metric = [gk * (ca.bilin(H, Yr, Yr) + ca.bilin(H, Yi, Yi)) / 2 for H in sx["Hs"]]
         per = ca.Function("psd_term", [p, v, nk, gk], [ca.cse(ca.vertcat(*per_metric))])
-        P, V = ca.MX.sym("p", m.n_par), ca.MX.sym("v")
+        P, V = ca.MX.sym("p", self.model.n_par), ca.MX.sym("v")
         k = len(n)
         mean = ca.sum2(per.map(k, "thread", 2)(ca.repmat(P, 1, k), ca.repmat(V, 1, k),
                                                ca.DM(n).T, ca.DM(g).T))
-        vals = self.values(mean)
-        return ca.Function("stationary", [P, V], [vals], ["p", "v"], ["rms"]), per
+        return ca.Function("stationary", [P, V], [self.values(mean)], ["p", "v"], ["rms"])
 
     @property
     def kernels(self) -> DesignKernels:
-        """The mean integrands with their derivatives in the design from per-frequency
-        kernels (:class:`DesignKernels`; built on first use: only an NLP needs them)."""
+        """The mean integrands with their derivatives in the design as CasADi functions
+        of :attr:`responses` (:class:`~halfcar_opt.numerics.spectral.DesignKernels`;
+        built on first use: only an NLP needs them)."""
         key = (*self._key, "kernels")
         if key not in self.model.cache:
-            self.model.cache[key] = design_kernels(self._per, *self._rule)
+            self.model.cache[key] = design_kernels(self.responses, len(self.names))
         return self.model.cache[key]
 
     @staticmethod
@@ -316,7 +267,9 @@ class Stationary:
         """The exact stationary RMS metrics of a design ``[Kf, Kr, Cf, Cr]`` (at the
         road's speed unless ``speed`` is given, m/s)."""
         v = self.road.speed if speed is None else speed
-        vals = np.array(self.function(self.model.params(design), v)).ravel()
+        P = self.model.params(design)
+        mean = self.responses.mean(P[:N_DESIGN], P[N_DESIGN:], v)
+        vals = np.sqrt(np.fmax(mean, 0))  # as values() takes them
         return dict(zip(self.names, (float(x) for x in vals), strict=True))
 
     def error(self, design: np.ndarray) -> dict[str, float]:
