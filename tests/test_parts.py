@@ -222,3 +222,33 @@ def test_a_footprint_keeps_a_random_roads_step_bound():
     d["moment"] = {"M0": 0.0}
     sc = one(Study(config_from_dict(d)))
     assert sc.road.max_step == pytest.approx(1 / (8 * 27.78 * 2.83), rel=1e-3)
+
+
+def test_a_random_roads_footprint_in_closed_form_is_the_window_mean(monkeypatch):
+    # on a sum of sinusoids the window's integral is H(s + a) - H(s - a) in closed form
+    # (model/road.py, Iso8608.window); the general rule (16 Gauss-Legendre nodes per
+    # smooth piece, exact to rounding there) and scipy's adaptive quad of the faded road
+    # give the same mean, on the fade, across both breaks and beyond
+    from scipy.integrate import quad
+
+    from halfcar_opt.model.road import footprint, make_profile
+
+    d = car(contact_length=0.18)
+    d["road"] = {"kind": "iso8608", "class": "C", "speed": 16.67, "seed": 2, "fade": 30.0}
+    road = make_profile(config_from_dict(d).road)
+    seen = footprint(road, 0.18)
+    s = np.concatenate([np.linspace(-0.5, 120.0, 4001),
+                        [-0.09, 0.0, 0.05, 0.09, 29.91, 29.95, 30.0, 30.09]])
+    h, dh = seen(s)
+    assert road.closed_form  # the closed form, not the rule
+    with monkeypatch.context() as m:
+        m.setitem(road.__dict__, "closed_form", False)
+        h_rule, dh_rule = seen(s)
+    scale = np.max(np.abs(h_rule))
+    assert np.max(np.abs(h - h_rule)) <= 1e-12 * scale
+    np.testing.assert_array_equal(dh, dh_rule)  # the slope is the ends' difference
+    for x in (0.05, 29.95, 71.3):
+        ref = quad(lambda y: road(np.array([y]))[0][0], x - 0.09, x + 0.09,
+                   points=[p for p in (0.0, 30.0) if x - 0.09 < p < x + 0.09],
+                   epsabs=1e-15, epsrel=1e-13, limit=200)[0] / 0.18
+        assert seen(np.array([x]))[0][0] == pytest.approx(ref, rel=1e-10, abs=1e-14)
