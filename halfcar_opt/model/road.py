@@ -152,8 +152,9 @@ class Iso8608(Profile):
 
     @functools.cached_property
     def _nu(self) -> float:
-        """The fade's ``cos(pi s / fade) = cos(2 pi nu s)``: ``nu = 1 / (2 fade)``."""
-        return 1 / (2 * self.fade)
+        """The fade's ``cos(pi s / fade) = cos(2 pi nu s)``: ``nu = 1 / (2 fade)`` (no fade
+        yet, as a realisation alone may be: infinite, its terms 0)."""
+        return 1 / (2 * self.fade) if self.fade else np.inf
 
     @functools.cached_property
     def _coefs(self) -> np.ndarray:
@@ -178,8 +179,9 @@ class Iso8608(Profile):
             acc *= z
             acc += col[:, k]
         rot = np.exp(2j * np.pi * self.n[0] * s)
-        shift = {3: np.exp(2j * np.pi * self._nu * s), 4: np.exp(-2j * np.pi * self._nu * s)}
-        return [(rot * shift.get(i, 1.0) * a).real for i, a in zip(rows, acc, strict=True)]
+        sign = {3: 1.0, 4: -1.0}  # the fade's rows
+        return [(rot * (np.exp(2j * np.pi * sign[i] * self._nu * s) if i in sign else 1.0)
+                 * a).real for i, a in zip(rows, acc, strict=True)]
 
     @functools.cached_property
     def closed_form(self) -> bool:
