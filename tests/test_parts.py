@@ -226,7 +226,7 @@ def test_a_footprint_keeps_a_random_roads_step_bound():
 
 def test_a_random_roads_footprint_in_closed_form_is_the_window_mean(monkeypatch):
     # on a sum of sinusoids the window's integral is H(s + a) - H(s - a) in closed form
-    # (model/road.py, Iso8608.window); the general rule (16 Gauss-Legendre nodes per
+    # (model/iso8608.py, Iso8608.window); the general rule (16 Gauss-Legendre nodes per
     # smooth piece, exact to rounding there) and scipy's adaptive quad of the faded road
     # give the same mean, on the fade, across both breaks and beyond
     from scipy.integrate import quad
