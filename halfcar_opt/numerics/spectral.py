@@ -16,7 +16,10 @@ linearly; checked when the form is built) and ``H`` does not depend on it, so wi
 * ``dm/dd_k = sum g Re(Y^H H Y_k)``,
   ``d^2 (mu'm) / dd_k dd_l = sum g Re(Y_l^H H_mu Y_k + Y^H H_mu Y_kl)``, ``H_mu = sum mu_j H_j``.
 
-One inverse of ``Z`` per frequency serves the values, the Jacobian and the Hessian, and
+``q_kl`` is never formed: in ``Re(Y^H H_mu Y_kl)`` its part ``lam' q_kl`` (``lam' =
+Y^H H_mu S C_y dX/dq``) is ``-nu' (Z_k q_l + Z_l q_k)`` with the one adjoint solve
+``nu' = lam' Z^-1`` per frequency. One inverse of ``Z`` per frequency serves the values,
+the Jacobian and the Hessian, and
 the last design's responses are kept: IPOPT asks for ``f``, ``g``, their gradients and
 the Hessian at one point, and each of those reuses them. CasADi's own derivatives of the
 symbolic rule (:attr:`Stationary.function

@@ -7,15 +7,19 @@ model they follow from the frequency response without any sampling noise:
   ``G(f) = Gd(f / v) / v`` over the road's band ``[v n1, v n2]`` (so ``G(f) df =
   Gd(n) dn``: the rule runs over spatial frequency); the rear wheel sees the same road a
   wheelbase later, ``h(t - tau)``, ``tau = L / v`` (exactly, no Pade);
-* per unit ``h`` the input is ``U(jw) = [1, jw, e^{-jw tau}, jw e^{-jw tau}, 0]``
-  (:data:`~halfcar_opt.model.vehicle.INPUT_NAMES`), the outputs ``Y = (C (jw I - A)^-1 B + D) U``;
+* per unit ``h`` the input is ``U(jw) = F [1, jw, e^{-jw tau}, jw e^{-jw tau}, 0]``
+  (:data:`~halfcar_opt.model.vehicle.INPUT_NAMES`; ``F`` the footprint's real response,
+  1 for point contact), the outputs ``Y = (C (jw I - A)^-1 B + D) U``;
 * the covariance of the outputs is ``S = int Re(Y Y^H) G(f) df``, and the mean of a
   metric's integrand ``c(y)`` (a quadratic form, :data:`~halfcar_opt.names.METRICS`) is
   ``E c = tr(H_c S) / 2`` with ``H_c`` its Hessian: the RMS is ``sqrt(E c)``.
 
-Everything is CasADi SX of the parameters ``p`` (design and vehicle) and the speed, so
-IPOPT gets exact derivatives. The mechanical block (4 or 8 states) is solved
-symbolically at each frequency; a weighted output (``a_wz``, ``a_wtheta``) is the
+The model enters through its second-order form (:class:`~halfcar_opt.numerics.spectral.
+FrequencyForm`, built once per model). The NLP takes the values and their derivatives
+in the design from numpy (:mod:`~halfcar_opt.numerics.spectral`); :attr:`Stationary.function`
+is the same rule in CasADi SX of the parameters ``p`` (design and vehicle) and the speed,
+the mechanical block solved symbolically at each frequency, for derivatives in all of
+them (the sensitivities) and as the reference of those kernels. A weighted output (``a_wz``, ``a_wtheta``) is the
 ISO 2631-1 weighting's response times the signal it weights, which is what the filter
 states do in the time domain. The integral over frequency is a composite Gauss-Legendre
 rule on panels evenly spaced in ``log n``; the same rule on half the panels estimates
