@@ -19,11 +19,11 @@ FrequencyForm`, built once per model). The NLP takes the values and their deriva
 in the design from numpy (:mod:`~halfcar_opt.numerics.spectral`); :attr:`Stationary.function`
 is the same rule in CasADi SX of the parameters ``p`` (design and vehicle) and the speed,
 the mechanical block solved symbolically at each frequency, for derivatives in all of
-them (the sensitivities) and as the reference of those kernels. A weighted output (``a_wz``, ``a_wtheta``) is the
-ISO 2631-1 weighting's response times the signal it weights, which is what the filter
-states do in the time domain. The integral over frequency is a composite Gauss-Legendre
-rule on panels evenly spaced in ``log n``; the same rule on half the panels estimates
-its error.
+them (the sensitivities) and as the reference of those kernels. A weighted output
+(``a_wz``, ``a_wtheta``) is the ISO 2631-1 weighting's response times the signal it
+weights, which is what the filter states do in the time domain. The integral over
+frequency is a composite Gauss-Legendre rule on panels evenly spaced in ``log n``; the
+same rule on half the panels estimates its error.
 """
 
 from __future__ import annotations
