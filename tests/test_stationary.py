@@ -86,14 +86,16 @@ def test_optimiser_finds_the_comfort_optimal_damper_per_axle(monkeypatch):
         ms, mu, kt, _ = _quarter(5.0, axle)
         assert des[key] == pytest.approx(k * np.sqrt((ms + mu) / kt), rel=1e-4), key
     # a block of exact metrics alone needs no shooting: the NLP is the design itself
+    runs, run = [], Simulator.run
+    monkeypatch.setattr(Simulator, "run", lambda self, *a, **k: runs.append(a) or run(
+        self, *a, **k))
     st = Study(_decoupled(optimize=d))
+    assert runs == []  # dt auto: no metric in use is the run's, so no trial runs
     st.baseline()
     block = st.problem().blocks[0]
     assert block.K == 0 and not block.timed and block.exact and block.scaling_run is None
     # ... and no simulation: neither its scaling, its start nor its screen runs the car
-    runs, run = [], Simulator.run
-    monkeypatch.setattr(Simulator, "run", lambda self, *a, **k: runs.append(a) or run(
-        self, *a, **k))
+    runs.clear()
     sol = st.optimize()
     assert runs == []
     assert sol.design == pytest.approx(des, rel=1e-9)

@@ -192,10 +192,13 @@ class Ladder:
 
     def errors(self, dt: float, p: np.ndarray, names: tuple[str, ...]) -> dict[str, float]:
         """Estimated relative discretisation error of each of ``names`` on step ``dt``
-        (design metrics, which need no grid, have none)."""
+        (design metrics, which need no grid, have none; with none of the run's, no run)."""
+        names = tuple(k for k in names if k not in DESIGN)
+        if not names:  # say, exact stationary and design metrics alone
+            return {}
         a, b = self.metrics(dt, p), self.metrics(dt / 2, p)
         return {k: float(DOUBLING * abs(a[k] - b[k]) / error_scale(k, b[k], self.model))
-                for k in names if k not in DESIGN}
+                for k in names}
 
 
 def choose_step(ladder: Ladder, p: np.ndarray, names: tuple[str, ...], tol: float,
