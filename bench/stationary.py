@@ -10,7 +10,9 @@ ISO 8608 band) in the default box under the static-deflection limits.
 * ours: ``halfcar_opt.study.study.Study`` with ``statistics: exact``; the block of stationary
   metrics has no shooting, IPOPT works on the design alone with exact derivatives of the
   frequency integral (:mod:`halfcar_opt.numerics.stationary`). Timed as the NLP's build plus the
-  solve from the vehicle's design.
+  solve from the vehicle's design; the study's set-up and baseline (the time-domain
+  scenario that the tool builds beside the exact statistics) are timed too and printed,
+  with the whole from the config against numpy + SLSQP.
 * numpy + SLSQP: what a skilled practitioner writes: the mass, damping and stiffness
   matrices in numpy, the frequency response of every frequency in one batched
   ``np.linalg.solve``, the Wk weighting from the standard's formula, the same
@@ -171,6 +173,10 @@ def main() -> None:
               f"design {np.round(r['design']).tolist()}")
     ratio = med["numpy + SLSQP (FD)"] / med["ours (IPOPT, exact AD)"]
     print(f"ratio numpy+SLSQP / ours: {ratio:.3f} (below 1: numpy + SLSQP is faster)")
+    whole = statistics.median(r["setup"] + r["baseline"] + r["time"]
+                              for r in runs["ours (IPOPT, exact AD)"])
+    print(f"ours from the config (the study's set-up, its baseline, the optimisation): "
+          f"{whole:.3f} s, ratio numpy+SLSQP / that {med['numpy + SLSQP (FD)'] / whole:.3f}")
 
 
 if __name__ == "__main__":
