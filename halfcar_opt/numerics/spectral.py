@@ -104,7 +104,7 @@ class Responses:
         self._at: dict[str, np.ndarray] = {}  # the last design's responses
 
     def _fixed(self, d: np.ndarray, r: np.ndarray, v: float) -> dict:
-        key = np.append(r, v).tobytes()
+        key = r.tobytes() + float(v).hex().encode()
         if key not in self._data:
             f = self.form
             p = np.concatenate([d, r])
@@ -146,10 +146,11 @@ class Responses:
     def _point(self, d: np.ndarray, r: np.ndarray, v: float, level: int) -> dict:
         """The responses at ``(d, r, v)``: values (level 0), first (1) and second (2)
         derivatives in the design, computed once per design and level."""
-        key = np.concatenate([d, r, [v]]).tobytes()
-        if key != self._key:
-            self._key, self._at = key, {}
-        at, fx = self._at, self._fixed(d, r, v)
+        key = d.tobytes() + r.tobytes() + float(v).hex().encode()
+        if key != self._key:  # a new point (IPOPT asks for several things at each)
+            self._key, self._at = key, {"fx": self._fixed(d, r, v)}
+        at = self._at
+        fx = at["fx"]
         w, U, fac, src = fx["w"], fx["U"], fx["fac"], list(self.form.source)
         dK, dC, dB, dCy, dDy = fx["slopes"]
         if "Y" not in at:
@@ -193,7 +194,8 @@ class Responses:
     def hessian(self, d: np.ndarray, r: np.ndarray, v: float, mu: np.ndarray) -> np.ndarray:
         """``d^2 (mu'm) / dd^2`` (design x design): ``sum g Re(Y_l^H H_mu Y_k)`` and, for
         ``sum g Re(Y^H H_mu Y_kl)``, the adjoint of the one solve (no ``q_kl``)."""
-        at, fx = self._point(d, r, v, 1), self._fixed(d, r, v)
+        at = self._point(d, r, v, 1)
+        fx = at["fx"]
         f, w, g = self.form, fx["w"], self.g
         Hm = np.tensordot(mu, fx["H"], axes=1)
         Yk = at["Yk"]
