@@ -289,8 +289,9 @@ class Scenario:
             model, self.nlp_simulator = self.nlp_model(metrics)
         else:
             model = self.lean_model(metrics)
-        st = (None if self.stationary is None else
-              Stationary(model, self.cfg.road, contact_length=self.stationary.contact_length))
+        # the scenario's own exact statistics: the block's model differs from it only in
+        # filter states (and smoothing widths), which the linear car's form does not read
+        st = self.stationary
         steps = self.cfg.optimize.shooting_steps
         auto = steps == "auto"  # built on one step first: that measures the kernels' size
         block = ShootingBlock(model, self.grid, self.cfg.scenario.T, metrics,
