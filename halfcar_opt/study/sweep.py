@@ -242,34 +242,54 @@ def _own_value(rec: dict, spec: PointSpec, norm: dict[str, float]) -> float:
     return objective_value(m, spec.weights, norm)
 
 
+#: Rounds of :func:`_polish` at most (a round's improvements may make better starts).
+POLISH_ROUNDS = 3
+
+
 def _polish(submit: Callable, specs: list[PointSpec], norm: dict[str, float],
             journal: Journal, quiet: bool) -> None:
     """Re-solve a point from any solved point that is feasible for it and better in its own
     objective (a failed point: from the best feasible one). Each solve is local, and a
     weighted sum over a nearly straight front has minima at both ends that score almost
     the same; this leaves every point no worse than any other the sweep found.
-    Deterministic: it depends only on the records.
+
+    A round chooses every re-solve from the records as they stand and submits them all
+    at once (the workers solve them side by side), then takes the improvements in the
+    plan's order; a start already tried for a point is not tried again, and the next
+    round sees the improved points. Deterministic: it depends only on the records.
     """
-    for planned in specs:
-        rec = journal.records[planned.id]
-        spec = PointSpec(planned.id, planned.kind, planned.weights, rec["limits"], planned.chain)
-        mine = _own_value(rec, spec, norm)
-        vals = {r["id"]: _own_value(r, spec, norm) for r in journal.records.values()
-                if r["id"] != spec.id}
-        best = min(vals, key=vals.get, default=None)
-        # a failed point scores inf: any feasible point is a start for it (IPOPT can call
-        # a point infeasible from a start that breaks its limits, though one meets them)
-        margin = 1e-9 * max(abs(mine), 1.0) if np.isfinite(mine) else 0.0
-        if best is None or not vals[best] < mine - margin:
-            continue
-        fut = submit(spec, norm, journal.records[best]["design"])
-        new, _ = fut.result()
-        if _own_value(new, spec, norm) < mine:
-            new["polished_from"] = best
-            journal.add(new)
-            if not quiet:
-                print(f"pareto polish: {spec.id} re-solved from {best}: improved",
-                      file=sys.stderr)
+    tried: set[tuple[str, str]] = set()
+    for _ in range(POLISH_ROUNDS):
+        round_: list[tuple[PointSpec, float, str, Any]] = []
+        for planned in specs:
+            rec = journal.records[planned.id]
+            spec = PointSpec(planned.id, planned.kind, planned.weights, rec["limits"],
+                             planned.chain)
+            mine = _own_value(rec, spec, norm)
+            vals = {r["id"]: _own_value(r, spec, norm) for r in journal.records.values()
+                    if r["id"] != spec.id}
+            best = min(vals, key=vals.get, default=None)
+            # a failed point scores inf: any feasible point is a start for it (IPOPT can
+            # call a point infeasible from a start that breaks its limits, though one
+            # meets them)
+            margin = 1e-9 * max(abs(mine), 1.0) if np.isfinite(mine) else 0.0
+            if best is None or not vals[best] < mine - margin or (spec.id, best) in tried:
+                continue
+            tried.add((spec.id, best))
+            round_.append((spec, mine, best,
+                           submit(spec, norm, journal.records[best]["design"])))
+        improved = False
+        for spec, mine, best, fut in round_:
+            new, _ = fut.result()
+            if _own_value(new, spec, norm) < mine:
+                new["polished_from"] = best
+                journal.add(new)
+                improved = True
+                if not quiet:
+                    print(f"pareto polish: {spec.id} re-solved from {best}: improved",
+                          file=sys.stderr)
+        if not improved:
+            return
 
 
 def _drive(submit: Callable, specs: list[PointSpec], norm: dict[str, float],
