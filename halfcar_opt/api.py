@@ -209,7 +209,7 @@ def pareto(cfg: Config | str | Path, journal: str | Path | None = None, *, worke
 
 def warm(cfg: Config | str | Path, say: Callable[[str], None] | None = None) -> dict:
     """Compile, now and in this process, every kernel a study of ``cfg`` runs on (its
-    simulators, its NLP's interval derivatives and exact statistics, its sweep's NLP)
+    simulators, its NLP's interval derivatives, its sweep's NLP)
     into the kernel cache (:mod:`~halfcar_opt.numerics.compiled`). A run compiles them
     in the background, and one that ends first runs interpreted: after ``warm`` the
     first run is as fast as a later one. Nothing is written but the cache.
