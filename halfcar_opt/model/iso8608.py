@@ -105,23 +105,26 @@ class Iso8608(Profile):
         on = (x > 0) & (x < self.fade)  # the fade's sinusoids only where it is
         up, down = self._sums(x[on], (3, 4))
         H[on] = r[on] / 2 - (up + down) - g0
-        hw, _ = self._faded(x, np.concatenate([lo_p.ravel(), hi_p.ravel()]), h, 0 * h)
+        weight, _ = self._fade_weight(x, np.concatenate([lo_p.ravel(), hi_p.ravel()]))
+        hw = weight * h
         m = s.size
         return ((H[m:] - H[:m]).reshape(s.shape) / (2 * a),
                 (hw[m:] - hw[:m]).reshape(s.shape) / (2 * a))
 
-    def _faded(self, s: np.ndarray, piece: np.ndarray, h: np.ndarray, dh: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray]:
-        """Height and slope of the faded road on ``piece`` from the realisation's."""
+    def _fade_weight(self, s: np.ndarray, piece: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The fade's weight ``w`` on ``piece`` (0 before the road, 1 beyond the fade) and
+        its slope."""
         x = np.clip(s / self.fade, 0.0, 1.0)
         w = np.where(piece == 0, 0.0, np.where(piece == 1, (1 - np.cos(np.pi * x)) / 2, 1.0))
         dw = np.where(piece == 1, np.pi / (2 * self.fade) * np.sin(np.pi * x), 0.0)
-        return w * h, dw * h + w * dh
+        return w, dw
 
     def eval_on(self, s: np.ndarray, piece: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         s = np.asarray(s, dtype=float)
         h, dh = self.realisation(s.ravel())
-        return self._faded(s, piece, h.reshape(s.shape), dh.reshape(s.shape))
+        h, dh = h.reshape(s.shape), dh.reshape(s.shape)
+        w, dw = self._fade_weight(s, piece)
+        return w * h, dw * h + w * dh
 
     @property
     def n_max(self) -> float:

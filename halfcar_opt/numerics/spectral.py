@@ -104,35 +104,36 @@ class Responses:
         self._at: dict[str, np.ndarray] = {}  # the last design's responses
 
     def _fixed(self, d: np.ndarray, r: np.ndarray, v: float) -> dict:
+        """What the design does not move, per ``(r, v)``: every part of the form is affine
+        in ``d`` (its value at ``d = 0`` plus ``d_k`` times its slope), ``H`` and ``L``
+        do not depend on it."""
         key = r.tobytes() + float(v).hex().encode()
         if key not in self._data:
             f = self.form
-            p = np.concatenate([d, r])
-            L = float(f.parts(p)[5])
+            p0 = np.concatenate([0 * d, r])
+            *base, L = (np.array(m) for m in f.parts(p0))
             w = 2 * np.pi * v * self.n
             fac = np.ones((len(w), len(f.source)), complex)
             for i, wt in enumerate(f.weighting):
                 if wt is not None:
                     hr, hi = weighting_response(w, wt)
                     fac[:, i] = hr + 1j * hi
-            slopes = np.array(f.slopes(p))
+            slopes = np.array(f.slopes(p0))
             split, at = [], 0
             for rows, cols in f.shapes:  # CasADi's vec is column-major
                 block = slopes[at:at + rows * cols].T.reshape(N_DESIGN, cols, rows)
                 split.append(block.transpose(0, 2, 1))
                 at += rows * cols
             ny = len(f.source)
-            if len(self._data) >= 8:  # a few speeds and payloads per study
-                self._data.clear()
             select = np.zeros((ny, ny))  # Y = (Y0 @ select) * fac
             select[list(f.source), np.arange(ny)] = 1.0
-            # affine: each matrix is its value at d = 0 plus d_k times its slope
-            base = [np.array(m) for m in f.parts(np.concatenate([0 * d, r]))[:5]]
-            self._data[key] = {"w": w, "fac": fac, "U": road_input(v * self.n, v, L).T,
-                               "select": select, "slopes": split, "base": base,
-                               "H": np.array(f.hessians(p)).reshape(-1, ny, ny)}
-            # side by side, complex: one product gives every metric's H_j Y
-            self._data[key]["Hcat"] = np.hstack(list(self._data[key]["H"])).astype(complex)
+            H = np.array(f.hessians(p0)).reshape(-1, ny, ny)
+            if len(self._data) >= 8:  # a few speeds and payloads per study
+                self._data.clear()
+            self._data[key] = {"w": w, "fac": fac, "U": road_input(v * self.n, v, L.item()).T,
+                               "select": select, "slopes": split, "base": base, "H": H,
+                               # side by side, complex: one product gives every H_j Y
+                               "Hcat": np.hstack(list(H)).astype(complex)}
         return self._data[key]
 
     def _states(self, q: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -144,8 +145,9 @@ class Responses:
         return X
 
     def _point(self, d: np.ndarray, r: np.ndarray, v: float, level: int) -> dict:
-        """The responses at ``(d, r, v)``: values (level 0), first (1) and second (2)
-        derivatives in the design, computed once per design and level."""
+        """The responses at ``(d, r, v)`` (level 0) and their first derivatives in the
+        design (level 1), each computed once per design (the Hessian needs no second
+        derivatives of them: :meth:`hessian`)."""
         key = d.tobytes() + r.tobytes() + float(v).hex().encode()
         if key != self._key:  # a new point (IPOPT asks for several things at each)
             self._key, self._at = key, {"fx": self._fixed(d, r, v)}
