@@ -38,8 +38,8 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
 from halfcar_opt.config.config import Config, ConfigError, load_config
-from halfcar_opt.output import plots
 from halfcar_opt.output.bundle import provenance
+from halfcar_opt.output.drawing import render
 from halfcar_opt.output.study_bundle import write_optimization
 from halfcar_opt.study import optimum
 from halfcar_opt.study.scenario import design_vector
@@ -244,7 +244,7 @@ def ours(cfg: Config):
     with tempfile.TemporaryDirectory() as d:
         figures: list = []
         write_optimization(Path(d), o, provenance(cfg), 1, figures)
-        plots.render(figures)
+        render(figures)
     write = time.perf_counter() - t1
     t2 = time.perf_counter()
     again = st.optimize()  # the build reused: what a second solve costs

@@ -15,6 +15,7 @@ from pathlib import Path
 from halfcar_opt._version import __version__
 from halfcar_opt.config.config import ConfigError, load_config
 from halfcar_opt.errors import SweepError
+from halfcar_opt.output.drawing import Drawer
 
 EPILOG = """\
 exit codes: 0 success; 1 IPOPT did not succeed (the bundle is still written and says
@@ -117,14 +118,19 @@ def main(argv: list[str] | None = None) -> int:
 
                 return rebuild_report(path, **args)
             cfg = load_config(path)
-            from halfcar_opt import (
-                commands as app,  # heavy imports (CasADi) only after the config is good
-            )
-
             if command == "warm":
+                from halfcar_opt import commands as app
+
                 return app.warm(cfg, **args)
-            commands = {"run": app.run, "simulate": app.simulate, "pareto": app.pareto}
-            return commands[command](cfg, args.pop("out"), **args)
+            # the figures' processes, forked before CasADi is loaded: they import
+            # matplotlib on the other core while this one computes
+            with Drawer() as drawer:
+                from halfcar_opt import (
+                    commands as app,  # heavy imports (CasADi) only after the config is good
+                )
+
+                commands = {"run": app.run, "simulate": app.simulate, "pareto": app.pareto}
+                return commands[command](cfg, args.pop("out"), drawer=drawer, **args)
         except ConfigError as exc:  # the config, an option, the output folder
             print(f"halfcar-opt: error: {exc}", file=sys.stderr)
             return 2

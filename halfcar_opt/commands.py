@@ -18,8 +18,8 @@ from pathlib import Path
 from halfcar_opt import api
 from halfcar_opt.config.config import Config, ConfigError
 from halfcar_opt.names import design_names
-from halfcar_opt.output import plots
 from halfcar_opt.output.bundle import check_destination, provenance, write_bundle
+from halfcar_opt.output.drawing import Drawer, Job, render
 from halfcar_opt.output.pareto_bundle import write_pareto
 from halfcar_opt.output.report import write_report
 from halfcar_opt.output.study_bundle import write_optimization, write_runs
@@ -61,12 +61,14 @@ def _meta(cfg: Config, command: str) -> dict:
     return {**provenance(cfg), "command": command}
 
 
-def _write(dest: Path, meta: dict, fill: Callable[[Path, list[plots.Job]], None]) -> None:
-    """The bundle, whole: ``fill``'s files, then every figure drawn at once."""
+def _write(dest: Path, meta: dict, fill: Callable[[Path, list[Job]], None],
+           drawer: Drawer | None) -> None:
+    """The bundle, whole: ``fill``'s files, then every figure drawn at once (on
+    ``drawer``, or on drawing processes forked now)."""
     def inner(d: Path) -> None:
-        figures: list[plots.Job] = []
+        figures: list[Job] = []
         fill(d, figures)
-        plots.render(figures)
+        render(figures, drawer)
         write_report(d)  # from the files just written: what `halfcar-opt report` rebuilds
 
     write_bundle(dest, inner, meta)
@@ -91,18 +93,20 @@ def _tables(o: Optimization, quiet: bool) -> None:
 
 
 def run(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
-        workers: int | None = None, dask: str | None = None, resume: bool = False) -> int:
+        workers: int | None = None, dask: str | None = None, resume: bool = False,
+        drawer: Drawer | None = None) -> int:
     """``halfcar-opt CONFIG``: baseline, optimum, re-simulation, and the sweep if the
-    config has a ``pareto:`` section -> ``<output>/<name>/``."""
+    config has a ``pareto:`` section -> ``<output>/<name>/``; the figures are drawn on
+    ``drawer`` (:class:`~halfcar_opt.output.drawing.Drawer`, default forked to draw)."""
     status = StatusLine(quiet)
     try:
-        return _run(cfg, out, quiet, csv_every, workers, dask, resume, status)
+        return _run(cfg, out, quiet, csv_every, workers, dask, resume, status, drawer)
     finally:
         status.done()  # the terminal's line is cleared, whatever ends the run
 
 
 def _run(cfg: Config, out: Path | None, quiet: bool, csv_every: int, workers: int | None,
-         dask: str | None, resume: bool, status: StatusLine) -> int:
+         dask: str | None, resume: bool, status: StatusLine, drawer: Drawer | None) -> int:
     dest = destination(cfg, out, "run")
     status.phase("building the scenarios and choosing the step")
     # IPOPT's iterations on a terminal only: the callback costs a little per iteration
@@ -126,14 +130,14 @@ def _run(cfg: Config, out: Path | None, quiet: bool, csv_every: int, workers: in
         swept = api.pareto(cfg, journal, workers=workers or os.cpu_count() or 1, dask=dask,
                            resume=resume, quiet=quiet, study=study)
 
-    def fill(d: Path, figures: list[plots.Job]) -> None:
+    def fill(d: Path, figures: list[Job]) -> None:
         write_optimization(d, o, meta, csv_every, figures)
         if swept is not None:
             (d / "pareto").mkdir()
             write_pareto(d / "pareto", swept, journal, meta, figures)
 
     status.phase("writing the bundle and drawing its figures")
-    _write(dest, meta, fill)
+    _write(dest, meta, fill, drawer)
     status.done()
     if swept is not None:
         journal.unlink(missing_ok=True)  # the bundle holds its copy
@@ -159,15 +163,17 @@ def _run(cfg: Config, out: Path | None, quiet: bool, csv_every: int, workers: in
     return 0
 
 
-def simulate(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1) -> int:
-    """``halfcar-opt simulate``: the vehicle's own design -> ``<output>/<name>-simulate/``."""
+def simulate(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int = 1,
+             drawer: Drawer | None = None) -> int:
+    """``halfcar-opt simulate``: the vehicle's own design -> ``<output>/<name>-simulate/``
+    (the figures on ``drawer``, as :func:`run`)."""
     dest = destination(cfg, out, "simulate")
     study = Study(cfg)
     run = api.simulate(cfg, study=study)
     warn(study.warnings)
     meta = _meta(cfg, "simulate")
     _write(dest, meta, lambda d, figures: write_runs(d, {"baseline": run}, study.relative,
-                                                     cfg, meta, csv_every, figures))
+                                                     cfg, meta, csv_every, figures), drawer)
     for n, sim in run.scenarios.items():
         say(quiet, f"{cfg.name}{', load case ' + n if study.relative else ''}: {cfg.model} "
             f"model, {sim.info['grid']['intervals']} RK4 steps")
@@ -179,8 +185,9 @@ def simulate(cfg: Config, out: Path | None, quiet: bool = False, csv_every: int 
 
 
 def pareto(cfg: Config, out: Path | None, quiet: bool = False, workers: int | None = None,
-           dask: str | None = None, resume: bool = False) -> int:
-    """``halfcar-opt pareto``: the sweep alone -> ``<output>/<name>-pareto/``."""
+           dask: str | None = None, resume: bool = False, drawer: Drawer | None = None) -> int:
+    """``halfcar-opt pareto``: the sweep alone -> ``<output>/<name>-pareto/`` (the
+    figures on ``drawer``, as :func:`run`)."""
     dest = destination(cfg, out, "pareto")
     t0 = time.perf_counter()
     study = Study(api.with_default_sweep(cfg))
@@ -189,7 +196,8 @@ def pareto(cfg: Config, out: Path | None, quiet: bool = False, workers: int | No
     prun = api.pareto(study.cfg, journal, workers=workers or os.cpu_count() or 1, dask=dask,
                       resume=resume, quiet=quiet, study=study)
     meta = _meta(study.cfg, "pareto")
-    _write(dest, meta, lambda d, figures: write_pareto(d, prun, journal, meta, figures))
+    _write(dest, meta, lambda d, figures: write_pareto(d, prun, journal, meta, figures),
+           drawer)
     journal.unlink(missing_ok=True)  # the bundle holds its copy
     for line in front_lines(prun):
         say(quiet, line)

@@ -14,6 +14,8 @@ import yaml
 from conftest import config_dict
 
 CLI = [sys.executable, "-m", "halfcar_opt.cli"]
+#: The drawing processes a CLI command forks (a server and its 2 drawers, with 2 cores).
+DRAWING = 3 if (os.cpu_count() or 1) > 1 else 0
 
 
 def _config(tmp_path: Path, name: str, pareto: bool = True, dt: float = 0.005) -> Path:
@@ -44,14 +46,18 @@ def _wait_for_points(journal: Path, n: int, proc: subprocess.Popen, timeout: flo
 
 
 def _children(pid: int) -> list[int]:
-    out = []
+    """Every descendant of ``pid``: its workers, its drawing server and the server's
+    drawers."""
+    parents = {}
     for stat in Path("/proc").glob("[0-9]*/stat"):
         try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
+            parents[int(stat.parent.name)] = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
             continue
-        if int(fields[1]) == pid:
-            out.append(int(stat.parent.name))
+    out, frontier = [], [pid]
+    while frontier:
+        frontier = [p for p, pp in parents.items() if pp in frontier]
+        out += frontier
     return out
 
 
@@ -116,7 +122,7 @@ def test_ctrl_c_to_the_process_group_stops_workers_with_one_clean_line(tmp_path)
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
     _wait_for_points(journal, 1, proc)
     kids = _children(proc.pid)
-    assert len(kids) >= 2  # the workers (and the resource tracker)
+    assert len(kids) >= 2 + DRAWING  # the workers (and the drawing server, its drawers)
     os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130
@@ -148,7 +154,7 @@ def test_workers_die_with_a_killed_parent(tmp_path):
                              str(tmp_path / "kill")], stderr=subprocess.DEVNULL)
     _wait_for_points(journal, 1, proc)
     kids = _children(proc.pid)
-    assert len(kids) >= 2
+    assert len(kids) >= 2 + DRAWING  # the workers (and the drawing server, its drawers)
     proc.kill()  # SIGKILL: no handler runs in the parent
     proc.wait()
     assert _wait_dead(kids) == [], "orphaned workers still running"

@@ -12,6 +12,7 @@ import numpy as np
 from halfcar_opt.config.config import config_to_dict
 from halfcar_opt.output import plots, result_plots
 from halfcar_opt.output.bundle import write_json, write_table
+from halfcar_opt.output.drawing import Job
 from halfcar_opt.study.pareto import pairs
 from halfcar_opt.study.results import ParetoRun
 
@@ -36,7 +37,7 @@ def axis_labels(prun: ParetoRun) -> list[str]:
 
 
 def write_pareto(folder: Path, prun: ParetoRun, journal: Path, meta: dict,
-                 figures: list[plots.Job]) -> None:
+                 figures: list[Job]) -> None:
     """``pareto.csv``, ``pareto.json``, the point journal; the front's figures join
     ``figures``."""
     cfg, front, obj = prun.config, prun.front, prun.objectives

@@ -4,11 +4,15 @@ time histories (:mod:`halfcar_opt.output.plots`)."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from matplotlib.figure import Figure
 
 from halfcar_opt.model.parts import Parts, damper_law
 from halfcar_opt.output.plots import LIMIT, STYLE, _figure
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 #: Suspension speeds the damper curves span (m/s): beyond a hump's peak speeds.
 SPEED_RANGE = 1.0

@@ -1,13 +1,14 @@
-"""The time-series figures and the drawing of figures; each returns a
-:class:`matplotlib.figure.Figure`.
+"""The time-series figures; each returns a :class:`matplotlib.figure.Figure` (drawn into
+files by :mod:`halfcar_opt.output.drawing`).
 
 Figures are built on matplotlib's object API (``Figure``, no ``pyplot``): no backend is
 selected and no global state is touched, so importing this module changes nothing for
-its importer, and figures can be drawn from threads. They take the time-series columns
-of a run (:attr:`halfcar_opt.study.results.Simulation.columns`, ``{name: (unit,
-values)}``) or plain arrays, never solver objects, so they can be redrawn from a bundle's
-CSV files. The figures of a study's results (fronts, load cases, sensitivities) are in
-:mod:`halfcar_opt.output.result_plots`.
+its importer (it does not even import matplotlib: :func:`~halfcar_opt.output.drawing.
+figure` does, at the first figure), and figures can be drawn from threads. They take
+the time-series columns of a run (:attr:`halfcar_opt.study.results.Simulation.columns`,
+``{name: (unit, values)}``) or plain arrays, never solver objects, so they can be redrawn
+from a bundle's CSV files. The figures of a study's results (fronts, load cases,
+sensitivities) are in :mod:`halfcar_opt.output.result_plots`.
 
 Every figure says what it shows without the code: names with units, limits and static
 levels drawn and in the legend, and a title naming the study and the design.
@@ -16,18 +17,16 @@ levels drawn and in the legend, and a title naming the study and the design.
 from __future__ import annotations
 
 import itertools
-import multiprocessing
-import os
-import signal
 from collections.abc import Callable, Sequence
-from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-from PIL import Image
 
 from halfcar_opt.names import DESIGN_UNITS, design_names, is_metric, metric_info
+from halfcar_opt.output.drawing import figure
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 Columns = dict[str, tuple[str, np.ndarray]]
 STYLE = {"baseline": {"color": "0.45", "lw": 1.2}, "optimum": {"color": "C3", "lw": 1.4}}
@@ -35,88 +34,6 @@ LIMIT = {"color": "k", "ls": ":", "lw": 1.0}
 STATIC = {"color": "C2", "ls": "--", "lw": 1.0}
 LIFTOFF = {"color": "C4", "ls": "-.", "lw": 1.0}
 STOP = {"color": "C1", "ls": "--", "lw": 1.0}
-
-
-#: Colours of a saved figure's palette: a plot has a few line colours and their
-#: anti-aliased blends, so 128 keep it as drawn, and the file is 3-4x smaller than RGBA.
-PALETTE = 128
-#: Saved figures' resolution (dots per inch).
-DPI = 120
-
-
-def palette_png(image: Image.Image) -> Image.Image:
-    """A rendered figure as a palette image of at most :data:`PALETTE` colours: the fast
-    octree (a tenth of median cut's time, and it keeps a figure's few pure colours
-    exactly), no dithering (the nearest colour keeps lines and text crisp, and
-    compresses)."""
-    return image.convert("RGB").quantize(PALETTE, method=Image.Quantize.FASTOCTREE,
-                                         dither=Image.Dither.NONE)
-
-
-def save(fig: Figure, path: Path) -> Path:
-    """Save a figure as PNG (:data:`DPI`, :func:`palette_png`); the figure is garbage
-    once unreferenced. Drawn on an Agg canvas and quantised from its pixels: no RGBA PNG
-    is encoded and decoded on the way (that round trip took more time than drawing)."""
-    fig.set_dpi(DPI)
-    canvas = FigureCanvasAgg(fig)
-    canvas.draw()
-    image = Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba())
-    # zlib's level 6: a figure 18 % larger than level 9 makes it, at a sixth of the time
-    # (6 ms against 38 ms, measured; level 9 took a fifth of a time history's drawing)
-    palette_png(image).save(path, format="png", compress_level=6)
-    return path
-
-
-#: Seconds (plus 2 per figure) to wait for the drawing processes before drawing here.
-RENDER_TIMEOUT = 30.0
-#: Figures (by file name) that take several times a time history's drawing: many panels,
-#: many curves.
-DEAR = ("frequency_response", "sensitivity", "scenarios", "pareto", "modes", "dampers")
-#: A figure to draw: the function that builds it, its arguments, and the PNG to write.
-Job = tuple[Callable[..., Figure], tuple, Path]
-
-
-def _render(job: Job) -> None:
-    fn, args, path = job
-    save(fn(*args), path)
-
-
-def _child_signals() -> None:
-    # a forked drawer inherits the CLI's handlers: Ctrl-C is the parent's to handle, and
-    # the parent's terminate() must end it at once
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-
-
-def render(jobs: list[Job], processes: int | None = None) -> None:
-    """Draw and save every figure of ``jobs``.
-
-    Rendering text and lines is matplotlib's pure-Python work: threads do not help, so
-    the figures are drawn in forked processes (up to the cores, default 2); where fork
-    is not available, one after the other. A failure in any figure is raised here.
-    """
-    n = min(processes or 2, os.cpu_count() or 1, len(jobs))
-    # the dearest first, so that no process is left drawing one of them alone at the end
-    jobs = sorted(jobs, key=lambda job: not job[2].stem.startswith(DEAR))
-    if n > 1 and "fork" in multiprocessing.get_all_start_methods():
-        pool = multiprocessing.get_context("fork").Pool(n, initializer=_child_signals)
-        try:
-            # a forked child can in rare cases inherit a lock another thread held: never
-            # wait on it for long, draw here instead
-            pool.map_async(_render, jobs, chunksize=1).get(RENDER_TIMEOUT + 2 * len(jobs))
-            pool.close()
-        except multiprocessing.TimeoutError:
-            pool.terminate()
-            for job in jobs:
-                _render(job)
-        except BaseException:
-            pool.terminate()
-            raise
-        finally:
-            pool.join()
-    else:
-        for job in jobs:
-            _render(job)
 
 
 def zoomed(fn: Callable[..., Figure], t0: float, t1: float, *args) -> Figure:
@@ -141,7 +58,7 @@ def _figure(rows: int, title: str, subtitle: str = "", height: float = 2.4) -> t
     text = title + (f"\n{subtitle}" if subtitle else "")
     top = 0.2 + 0.19 * (text.count("\n") + 1)
     w, h = 8.0, height * rows + top + 0.55
-    fig = Figure(figsize=(w, h))
+    fig = figure(figsize=(w, h))
     fig.subplots_adjust(left=0.95 / w, right=1 - 0.2 / w, top=1 - top / h, bottom=0.5 / h,
                         hspace=0.12 * rows)
     axes = np.atleast_1d(fig.subplots(rows, 1, sharex=True))

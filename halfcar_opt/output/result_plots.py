@@ -5,12 +5,16 @@ metrics per load case, the sensitivities of the optimum. Object API only, as
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from halfcar_opt.names import DESIGN_UNITS, design_names, metric_info
+from halfcar_opt.output.drawing import figure
 from halfcar_opt.output.plots import LIMIT, STATIC, STYLE, _limit_lines, metric_axis
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
 def _one_legend(fig: Figure, axes: Sequence) -> None:
@@ -40,7 +44,7 @@ def pareto_pair(F_all: np.ndarray, F_front: np.ndarray, names: Sequence[str], i:
     solved points off the front, the vehicle's design and the knee. ``labels`` replace
     the metrics' axis labels (aggregates over load cases)."""
     axis = _labels(names, labels)
-    fig = Figure(figsize=(6.4, 5.0), layout="constrained")
+    fig = figure(figsize=(6.4, 5.0), layout="constrained")
     ax = fig.subplots()
     third = [k for k in range(len(names)) if k not in (i, j)]
     on = np.any(np.all(np.isclose(F_all[:, None, :], F_front[None, :, :], rtol=1e-9), axis=2),
@@ -76,7 +80,7 @@ def pareto_parallel(F_front: np.ndarray, names: Sequence[str], baseline: np.ndar
                     title: str = "", labels: Sequence[str] | None = None) -> Figure:
     """Parallel coordinates of the front: each objective scaled to [0, 1] over the front
     (0 best), one line per design; the vehicle's design and the knee stand out."""
-    fig = Figure(figsize=(7, 4.6), layout="constrained")
+    fig = figure(figsize=(7, 4.6), layout="constrained")
     ax = fig.subplots()
     lo, hi = F_front.min(axis=0), F_front.max(axis=0)
     span = np.where(hi > lo, hi - lo, 1.0)
@@ -107,7 +111,7 @@ def pareto_designs(X: np.ndarray, F: np.ndarray, name: str, knee: int,
     below which a static-deflection limit is broken), which is what holds the springs."""
     names = design_names(X.shape[1])  # Kf, Kr, Cf, Cr (and Rf, Rr where free)
     rows = len(names) // 2  # a row per kind (springs, dampers, ratios): front, rear
-    fig = Figure(figsize=(8, 3.2 * rows), layout="constrained")
+    fig = figure(figsize=(8, 3.2 * rows), layout="constrained")
     axes = fig.subplots(rows, 2, sharex=True)
     order = np.argsort(F[:, 0])
     for k, (ax, n) in enumerate(zip(axes.ravel(), names, strict=True)):
@@ -146,7 +150,7 @@ def scenario_bars(values: dict[str, dict[str, dict[str, float]]], names: Sequenc
     ``limits[scenario][metric] = (min, max)``.
     """
     scen = list(values["baseline"])
-    fig = Figure(figsize=(8, 2.1 * len(names) + 1.2), layout="constrained")
+    fig = figure(figsize=(8, 2.1 * len(names) + 1.2), layout="constrained")
     axes = np.atleast_1d(fig.subplots(len(names), 1, sharex=True))
     x = np.arange(len(scen))
     for ax, n in zip(axes, names, strict=True):
@@ -188,7 +192,7 @@ def sensitivity_bars(entries: Sequence[dict], design: dict[str, float], J: float
             if max(abs(e["design"][k]) / max(abs(design[k]), 1e-300) for k in names)
             >= SHOWN or abs(e["J"]) >= SHOWN * abs(J)]
     rows = rows or list(entries)
-    fig = Figure(figsize=(15, 1.7 + 0.24 * len(rows)), layout="constrained")
+    fig = figure(figsize=(15, 1.7 + 0.24 * len(rows)), layout="constrained")
     axes = fig.subplots(1, len(names) + 1, sharey=True)
     y = np.arange(len(rows))
     labels = [f"{e['name']} {e['per_label']}" for e in rows]

@@ -27,6 +27,7 @@ from halfcar_opt.config.config import Config
 from halfcar_opt.names import DESIGN_NAMES, DESIGN_UNITS, metric_info
 from halfcar_opt.output import part_plots, plots, result_plots, view_plots
 from halfcar_opt.output.bundle import write_json, write_table, write_timeseries, write_yaml
+from halfcar_opt.output.drawing import Job
 from halfcar_opt.study.results import DesignRun, Optimization, Simulation
 from halfcar_opt.study.views import damper_rows, ride_rules
 
@@ -168,7 +169,7 @@ def write_run(folder: Path, sim: Simulation, meta: dict, every: int,
 
 
 def scenario_figures(folder: Path, sims: dict[str, Simulation], title: str,
-                     figures: list[plots.Job]) -> None:
+                     figures: list[Job]) -> None:
     """One scenario's designs overlaid (``compare_*.png``, ``inputs.png``): body and seat
     accelerations, body rates, tyre loads, deflections, and zooms on the road event."""
     first = next(iter(sims.values()))
@@ -228,7 +229,7 @@ def scenario_folder(folder: Path, name: str, one: bool) -> Path:
 
 
 def write_runs(folder: Path, runs: dict[str, DesignRun], relative: bool, cfg: Config,
-               meta: dict, every: int, figures: list[plots.Job]) -> None:
+               meta: dict, every: int, figures: list[Job]) -> None:
     """Every scenario's runs of ``runs`` (``{label: DesignRun}``) and their figures."""
     first = next(iter(runs.values()))
     for n in first.scenarios:
@@ -244,7 +245,7 @@ def write_runs(folder: Path, runs: dict[str, DesignRun], relative: bool, cfg: Co
 
 
 def write_sensitivity(folder: Path, sens: dict | None, opt: DesignRun, title: str,
-                      figures: list[plots.Job]) -> None:
+                      figures: list[Job]) -> None:
     """``sensitivity.csv`` and ``sensitivity.png``, if there are sensitivities."""
     if sens is None:
         return
@@ -261,7 +262,7 @@ def write_sensitivity(folder: Path, sens: dict | None, opt: DesignRun, title: st
 
 
 def write_optimization(folder: Path, o: Optimization, meta: dict, every: int,
-                       figures: list[plots.Job]) -> None:
+                       figures: list[Job]) -> None:
     """The main job's bundle; its figures join ``figures`` (drawn by the caller)."""
     name = o.config.name
     write_json(folder / "summary.json", summary(o, meta))

@@ -3,11 +3,15 @@ with the modes' frequencies marked, and the mode shapes."""
 
 from __future__ import annotations
 
-import numpy as np
-from matplotlib.figure import Figure
-from matplotlib.ticker import LogLocator
+from typing import TYPE_CHECKING
 
+import numpy as np
+
+from halfcar_opt.output.drawing import figure
 from halfcar_opt.output.plots import STYLE
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 #: The panels of the frequency-response figure: (title, axis label).
 _PANELS = (
@@ -36,8 +40,10 @@ def frequency_responses(data: dict[str, dict], modes: dict[str, dict], title: st
     """Magnitude of each response per unit road displacement (log-log) for each design
     (``data``: ``{label: frequency_data}``), the modes' frequencies of each design marked
     (``modes``: ``{label: modal_analysis}``)."""
+    from matplotlib.ticker import LogLocator
+
     first = next(iter(data.values()))
-    fig = Figure(figsize=(11, 7.8))  # fixed margins: a layout engine doubles the cost
+    fig = figure(figsize=(11, 7.8))  # fixed margins: a layout engine doubles the cost
     fig.subplots_adjust(left=0.07, right=0.99, top=0.86, bottom=0.07, wspace=0.18,
                         hspace=0.14)
     axes = fig.subplots(2, 2, sharex=True).ravel()
@@ -84,7 +90,7 @@ def mode_shapes(modes: dict[str, dict], Lf: float, Lr: float, title: str = "") -
     displaced, the wheels' motion at the axles, the node (pitch centre) marked; with its
     frequency and damping ratio."""
     names = list(modes)
-    fig = Figure(figsize=(11, 2.4 * ((len(names) + 1) // 2) + 0.6), layout="constrained")
+    fig = figure(figsize=(11, 2.4 * ((len(names) + 1) // 2) + 0.6), layout="constrained")
     axes = np.atleast_1d(fig.subplots((len(names) + 1) // 2, 2)).ravel()
     x = np.array([-Lr, Lf])
     for ax, name in zip(axes, names, strict=False):
