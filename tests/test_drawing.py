@@ -86,3 +86,18 @@ def test_the_drawers_end_with_the_drawer_closed_or_aborted(tmp_path):
         assert drawers and server not in drawers and os.getpid() not in drawers
         d.close(abort=abort)
         assert _wait_dead([server, *drawers]) == []
+
+
+@pytest.mark.skipif(not FORKS, reason="forks drawers on Linux with 2 cores")
+def test_a_drawer_aborted_as_it_starts_ends_by_sigterm_under_the_clis_handlers():
+    # the CLI's SIGTERM handler raises KeyboardInterrupt; a server that inherited it
+    # could be caught by it before its own handlers are set (and survived SIGTERM):
+    # it is forked with the signals blocked, so SIGTERM's default action ends it
+    from halfcar_opt import interrupt
+
+    with interrupt.installed():
+        for _ in range(3):
+            d = drawing.Drawer()
+            server = d.server
+            d.close(abort=True)
+            assert server.exitcode == -15  # SIGTERM, not the SIGKILL that follows a miss

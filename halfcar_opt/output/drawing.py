@@ -14,6 +14,7 @@ import contextlib
 import multiprocessing
 import multiprocessing.process
 import os
+import signal
 from collections.abc import Callable
 from multiprocessing.connection import Connection
 from pathlib import Path
@@ -36,6 +37,8 @@ RENDER_TIMEOUT = 30.0
 #: Figures (by file name) that take several times a time history's drawing: many panels,
 #: many curves.
 DEAR = ("frequency_response", "sensitivity", "scenarios", "pareto", "modes", "dampers")
+#: The signals that stop a command (:mod:`halfcar_opt.interrupt`).
+STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 #: A figure to draw: the function that builds it, its arguments, and the PNG to write.
 Job = tuple[Callable[..., "Figure"], tuple, Path]
 
@@ -103,6 +106,7 @@ def _serve(conn: Connection, parent: int, processes: int) -> None:
     warms matplotlib (:func:`warm`) and forks its ``processes`` drawers from that warm
     state, then draws each list of jobs it is sent and answers ``None`` or the error."""
     worker_init(parent)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)  # our own handlers now
     warm()
     pool = multiprocessing.get_context("fork").Pool(
         processes, initializer=worker_init, initargs=(os.getpid(),))
@@ -147,7 +151,14 @@ class Drawer:
             self.conn, theirs = ctx.Pipe()
             self.server = ctx.Process(target=_serve, args=(theirs, os.getpid(), n),
                                       name="halfcar-opt drawing")  # it forks its drawers
-            self.server.start()
+            # forked with SIGINT and SIGTERM blocked: neither reaches the server before it
+            # has its own handlers (the CLI's would run in it), and one sent meanwhile
+            # waits here for this process's handlers
+            before = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+            try:
+                self.server.start()
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, before)
             theirs.close()
 
     def draw(self, jobs: list[Job]) -> None:
@@ -181,6 +192,9 @@ class Drawer:
                 self.server.join(RENDER_TIMEOUT)
             if self.server.is_alive():
                 self.server.terminate()  # its drawers die with it
+                self.server.join(1.0)
+            if self.server.is_alive():  # stuck where SIGTERM's handler cannot run
+                self.server.kill()
                 self.server.join()
             self.conn.close()
             self.server = None
