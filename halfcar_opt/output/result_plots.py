@@ -17,14 +17,17 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 
-def _one_legend(fig: Figure, axes: Sequence) -> None:
-    """One legend below the panels for every entry of any of them (each once)."""
+def _one_legend(fig: Figure, axes: Sequence, below: float | None = None) -> None:
+    """One legend below the panels for every entry of any of them (each once): outside
+    the constrained layout's panels, or with ``below`` (fixed margins) its bottom edge at
+    that fraction of the figure's height."""
     handles = {}
     for ax in axes:
         for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
             handles.setdefault(lab, h)
-    fig.legend(list(handles.values()), list(handles), loc="outside lower center",
-               ncol=len(handles), fontsize=8)
+    where = ({"loc": "outside lower center"} if below is None else
+             {"loc": "lower center", "bbox_to_anchor": (0.5, below)})
+    fig.legend(list(handles.values()), list(handles), ncol=len(handles), fontsize=8, **where)
 
 
 def _labels(names: Sequence[str], labels: Sequence[str] | None) -> list[str]:
@@ -150,7 +153,16 @@ def scenario_bars(values: dict[str, dict[str, dict[str, float]]], names: Sequenc
     ``limits[scenario][metric] = (min, max)``.
     """
     scen = list(values["baseline"])
-    fig = figure(figsize=(8, 2.1 * len(names) + 1.2), layout="constrained")
+    # fixed margins (inches), not a layout engine: constrained layout was half of this
+    # figure's drawing; the labels it places are of known sizes (two title lines, one
+    # panel title each, rotated case names, one legend row)
+    lines = 1 + bool(title) + title.count("\n")
+    w, h = 8.0, 2.1 * len(names) + 1.2
+    top, bottom, gap = 0.25 + 0.19 * lines + 0.22, 0.9, 0.42
+    fig = figure(figsize=(w, h))
+    fig.subplots_adjust(left=0.95 / w, right=1 - 0.2 / w, top=1 - top / h, bottom=bottom / h,
+                        hspace=gap / ((h - top - bottom - gap * (len(names) - 1))
+                                      / len(names)))
     axes = np.atleast_1d(fig.subplots(len(names), 1, sharex=True))
     x = np.arange(len(scen))
     for ax, n in zip(axes, names, strict=True):
@@ -171,9 +183,9 @@ def scenario_bars(values: dict[str, dict[str, dict[str, float]]], names: Sequenc
         ax.set_title(metric_info(n).description, fontsize=8, loc="left")
         ax.grid(alpha=0.3, axis="y")
     axes[-1].set_xticks(x, scen, rotation=15, fontsize=8)
-    _one_legend(fig, axes)
+    _one_legend(fig, axes, below=0.08 / h)
     fig.suptitle("Metrics per load case, baseline vs optimum" + (f"\n{title}" if title else ""),
-                 fontsize=10)
+                 fontsize=10, y=1 - 0.1 / h, va="top")
     return fig
 
 
