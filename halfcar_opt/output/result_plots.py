@@ -153,7 +153,7 @@ def scenario_bars(values: dict[str, dict[str, dict[str, float]]], names: Sequenc
     ``limits[scenario][metric] = (min, max)``.
     """
     scen = list(values["baseline"])
-    # fixed margins (inches), not a layout engine: constrained layout was half of this
+    # fixed margins (inches), not a layout engine: constrained layout was a third of this
     # figure's drawing; the labels it places are of known sizes (two title lines, one
     # panel title each, rotated case names, one legend row)
     lines = 1 + bool(title) + title.count("\n")
