@@ -103,14 +103,14 @@ class Responses:
         self._key: bytes | None = None
         self._at: dict[str, np.ndarray] = {}  # the last design's responses
 
-    def _fixed(self, d: np.ndarray, r: np.ndarray, v: float) -> dict:
+    def _fixed(self, r: np.ndarray, v: float) -> dict:
         """What the design does not move, per ``(r, v)``: every part of the form is affine
         in ``d`` (its value at ``d = 0`` plus ``d_k`` times its slope), ``H`` and ``L``
         do not depend on it."""
         key = r.tobytes() + float(v).hex().encode()
         if key not in self._data:
             f = self.form
-            p0 = np.concatenate([0 * d, r])
+            p0 = np.concatenate([np.zeros(N_DESIGN), r])
             *base, L = (np.array(m) for m in f.parts(p0))
             w = 2 * np.pi * v * self.n
             fac = np.ones((len(w), len(f.source)), complex)
@@ -150,7 +150,7 @@ class Responses:
         derivatives of them: :meth:`hessian`)."""
         key = d.tobytes() + r.tobytes() + float(v).hex().encode()
         if key != self._key:  # a new point (IPOPT asks for several things at each)
-            self._key, self._at = key, {"fx": self._fixed(d, r, v)}
+            self._key, self._at = key, {"fx": self._fixed(r, v)}
         at = self._at
         fx = at["fx"]
         w, U, fac, src = fx["w"], fx["U"], fx["fac"], list(self.form.source)
@@ -268,7 +268,10 @@ class DesignKernels:
     hessian : casadi.Function
         ``(d, r, v, mu) -> d^2 (mu'm) / dd^2`` (design x design).
     responses : Responses
-        What they evaluate (it keeps the callbacks alive too).
+        What they evaluate.
+    calls : tuple of casadi.Callback
+        The callbacks behind the three functions, held here: a CasADi function does not
+        keep the Python object of a callback it calls alive.
     """
 
     mean: ca.Function

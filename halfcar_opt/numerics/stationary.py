@@ -252,8 +252,11 @@ class Stationary:
         return self.model.cache[key]
 
     @staticmethod
-    def values(mean: ca.MX) -> ca.MX:
-        """The RMS values of the mean integrands (as :attr:`function` takes them)."""
+    def values(mean: ca.MX | np.ndarray) -> ca.MX | np.ndarray:
+        """The RMS values of the mean integrands (CasADi or numpy: :attr:`function`,
+        the NLP and :meth:`metrics` take them so)."""
+        if isinstance(mean, np.ndarray):
+            return np.sqrt(np.fmax(mean, 0))
         return ca.sqrt(ca.fmax(mean, 0))
 
     def nlp_values(self, P: ca.MX, v: ca.MX, kernels: bool
@@ -272,8 +275,7 @@ class Stationary:
         road's speed unless ``speed`` is given, m/s)."""
         v = self.road.speed if speed is None else speed
         P = self.model.params(design)
-        mean = self.responses.mean(P[:N_DESIGN], P[N_DESIGN:], v)
-        vals = np.sqrt(np.fmax(mean, 0))  # as values() takes them
+        vals = self.values(self.responses.mean(P[:N_DESIGN], P[N_DESIGN:], v))
         return dict(zip(self.names, (float(x) for x in vals), strict=True))
 
     def error(self, design: np.ndarray) -> dict[str, float]:
