@@ -37,6 +37,7 @@ from halfcar_opt.config.config import Config, scenario_configs
 from halfcar_opt.model.road import road_input
 from halfcar_opt.names import DESIGN_UNITS, metric_info
 from halfcar_opt.nlp.derivatives import constraint_jacobian
+from halfcar_opt.nlp.kkt import kkt_matrix, solve_kkt
 from halfcar_opt.nlp.problem import DesignProblem, Solution
 from halfcar_opt.numerics.calls import evaluate
 from halfcar_opt.numerics.checks import with_fade
@@ -300,9 +301,8 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
     B, Gt, dL = ((a[:, :nth] - a[:, nth:]) / (2 * h) for a in (grad, rows, lag))
     dL = dL.ravel()
     # the Hessian and the Jacobian at the solution: the solver's own (built for IPOPT)
-    triu = prob.solver.get_function("nlp_hess_l")(sol.w, cval, 1.0, sol.lam_g)
-    Hs = triu + triu.T - ca.diag(ca.diag(triu))
-    A = prob.solver.get_function("nlp_jac_g")(sol.w, cval)[1]
+    hess = prob.solver.get_function("nlp_hess_l")(sol.w, cval, 1.0, sol.lam_g)  # upper
+    jac = prob.solver.get_function("nlp_jac_g")(sol.w, cval)[1]
     lbx, ubx, lbg, ubg = (sol.bounds[k] for k in ("lbx", "ubx", "lbg", "ubg"))
     limit_rows = _limit_rows(prob, sol)
     act = _active(sol.lam_g, sol.bounds["g"], lbg, ubg)
@@ -312,27 +312,14 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
     fixed = _active(sol.lam_x, sol.w, lbx, ubx)
     free = np.flatnonzero(~fixed)
     n, m = len(free), len(act_g)
-    Hf = Hs[free.tolist(), free.tolist()]
-    Af = A[act_g.tolist(), free.tolist()]
-    K = ca.blockcat([[Hf, Af.T], [Af, ca.DM(m, m)]])
-    # right sides: the parameters, then a unit change of each active limit's bound (in
-    # numpy, one conversion to DM: the load cases' 105 349 x 22 took 2 s as DM algebra)
+    K = kkt_matrix(hess, jac, free, act_g)
+    # right sides: the parameters, then a unit change of each active limit's bound
     E = np.zeros((n + m, len(limit_rows)))
     pos = {int(r): i for i, r in enumerate(act_g)}
     for k, (row, *_rest) in enumerate(limit_rows):
         E[n + pos[row], k] = 1.0
     rhs = np.hstack([np.vstack([-B[free], -Gt[act_g]]), E])
-    # sparse QR: stable on the indefinite KKT matrix; K x and the solve as functions of
-    # numpy arrays (evaluate: no dense DM of the 105 349 x 22 right sides and solutions
-    # converted both ways, 2.5 s of the load cases' call)
-    X = ca.MX.sym("X", *rhs.shape)
-    Km = ca.MX(K)
-    sol_kkt = evaluate(ca.Function("kkt", [X], [ca.solve(Km, X, "qr")]), rhs)[0]
-    KX = evaluate(ca.Function("kkt_times", [X], [ca.mtimes(Km, X)]), sol_kkt)[0]
-    # relative residual of each right side (the columns' units differ: kg, m/s, N m ...)
-    res = np.abs(KX - rhs)
-    size = np.maximum(np.abs(rhs).max(0), 1e-300)
-    resid = res.max(0) / size
+    sol_kkt, resid = solve_kkt(K, rhs)
     dz = np.zeros((prob.n_var, rhs.shape[1]))
     dz[free] = sol_kkt[:n]
     b0 = prob.blocks[0]
