@@ -260,23 +260,26 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
     params, refused = smooth_parameters(prob, cfg, params)
     nth = len(params)
     dd = data_derivatives(prob, cfg, params)
-    th = ca.MX.sym("theta", nth)
-    data = []
+    h = np.array([DATA_STEP * max(abs(par.value), par.per) for par in params])
+    # each datum that a number moves (a mass moves no road input, a scenario's speed no
+    # other scenario's) is an input, and each number's two steps give it in numpy: as
+    # ``base + D theta`` in the graph, that product took three quarters of each
+    # evaluation (0.46 against 0.10 s for the rows on the ride study)
+    data, inputs, moved = [], [], []
     for s, b in enumerate(prob.blocks):
-        d0 = b.data()
-        moved = []
-        for k, base in enumerate(d0):
-            # the numbers that move this datum (a mass moves no road input, a scenario's
-            # speed no other scenario's): only their directions, as one column-major
-            # matrix, one conversion to DM (all of them, mostly zeros, took 2 s to
-            # convert on the load cases)
-            cols = [np.ravel(dd[j][s][k], order="F") for j in range(nth)]
-            use = [j for j in range(nth) if np.any(cols[j])]
-            if use:
-                step = ca.mtimes(ca.DM(np.column_stack([cols[j] for j in use])), th[use])
-                base = base + ca.reshape(step, base.shape)
-            moved.append(base)
-        data.append(tuple(moved))
+        block = []
+        for k, base in enumerate(b.data()):
+            dirs = [np.reshape(dd[j][s][k], base.shape, order="F") for j in range(nth)]
+            if any(np.any(d) for d in dirs):
+                sym = ca.MX.sym(f"data_{s}_{k}", *base.shape)
+                inputs.append(sym)
+                base = np.array(base, dtype=float)
+                # the map's instances side by side: every number +h, then every one -h
+                moved.append(np.hstack([base + sign * hj * d for sign in (1, -1)
+                                        for hj, d in zip(h, dirs, strict=True)]))
+                base = sym
+            block.append(base)
+        data.append(tuple(block))
     ex = prob.expressions(data)
     x, c, f = ex["x"], ex["p"], ex["f"]
     # the rows and their Jacobian with the data moved, the intervals' part from their own
@@ -287,15 +290,14 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
     # along each number's direction of the data, the change of the gradient, the rows and
     # L: central differences of these exact functions (they are smooth in the data; a
     # symbolic Jacobian in the data would cost as much as building the NLP again)
-    fun = ca.Function("kkt_data", [x, c, th, lam],
+    fun = ca.Function("kkt_data", [x, c, lam, *inputs],
                       [ca.gradient(f, x) + ca.mtimes(J.T, lam), g, f + ca.dot(lam, g)])
     cval = prob.coefficients(weights, f_norm).ravel(order="F")
-    h = np.array([DATA_STEP * max(abs(par.value), par.per) for par in params])
     # every number's two steps in one call, side by side on the threads (one call each
     # took as long to set up its work memory as to run: 0.13 s on the load cases)
     if nth:
         grad, rows, lag = evaluate(fun.map(2 * nth, "thread", prob.threads), sol.w, cval,
-                                   np.hstack([np.diag(h), -np.diag(h)]), sol.lam_g)
+                                   sol.lam_g, *moved)
     else:
         grad, rows, lag = np.zeros((prob.n_var, 0)), np.zeros((g.numel(), 0)), np.zeros((1, 0))
     B, Gt, dL = ((a[:, :nth] - a[:, nth:]) / (2 * h) for a in (grad, rows, lag))
