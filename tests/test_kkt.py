@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import casadi as ca
 import numpy as np
 import pytest
+from conftest import CONFIGS, REPO
 
 from halfcar_opt.nlp.kkt import Coo, kkt_matrix, solve_kkt
 
@@ -61,3 +65,16 @@ def test_kkt_solve_refuses_a_singular_system(solver):
     K = _kkt(H, np.vstack([a, a + 1e-12 * rng.standard_normal(6)]))
     with pytest.raises(RuntimeError):
         solve_kkt(K, rng.standard_normal((8, 2)), dense_rows=SOLVERS[solver])
+
+
+def test_a_small_study_solves_its_kkt_system_without_scipy():
+    # the paper's 801-row system goes dense: a run of it never pays the 0.6 s import of
+    # scipy's sparse linear algebra (the module's note)
+    code = ("import sys, halfcar_opt as hc; "
+            f"o = hc.optimize(r'{CONFIGS / 'avalon_paper.yaml'}'); "
+            "k = o.sensitivity['kkt']; assert k['free_variables'] + k['active_rows'] <= 2000; "
+            "assert o.sensitivity['parameters'], 'no sensitivities'; "
+            "print(sorted(m for m in sys.modules if m.startswith('scipy')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=REPO).stdout
+    assert out.strip() == "[]", out
