@@ -249,3 +249,22 @@ def test_evaluate_on_numpy_memory_gives_the_plain_calls_bits():
     s = ca.SX.sym("s", ca.Sparsity.diag(3))
     h = ca.Function("h", [s], [ca.sum2(s)])
     assert np.array_equal(evaluate(h, np.eye(3))[0], np.ones((3, 1)))
+
+
+@pytest.mark.parametrize("n", [1, 2, 5])
+@pytest.mark.parametrize("threads", [1, 2, 3])
+def test_evaluate_map_gives_the_whole_maps_bits(n, threads):
+    # threads instances at a time through one small map and one buffer: the same bits as
+    # the map of all n, with shared and per-instance arguments and an odd last step
+    from halfcar_opt.numerics.calls import evaluate, evaluate_map
+
+    x, y, z = ca.MX.sym("x", 3), ca.MX.sym("y", 2, 2), ca.MX.sym("z", 4)
+    f = ca.Function("f", [x, y, z], [ca.sin(x) * ca.sum1(ca.vec(y)),
+                                     ca.mtimes(y, x[:2]) + z[:2], ca.dot(z, z) + x[0]])
+    rng = np.random.default_rng(n + 10 * threads)
+    X, Y, Z = (rng.standard_normal(3), rng.standard_normal((2, 2 * n)),
+               rng.standard_normal((4, n)))
+    want = evaluate(f.map(n, "thread", threads), X, Y, Z)
+    got = evaluate_map(f, n, X, Y, Z, threads=threads)
+    assert all(g.shape == w.shape and np.array_equal(g, w) for g, w in zip(got, want,
+                                                                          strict=True))

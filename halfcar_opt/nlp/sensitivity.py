@@ -39,7 +39,7 @@ from halfcar_opt.names import DESIGN_UNITS, metric_info
 from halfcar_opt.nlp.derivatives import constraint_jacobian
 from halfcar_opt.nlp.kkt import kkt_matrix, solve_kkt
 from halfcar_opt.nlp.problem import DesignProblem, Solution
-from halfcar_opt.numerics.calls import evaluate
+from halfcar_opt.numerics.calls import evaluate_map
 from halfcar_opt.numerics.checks import with_fade
 from halfcar_opt.numerics.integrate import moved_grid
 
@@ -293,11 +293,12 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
     fun = ca.Function("kkt_data", [x, c, lam, *inputs],
                       [ca.gradient(f, x) + ca.mtimes(J.T, lam), g, f + ca.dot(lam, g)])
     cval = prob.coefficients(weights, f_norm).ravel(order="F")
-    # every number's two steps in one call, side by side on the threads (one call each
-    # took as long to set up its work memory as to run: 0.13 s on the load cases)
+    # every number's two steps through one buffer, side by side on the threads (one call
+    # each took as long to set up its work memory as to run: 0.13 s on the load cases;
+    # a map of all 40 took 2 s to build)
     if nth:
-        grad, rows, lag = evaluate(fun.map(2 * nth, "thread", prob.threads), sol.w, cval,
-                                   sol.lam_g, *moved)
+        grad, rows, lag = evaluate_map(fun, 2 * nth, sol.w, cval, sol.lam_g, *moved,
+                                       threads=prob.threads)
     else:
         grad, rows, lag = np.zeros((prob.n_var, 0)), np.zeros((g.numel(), 0)), np.zeros((1, 0))
     B, Gt, dL = ((a[:, :nth] - a[:, nth:]) / (2 * h) for a in (grad, rows, lag))
