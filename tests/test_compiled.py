@@ -2,6 +2,10 @@
 the same bits as the interpreter, an on-disk cache keyed by the code, and the
 interpreter wherever compiling is off."""
 
+import threading
+import time
+from pathlib import Path
+
 import numpy as np
 import pytest
 from conftest import config_dict, one
@@ -159,3 +163,39 @@ def test_warm_compiles_a_studys_kernels_now_and_a_run_then_uses_them(tmp_path):
     assert kernels["nlp_derivatives"]["interpreted"] == 0 < kernels["nlp_derivatives"][
         "compiled"]
     assert not (tmp_path / "results").exists()  # warm writes nothing but the cache
+
+
+def _dead(pid: int) -> bool:
+    """Whether ``pid`` is gone or a zombie (killed, not yet reaped)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(") ")[-1][0] in "ZX"
+    except FileNotFoundError:
+        return True
+
+
+@pytest.mark.skipif(not Path("/proc").exists(), reason="reads /proc")
+def test_no_compiler_process_outlives_the_run(tmp_path):
+    # a compiler driver runs its own children (cc1, as, ld): stopping the run must kill
+    # them too, not the driver alone (cc1 went on for minutes after the run had ended).
+    # A stand-in driver: a shell whose child sleeps, as cc1 compiles
+    child = tmp_path / "child.pid"
+    cc = tmp_path / "cc"
+    cc.write_text(f"#!/bin/sh\nsleep 120 &\necho $! > {child}\nwait\n")
+    cc.chmod(0o755)
+    t = threading.Thread(target=C._build, args=(str(cc), "int x;", tmp_path / "k.so"),
+                         daemon=True)
+    t.start()
+    for _ in range(500):
+        if child.exists() and child.read_text().strip():
+            break
+        time.sleep(0.01)
+    pid = int(child.read_text())
+    assert not _dead(pid)
+    C._stop()
+    t.join(10)
+    for _ in range(200):
+        if _dead(pid):
+            break
+        time.sleep(0.01)
+    assert _dead(pid), "the compiler's child outlived the run"
+    assert not (tmp_path / "k.so").exists()

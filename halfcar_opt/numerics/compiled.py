@@ -30,6 +30,7 @@ import hashlib
 import os
 import queue
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -121,14 +122,19 @@ def _build(cc: str, src: str, target: Path) -> None:
         with tempfile.TemporaryDirectory(dir=target.parent, prefix=".build-") as tmp:
             c, so = Path(tmp, "kernel.c"), Path(tmp, "kernel.so")
             c.write_text(src)
+            # a process group of its own: the driver's children (cc1, as, ld) are killed
+            # with it; killing the driver alone left cc1 compiling for minutes after
+            # the run that started it had ended
+            group = {} if sys.platform == "win32" else {"process_group": 0}
             proc = subprocess.Popen([cc, *FLAGS, str(c), "-o", str(so), "-lm"],
-                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                    **group)
             with _lock:
                 _procs.add(proc)
             try:
                 ok = proc.wait(TIMEOUT) == 0
             except subprocess.TimeoutExpired:
-                proc.kill()
+                _kill(proc)
                 ok = False
             finally:
                 with _lock:
@@ -181,13 +187,25 @@ def _forked() -> None:
 os.register_at_fork(after_in_child=_forked)
 
 
+def _kill(proc: subprocess.Popen) -> None:
+    """Kill a compiler and every process it started (its process group)."""
+    try:
+        if sys.platform == "win32":
+            proc.kill()
+        else:
+            os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+    proc.wait()
+
+
 @atexit.register
 def _stop() -> None:
     # no compiler outlives the run that started it
     with _lock:
         procs = list(_procs)
     for proc in procs:
-        proc.kill()
+        _kill(proc)
 
 
 def compiled(fun: ca.Function, basis: ca.Function | None = None, tag: str = "",
