@@ -14,9 +14,13 @@ from importing scipy's sparse linear algebra, which costs 0.6 s in a new process
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
+
+if TYPE_CHECKING:  # imported where it is used: see the module's note
+    from scipy.sparse import csc_array
 
 #: Largest KKT matrix solved dense (a dense LU of it: about 0.1 s and 32 MB).
 DENSE_ROWS = 2000
@@ -62,8 +66,9 @@ class Coo:
         out[self.row, self.col] = self.val
         return out
 
-    def csc(self):  # -> scipy.sparse.csc_array (imported here: see the module's note)
-        """The matrix as scipy's compressed columns."""
+    def csc(self) -> csc_array:
+        """The matrix as scipy's compressed columns (scipy imported here, not with the
+        module: see the module's note)."""
         import scipy.sparse as sp
 
         return sp.csc_array((self.val, (self.row, self.col)), shape=self.shape)
