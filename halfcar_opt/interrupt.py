@@ -31,13 +31,17 @@ def _handler(signum: int, _frame: object) -> None:
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
+#: The signals that stop a command: each raises one ``KeyboardInterrupt`` (exit 130).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
 @contextlib.contextmanager
 def installed() -> Iterator[None]:
     """Within the block, SIGINT and SIGTERM of this (main) process raise one
     ``KeyboardInterrupt``; the handlers before it are restored after it (the command line
     may be called from a program that has its own)."""
     _requested.clear()
-    before = {sig: signal.signal(sig, _handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    before = {sig: signal.signal(sig, _handler) for sig in STOP_SIGNALS}
     try:
         yield
     finally:

@@ -21,7 +21,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
-from halfcar_opt.interrupt import worker_init
+from halfcar_opt.interrupt import STOP_SIGNALS, worker_init
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -37,8 +37,6 @@ RENDER_TIMEOUT = 30.0
 #: Figures (by file name) that take several times a time history's drawing: many panels,
 #: many curves.
 DEAR = ("frequency_response", "sensitivity", "scenarios", "pareto", "modes", "dampers")
-#: The signals that stop a command (:mod:`halfcar_opt.interrupt`).
-STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 #: A figure to draw: the function that builds it, its arguments, and the PNG to write.
 Job = tuple[Callable[..., "Figure"], tuple, Path]
 
