@@ -106,8 +106,9 @@ def solve(study: Study, sensitivity: bool = True,
             + (f" width {r.delta:.0e}" if n in sharp else "")
             for n, r in steps.items() if n in coarse or n in sharp)
             + " (the optimum missed tol)")
+        solved = study.problem()  # the problem ``sol`` solved (screened rows and all)
         study = Study(study.cfg, study.threads, steps=steps, progress=study.progress)
-        sol = study.optimize(start=sol.design)  # warm: from the previous optimum
+        sol = study.optimize(warm=(solved, sol))  # from the previous optimum, primal-dual
         reports = study.estimate_error(sol.design, "optimum")
         study.check_smoothing(sol)
     say("simulating the optimum")

@@ -33,6 +33,7 @@ from halfcar_opt.model.parts import parts_of
 from halfcar_opt.model.vehicle import HalfCarModel, build_model
 from halfcar_opt.names import metric_info
 from halfcar_opt.nlp.problem import ROUGH_IPOPT, DesignProblem, Solution
+from halfcar_opt.nlp.transfer import multipliers
 from halfcar_opt.numerics.accuracy import StepReport, smoothing_check
 from halfcar_opt.numerics.integrate import Trajectory
 from halfcar_opt.study.scenario import (
@@ -103,10 +104,8 @@ def scenario_path(path: str, i: int) -> str | None:
 
 def _in_scenario(exc: ConfigError, i: int, name: str) -> ConfigError:
     """A load case's error, with the key path of the scenario list."""
-    at = scenario_path(exc.path, i)
-    if at is not None:
-        return ConfigError(at, f"{exc.reason} (load case {name})")
-    return ConfigError(exc.path, f"{exc.reason} (load case {name})")
+    return ConfigError(scenario_path(exc.path, i) or exc.path,
+                       f"{exc.reason} (load case {name})")
 
 
 def _in_scenario_warning(warning: str, i: int, name: str) -> str:
@@ -361,7 +360,8 @@ class Study:
 
     def optimize(self, weights: dict[str, float] | None = None,
                  limits: Limits | None = None,
-                 start: dict[str, float] | None = None) -> Solution:
+                 start: dict[str, float] | None = None,
+                 warm: tuple[DesignProblem, Solution] | None = None) -> Solution:
         """Solve the design problem from a simulated start (all shooting gaps closed).
 
         Parameters
@@ -374,17 +374,29 @@ class Study:
         start : dict, optional
             Initial design (default ``optimize.start``, else the vehicle's design moved
             onto the static-deflection limits).
+        warm : (DesignProblem, Solution), optional
+            A solution on other grids (a refinement's) and the problem it solved: its
+            design and multipliers (:func:`~halfcar_opt.nlp.transfer.multipliers`) start
+            IPOPT; if that fails, its design alone.
         """
         o = self.cfg.optimize
         weights = o.weights if weights is None else weights
         limits = {} if limits is None else limits
-        start = start or o.start or static_start(self.cfg.design, [
-            (sc.sprung_weight, lim) for sc, lim in zip(self.scenarios.values(),
-                                                       self.scenario_limits, strict=True)],
-            o.bounds)
+        start = (warm[1].design if warm else start) or o.start or static_start(
+            self.cfg.design, [(sc.sprung_weight, lim) for sc, lim in zip(
+                self.scenarios.values(), self.scenario_limits, strict=True)], o.bounds)
         prob = self.problem(tuple(weights) + tuple(limits))
-        return self.solve(prob, weights=weights, f_norm=self.baseline().metrics,
-                          limits=limits, bounds=o.bounds, w0=self.initial_guess(prob, start))
+        kw = {"weights": weights, "f_norm": self.baseline().metrics, "limits": limits,
+              "bounds": o.bounds, "w0": self.initial_guess(prob, start)}
+        if warm is None:
+            return self.solve(prob, **kw)
+        lam_g, lam_x = multipliers(prob, *warm)
+        sol = self.solve(prob, **kw, lam_g0=lam_g, lam_x0=lam_x)
+        if sol.success:
+            return sol
+        again = self.solve(self.problem(), **kw)  # from the design alone, as a cold start
+        return dataclasses.replace(again, iterations=sol.iterations + again.iterations,
+                                   solve_s=sol.solve_s + again.solve_s)
 
     def check_smoothing(self, sol: Solution) -> None:
         """Record in each scenario's step report how far the smoothed NLP's metrics at
