@@ -366,3 +366,47 @@ def test_a_two_objective_sweeps_chains_are_as_long_as_each_other(method, points,
            else (lambda s: s.weights["a_wz"]))
     flat = [key(s) for c in chains for s in c]
     assert flat == sorted(flat) and len(set(flat)) == points
+
+
+class _Journal:
+    """The records a polish reads and adds to (a journal without its file)."""
+
+    def __init__(self, records):
+        self.records = {r["id"]: r for r in records}
+
+    def add(self, rec):
+        self.records[rec["id"]] = rec
+
+
+def _rec(pid, d_max, a_rms, limit):
+    return {"id": pid, "success": True, "limits": {"d_max": limit}, "design": {"Kf": a_rms},
+            "metrics": {"d_max": d_max, "a_rms": a_rms}}
+
+
+@pytest.mark.parametrize(("other_a_rms", "own_excess", "tried"), [
+    (0.99995, 5e-5, False),  # better by less than tol: noise, not a better start
+    (0.999, 5e-5, True),     # better by more than tol: re-solved from it
+    (1.001, 2e-4, True),     # over its own limit by more than tol: re-solved, as failed
+])
+def test_the_polish_judges_points_to_the_metrics_accuracy(other_a_rms, own_excess, tried):
+    # the records hold the forward simulator's metrics, which meet an active limit of the
+    # NLP only to the accuracy control's tol (1e-4): a point 5e-5 over its own limit is
+    # feasible for it, and a start must beat it by more than tol to be tried (judged to
+    # 1e-9, every point on an active limit was re-solved in vain)
+    from halfcar_opt.study.sweep import PointSpec, _polish
+
+    spec = PointSpec("p", "epsilon", {"a_rms": 1.0}, {"d_max": 0.05}, 0)
+    journal = _Journal([_rec("p", 0.05 * (1 + own_excess), 1.0, 0.05),
+                        _rec("q", 0.05, other_a_rms, 0.05)])
+    calls = []
+
+    class Done:
+        def result(self):
+            return {**journal.records["p"], "metrics": {"d_max": 0.05, "a_rms": 1.0}}, None
+
+    def submit(s, norm, warm):
+        calls.append((s.id, warm))
+        return Done()
+
+    _polish(submit, [spec], {"a_rms": 1.0, "d_max": 1.0}, journal, True, 1e-4)
+    assert calls == ([("p", {"Kf": other_a_rms})] if tried else [])

@@ -216,7 +216,7 @@ def run_sweep(local: PointSolver, journal_path: Path, *, workers: int = 1,
             a = _nearest_anchor(s, a_recs, objectives, span)
             heads[s.chain] = payload.get(a["id"]) or a["design"]
         _drive(submit, specs, span, heads, journal, prog, "points")
-        _polish(submit, specs, span, journal, quiet)
+        _polish(submit, specs, span, journal, quiet, cfg.scenario.tol)
         aborted = False
     finally:
         if isinstance(ex, SerialExecutor):
@@ -234,10 +234,11 @@ def anchor_level(journal: Journal, name: str, frac: float) -> float:
     return min(vals) + frac * (max(vals) - min(vals))
 
 
-def _own_value(rec: dict, spec: PointSpec, norm: dict[str, float]) -> float:
-    """A point's value in another point's objective; inf where it breaks that point's limits."""
+def _own_value(rec: dict, spec: PointSpec, norm: dict[str, float], rtol: float) -> float:
+    """A point's value in another point's objective; inf where it breaks that point's
+    limits by more than ``rtol`` (relative)."""
     m = rec["metrics"]
-    if not rec["success"] or any(m[k] > v * (1 + 1e-9) for k, v in spec.limits.items()):
+    if not rec["success"] or any(m[k] > v + rtol * abs(v) for k, v in spec.limits.items()):
         return np.inf
     return objective_value(m, spec.weights, norm)
 
@@ -247,11 +248,18 @@ POLISH_ROUNDS = 3
 
 
 def _polish(submit: Callable, specs: list[PointSpec], norm: dict[str, float],
-            journal: Journal, quiet: bool) -> None:
+            journal: Journal, quiet: bool, rtol: float) -> None:
     """Re-solve a point from any solved point that is feasible for it and better in its own
     objective (a failed point: from the best feasible one). Each solve is local, and a
     weighted sum over a nearly straight front has minima at both ends that score almost
     the same; this leaves every point no worse than any other the sweep found.
+
+    Both judgements are made to ``rtol``, the accuracy of the metrics (``scenario.tol``).
+    The records hold the forward simulator's metrics, and the NLP meets its limits on its
+    own grid and smoothing: the simulator's value of an active limit is off by up to that
+    accuracy, either way (on configs/avalon.yaml up to 9.5e-5 of 1e-4). Judged to 1e-9,
+    every point on an active limit was infeasible for its own limits, and each was
+    re-solved from another point, in vain: 8 solves, 21 s of the main job.
 
     A round chooses every re-solve from the records as they stand and submits them all
     at once (the workers solve them side by side), then takes the improvements in the
@@ -265,14 +273,14 @@ def _polish(submit: Callable, specs: list[PointSpec], norm: dict[str, float],
             rec = journal.records[planned.id]
             spec = PointSpec(planned.id, planned.kind, planned.weights, rec["limits"],
                              planned.chain)
-            mine = _own_value(rec, spec, norm)
-            vals = {r["id"]: _own_value(r, spec, norm) for r in journal.records.values()
+            mine = _own_value(rec, spec, norm, rtol)
+            vals = {r["id"]: _own_value(r, spec, norm, rtol) for r in journal.records.values()
                     if r["id"] != spec.id}
             best = min(vals, key=vals.get, default=None)
             # a failed point scores inf: any feasible point is a start for it (IPOPT can
             # call a point infeasible from a start that breaks its limits, though one
             # meets them)
-            margin = 1e-9 * max(abs(mine), 1.0) if np.isfinite(mine) else 0.0
+            margin = rtol * abs(mine) if np.isfinite(mine) else 0.0  # better beyond noise
             if best is None or not vals[best] < mine - margin or (spec.id, best) in tried:
                 continue
             tried.add((spec.id, best))
@@ -281,7 +289,7 @@ def _polish(submit: Callable, specs: list[PointSpec], norm: dict[str, float],
         improved = False
         for spec, mine, best, fut in round_:
             new, _ = fut.result()
-            if _own_value(new, spec, norm) < mine:
+            if _own_value(new, spec, norm, rtol) < mine:
                 new["polished_from"] = best
                 journal.add(new)
                 improved = True
