@@ -28,17 +28,12 @@ def _study(cfg, dt):
     return Study(cfg, steps={cfg.name: StepReport(dt=dt, auto=True, tol=cfg.scenario.tol)})
 
 
-def _problem(st):
+def _solved(st):
     o = st.cfg.optimize
     prob = st.problem(tuple(o.weights))
     kw = {"weights": o.weights, "f_norm": st.baseline().metrics, "limits": {},
           "bounds": o.bounds, "w0": st.initial_guess(prob, o.start or st.cfg.design),
           "scenario_limits": st.scenario_limits}
-    return prob, kw
-
-
-def _solved(st):
-    prob, kw = _problem(st)
     return prob, prob.solve(**kw), kw
 
 
@@ -93,7 +88,7 @@ def test_onto_the_same_grid_every_multiplier_is_its_own(coarse):
     # each gap at its own node, each path row onto itself (the same time, signal, sign
     # and kind of sample), the other rows as they are: any slip of an index shows here
     cfg, prob, sol = coarse
-    again, _ = _problem(_study(cfg, 0.01))  # a new problem on the same grid
+    again, _, _ = _solved(_study(cfg, 0.01))  # a new problem on the same grid
     assert again.n_con == prob.n_con
     lam_g, lam_x = multipliers(again, prob, sol)
     np.testing.assert_allclose(lam_g, sol.lam_g, rtol=1e-12, atol=0)
@@ -142,17 +137,3 @@ def test_a_refinement_starts_from_the_coarse_optimum_primal_dual(monkeypatch):
     new, old, sol = calls[0]
     assert old.blocks[0].grid.N < new.blocks[0].grid.N and sol.success
     assert new is fine.problem() and opt.solution.iterations < sol.iterations
-
-
-def test_a_large_nlps_warm_start_options_are_ipopts_and_change_no_optimum(coarse, monkeypatch):
-    # a large NLP's warm start takes another MUMPS row permutation (problem.WARM_LARGE_IPOPT);
-    # here forced on the small one: a misspelt or refused option would fail the solve
-    import halfcar_opt.nlp.problem as problem_module
-
-    cfg, _, sol = coarse
-    monkeypatch.setattr(problem_module, "WARM_LARGE_ROWS", 0)
-    again, kw = _problem(_study(cfg, 0.01))
-    warm = again.solve(**{**kw, "w0": sol.w}, lam_g0=sol.lam_g, lam_x0=sol.lam_x)
-    assert warm.success and warm.iterations <= 3
-    np.testing.assert_allclose([warm.design[k] for k in sol.design], list(sol.design.values()),
-                               rtol=1e-9)

@@ -78,15 +78,6 @@ WARM_IPOPT: dict[str, Any] = {
     "warm_start_init_point": "yes", "warm_start_bound_push": 1e-9,
     "warm_start_slack_bound_push": 1e-9, "warm_start_mult_bound_push": 1e-9, "mu_init": 1e-6,
 }
-#: Added for a warm start of a large NLP. From a primal-dual start the barrier terms of
-#: the first KKT matrix span ~1e18, and MUMPS's automatic row permutation (a matching
-#: that maximises the diagonal's product) took 5.7-6.2 s of a warm ride solve's 11.3-12.7
-#: s; the one maximising its smallest entry takes 2.6 s, the factorizations no slower:
-#: 10.0 s (the load cases' refined solve 11.4-12.1 -> 9.5-10.6 s). On a small NLP (the
-#: main job's sweep, 22 000 rows) it is 10 % slower, and cold starts are slower with it.
-WARM_LARGE_IPOPT: dict[str, Any] = {"mumps_permuting_scaling": 2}
-#: Rows of ``g`` above which a warm start takes :data:`WARM_LARGE_IPOPT`.
-WARM_LARGE_ROWS = 50_000
 ACTIVE_RTOL = 1e-6  # a limit is active where the value is this close to it
 #: Peak and floor rows go on the intervals where a run comes within this fraction of its
 #: peak (or of its deepest dip below the static load); elsewhere a peak would have to
@@ -353,8 +344,7 @@ class DesignProblem:
         if lam_g0 is not None:
             args.update(lam_g0=lam_g0, lam_x0=lam_x0)
             if self._warm_solver is None:  # built once, on the first warm start
-                large = WARM_LARGE_IPOPT if self.n_con > WARM_LARGE_ROWS else {}
-                self._warm_solver = self._make_solver({**WARM_IPOPT, **large, **self._ipopt})
+                self._warm_solver = self._make_solver({**WARM_IPOPT, **self._ipopt})
             solver = self._warm_solver
         t0 = time.perf_counter()
         if self._watch is not None:
