@@ -2,6 +2,6 @@
 # Per-corner springs (N/m) and dampers (N s/m); merge into a config's vehicle: (and the rebound ratios into its dampers:).
 vehicle:
   Kf: 33246.70312875798
-  Kr: 32970.7968779533
-  Cf: 3861.260309608221
-  Cr: 3309.975340612466
+  Kr: 32970.796877953304
+  Cf: 3861.260309608475
+  Cr: 3309.9753406124273
