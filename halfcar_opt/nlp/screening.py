@@ -31,6 +31,18 @@ def interval_values(traj: Trajectory, rows: slice, peak: bool, k0: int, K: int,
     return tail.max(1) if peak else tail.min(1)
 
 
+def interval_starts(at: np.ndarray, nw: int, ng: int) -> np.ndarray:
+    """The first row of each interval among a block's interval rows, as
+    :meth:`~halfcar_opt.nlp.block.ShootingBlock.rows` stacks them: the intervals with
+    rows (``at``) first, ``ng`` rows each, then the others, ``nw`` gap rows each."""
+    at = np.asarray(at, bool)
+    full, bare = np.flatnonzero(at), np.flatnonzero(~at)
+    s = np.empty(len(at), dtype=int)
+    s[full] = np.arange(len(full)) * ng
+    s[bare] = len(full) * ng + np.arange(len(bare)) * nw
+    return s
+
+
 def carried_rows(old_at: np.ndarray, new_at: np.ndarray, nw: int, ng: int) -> np.ndarray:
     """Where each interval row of a block with rows on the intervals ``new_at`` was in
     the same block with rows on ``old_at``: an index into the old block's interval rows,
@@ -40,15 +52,8 @@ def carried_rows(old_at: np.ndarray, new_at: np.ndarray, nw: int, ng: int) -> np
     does: the intervals with rows first, ``ng`` rows each (``nw`` gaps, then the path
     rows), then the others, ``nw`` gap rows each.
     """
-    def starts(at: np.ndarray) -> np.ndarray:
-        full, bare = np.flatnonzero(at), np.flatnonzero(~at)
-        s = np.empty(len(at), dtype=int)
-        s[full] = np.arange(len(full)) * ng
-        s[bare] = len(full) * ng + np.arange(len(bare)) * nw
-        return s
-
     old_at, new_at = np.asarray(old_at, bool), np.asarray(new_at, bool)
-    so, sn = starts(old_at), starts(new_at)
+    so, sn = interval_starts(old_at, nw, ng), interval_starts(new_at, nw, ng)
     out = np.full(ng * int(new_at.sum()) + nw * int((~new_at).sum()), -1)
     gaps = np.arange(nw)
     out[(sn[:, None] + gaps).ravel()] = (so[:, None] + gaps).ravel()  # every interval's

@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from halfcar_opt.nlp.screening import interval_starts
 from halfcar_opt.numerics.integrate import INTERIOR
 
 if TYPE_CHECKING:
@@ -71,16 +72,6 @@ def path_rows(b: ShootingBlock) -> tuple[list[tuple], np.ndarray, np.ndarray]:
     return keys, np.array(at, dtype=float).reshape(-1, 2), np.array(scale, dtype=float)
 
 
-def _starts(b: ShootingBlock) -> np.ndarray:
-    """The first of each interval's rows among the block's interval rows (as
-    :meth:`~halfcar_opt.nlp.block.ShootingBlock.rows` stacks them: the intervals with
-    rows first, then the others)."""
-    s = np.empty(b.K, dtype=int)
-    s[b.full] = np.arange(len(b.full)) * b.ng_int
-    s[b.bare] = len(b.full) * b.ng_int + np.arange(len(b.bare)) * b.nw
-    return s
-
-
 def _times(b: ShootingBlock, at: np.ndarray) -> np.ndarray:
     """``(K, rows)``: the time (s) of each path row of each interval (a padded step,
     after the grid's end, has length 0 and the end's time)."""
@@ -98,7 +89,8 @@ def interval_multipliers(old: ShootingBlock, new: ShootingBlock, lam: np.ndarray
     out = np.zeros(new.n_int)
     if not new.timed or not old.timed:
         return out
-    so, sn, nw = _starts(old), _starts(new), old.nw
+    so, nw = interval_starts(old.rows_at, old.nw, old.ng_int), old.nw
+    sn = interval_starts(new.rows_at, new.nw, new.ng_int)
     gaps = lam[so[:, None] + np.arange(nw)] / old.w_scale  # (K_old, nw) in the rows' units
     t_old, t_new = old.grid.t[old.nodes[1:]], new.grid.t[new.nodes[1:]]  # the end nodes
     mine = np.column_stack([np.interp(t_new, t_old, gaps[:, i]) for i in range(nw)])
