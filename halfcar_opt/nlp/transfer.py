@@ -124,7 +124,7 @@ def multipliers(new: DesignProblem, old: DesignProblem, sol: Solution
                 ) -> tuple[np.ndarray, np.ndarray]:
     """``(lam_g, lam_x)``: the multipliers of ``sol`` (a solution of ``old``) carried
     onto ``new``, the same blocks and metrics on other grids, for a warm start."""
-    blocks = {b.name: b for b in old.blocks}
+    blocks, mine = {b.name: b for b in old.blocks}, {b.name: b for b in new.blocks}
     lam_g = np.zeros(new.n_con)
     for grp in new.rows.groups:
         try:
@@ -132,8 +132,7 @@ def multipliers(new: DesignProblem, old: DesignProblem, sol: Solution
         except KeyError:  # a row the old problem did not have: no multiplier yet
             continue
         if grp.kind == "interval":
-            b = new.blocks[[b.name for b in new.blocks].index(grp.block)]
-            lam_g[grp.rows] = interval_multipliers(blocks[grp.block], b, src)
+            lam_g[grp.rows] = interval_multipliers(blocks[grp.block], mine[grp.block], src)
         elif len(src) == grp.rows.stop - grp.rows.start:
             lam_g[grp.rows] = src
     lam_x = np.zeros(new.n_var)
@@ -141,9 +140,9 @@ def multipliers(new: DesignProblem, old: DesignProblem, sol: Solution
     for b in new.blocks:
         o = blocks[b.name]
         nodes = sol.lam_x[o0:o0 + o.n_var].reshape(o.K + 1, o.nw) / o.w_scale
-        mine = np.zeros((b.K + 1, b.nw))
-        mine[0], mine[-1] = nodes[0], nodes[-1]  # the only nodes with bounds that bind
-        lam_x[n0:n0 + b.n_var] = (mine * b.w_scale).ravel()
+        kept = np.zeros((b.K + 1, b.nw))
+        kept[0], kept[-1] = nodes[0], nodes[-1]  # the only nodes with bounds that bind
+        lam_x[n0:n0 + b.n_var] = (kept * b.w_scale).ravel()
         o0, n0 = o0 + o.n_var, n0 + b.n_var
     lam_x[n0:] = sol.lam_x[o0:]  # the worst case's epigraph variable, if any
     return lam_g, lam_x
