@@ -121,6 +121,44 @@ def test_auto_shooting_steps_are_the_most_whose_hessian_compiles(monkeypatch):
     assert rigid.steps == 10
 
 
+def test_the_step_count_is_measured_once_then_read_from_the_cache(tmp_path, monkeypatch):
+    # the measurement generates C (1 s for the rigid car's three counts; 3 s for the ride
+    # study's interval functions, in the run and again in each sweep worker): its answer
+    # is kept in the kernel cache under a hash of what it depends on, and read there by
+    # the next process; an entry that is unreadable or not a count it can be is measured
+    # again and rewritten
+    from halfcar_opt.nlp import derivatives as D
+
+    monkeypatch.setenv("HALFCAR_OPT_CACHE", "off")
+    (b,) = Study(config_from_dict(config_dict("avalon_paper"))).problem().blocks
+    measured = []
+
+    def counting(fun):
+        measured.append(fun.name())
+        return C.code_size(fun)
+
+    monkeypatch.setattr(D, "code_size", counting)
+    monkeypatch.setenv("HALFCAR_OPT_CACHE", str(tmp_path))
+    monkeypatch.setattr(D, "_STEPS", {})  # a new process
+    assert D.compilable_steps(b) == b.steps == 10 and measured
+    (memo,) = tmp_path.glob("steps-*.txt")
+    assert memo.read_text() == "10\n"
+    for entry, again in (("10\n", False), ("11\n", True), ("ten", True)):
+        memo.write_text(entry)
+        measured.clear()
+        monkeypatch.setattr(D, "_STEPS", {})
+        assert D.compilable_steps(b) == 10
+        assert bool(measured) == again, entry
+        assert memo.read_text() == "10\n"
+    # compilation off: nothing is written, and the count is measured
+    monkeypatch.setenv("HALFCAR_OPT_CACHE", "off")
+    memo.unlink()
+    measured.clear()
+    monkeypatch.setattr(D, "_STEPS", {})
+    assert D.compilable_steps(b) == 10 and measured
+    assert not list(tmp_path.iterdir())
+
+
 def test_warm_compiles_a_studys_kernels_now_and_a_run_then_uses_them(tmp_path):
     # `halfcar-opt warm CONFIG` in a fresh cache: every kernel the study asks for is
     # compiled before it exits (none is left to the background), a second warm finds

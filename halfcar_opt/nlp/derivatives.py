@@ -15,13 +15,17 @@ cache, :mod:`~halfcar_opt.numerics.compiled`) another 3.5-4.8x.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import os
+import tempfile
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
 from halfcar_opt.nlp.block import ExactCall, ShootingBlock
-from halfcar_opt.numerics.compiled import MAX_SOURCE, USED, code_size, compiled
+from halfcar_opt.numerics.compiled import MAX_SOURCE, USED, cache_dir, code_size, compiled
 
 #: What each of :func:`_local`'s functions is, for the kernel cache's key (the code of
 #: a derivative is CasADi's, generated deterministically from the interval function).
@@ -54,7 +58,9 @@ def compilable_steps(block: ShootingBlock, most: int = 10) -> int:
     nodes once past the first): it is measured at 1 and 2 steps, extrapolated, and the
     count so found measured too (one step fewer while over). The answer depends on the
     model and the metrics alone, never on the machine or the cache, so a study solves
-    the same NLP everywhere.
+    the same NLP everywhere. Measuring generates the code (0.4 s a count for the real
+    car, three counts per interval function): the answer is kept in this process and in
+    the kernel cache (:func:`_remembered`), under a hash of everything it depends on.
     """
     if not block.timed:
         return most
@@ -67,20 +73,62 @@ def compilable_steps(block: ShootingBlock, most: int = 10) -> int:
             sizes[m] = max(map(code_size, _local(block.interval_for(m)[0], cache)))
         return sizes[m]
 
-    # one answer per interval function in the process (a refined grid's study has new
-    # models of the same functions; hashing the function is ~1 ms, measuring 0.3 s)
-    key = (most, hashlib.sha256(block.interval_for(1)[0].serialize().encode()).hexdigest())
+    # one answer per interval function (a refined grid's study has new models of the same
+    # functions; hashing the function is ~1 ms, measuring 0.3-1 s): the code CasADi
+    # generates for its derivatives follows from it, CasADi's version and the limit
+    body = block.interval_for(1)[0].serialize()
+    key = hashlib.sha256("\n".join([ca.__version__, str(most), str(MAX_SOURCE), *TAGS, body]
+                                   ).encode()).hexdigest()[:20]
     if key not in _STEPS:
-        one, two = size(1), size(2)
-        m = int(np.clip(1 + (MAX_SOURCE - one) // max(two - one, 1), 1, most))
-        while m > 1 and size(m) > MAX_SOURCE:
-            m -= 1
+        m = _remembered(key, most)
+        if m is None:
+            one, two = size(1), size(2)
+            m = int(np.clip(1 + (MAX_SOURCE - one) // max(two - one, 1), 1, most))
+            while m > 1 and size(m) > MAX_SOURCE:
+                m -= 1
+            _remember(key, m)
         _STEPS[key] = m
     return _STEPS[key]
 
 
-#: :func:`compilable_steps`' answers in this process.
-_STEPS: dict[tuple[int, str], int] = {}
+#: :func:`compilable_steps`' answers in this process, by the hash of what they depend on.
+_STEPS: dict[str, int] = {}
+
+
+def _memo(key: str) -> Path | None:
+    folder = cache_dir()
+    return None if folder is None else folder / f"steps-{key}.txt"
+
+
+def _remembered(key: str, most: int) -> int | None:
+    """A :func:`compilable_steps` answer from the kernel cache (``None``: not there,
+    unreadable, or not a count it can be)."""
+    path = _memo(key)
+    try:
+        m = int(path.read_text()) if path is not None else None
+    except (OSError, ValueError):
+        return None
+    return m if m is not None and 1 <= m <= most else None
+
+
+def _remember(key: str, m: int) -> None:
+    """Keep a :func:`compilable_steps` answer in the kernel cache (through a temporary
+    name and a rename, as its kernels; a cache that cannot be written is left alone)."""
+    path = _memo(key)
+    if path is None:
+        return
+    tmp: Path | None = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(dir=path.parent, prefix=".steps-")
+        tmp = Path(name)
+        with os.fdopen(fd, "w") as f:
+            f.write(f"{m}\n")
+        os.replace(tmp, path)
+    except OSError:
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
 
 
 def _scatter(values: ca.MX, local: ca.Sparsity, rows0: np.ndarray, cols0: np.ndarray,
