@@ -36,7 +36,7 @@ import numpy as np
 from halfcar_opt.config.config import Config, scenario_configs
 from halfcar_opt.model.road import road_input
 from halfcar_opt.names import DESIGN_UNITS, metric_info
-from halfcar_opt.nlp.derivatives import constraint_jacobian
+from halfcar_opt.nlp.derivatives import interval_parts
 from halfcar_opt.nlp.kkt import kkt_matrix, solve_kkt
 from halfcar_opt.nlp.problem import DesignProblem, Solution
 from halfcar_opt.numerics.calls import evaluate_map
@@ -230,6 +230,100 @@ def _limit_rows(prob: DesignProblem, sol: Solution
     return out
 
 
+def _data_directions(prob: DesignProblem, sol: Solution, cval: np.ndarray,
+                     dd: list[list[tuple]], h: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Along each number's direction of the data (``dd``, per unit; steps ``h``): the
+    change of the gradient of ``L``, of the rows and of ``L`` at ``sol``, by central
+    differences of these exact functions (they are smooth in the data; a symbolic
+    Jacobian in the data would cost as much as building the NLP again).
+
+    Each datum that a number moves (a mass moves no road input, a scenario's speed no
+    other scenario's) is an input, and each number's two steps give it in numpy: as
+    ``base + D theta`` in the graph, that product took three quarters of each evaluation
+    (0.46 against 0.10 s for the rows on the ride study). A block's interval rows (nearly
+    all of the work) are evaluated only along the numbers that move its data: the others
+    leave them as they are, and their differences are zero (on the load cases 35 of the
+    100 block-directions). The rest of the NLP (values, ties, aggregates, ``f``) is small
+    and is evaluated along every number.
+    """
+    nth = len(h)
+    if not nth:
+        return (np.zeros((prob.n_var, 0)), np.zeros((prob.n_con, 0)), np.zeros(0))
+    data, inputs = [], []  # inputs: (block, symbol, per-direction steps of the datum)
+    for s, b in enumerate(prob.blocks):
+        block = []
+        for k, base in enumerate(b.data()):
+            dirs = [np.reshape(dd[j][s][k], base.shape, order="F") for j in range(nth)]
+            if any(np.any(d) for d in dirs):
+                sym = ca.MX.sym(f"data_{s}_{k}", *base.shape)
+                base = np.array(base, dtype=float)
+                inputs.append((s, sym, base, dirs))
+                base = sym
+            block.append(base)
+        data.append(tuple(block))
+
+    def steps(item: tuple, which: list[int]) -> np.ndarray:
+        # the map's instances side by side: every number of ``which`` +h, then each -h
+        _, _, base, dirs = item
+        return np.hstack([base + sign * h[j] * dirs[j] for sign in (1, -1) for j in which])
+
+    ex = prob.expressions(data)
+    x, c, f = ex["x"], ex["p"], ex["f"]
+    n_x = x.numel()
+    starts = np.cumsum([0] + [b.n_var for b in prob.blocks])
+    B, Gt, dL = np.zeros((n_x, nth)), np.zeros((prob.n_con, nth)), np.zeros(nth)
+    rest, rest_at, at = [], [], 0
+    for s, piece in ex["pieces"]:
+        n = piece.numel()
+        if s is None:
+            rest.append(piece)
+            rest_at.append(np.arange(at, at + n))
+        else:
+            which = [j for j in range(nth) if any(it[0] == s and np.any(it[3][j])
+                                                  for it in inputs)]
+            if which:
+                # the interval rows and their Jacobian from the intervals' own (compiled)
+                # Jacobians: J' lam without CasADi's reverse sweep through the NLP
+                g, J, *_ = interval_parts(prob.blocks[s], ex["nodes"][s], int(starts[s]),
+                                          n_x, None, prob.threads, data[s])
+                lam = ca.MX.sym("lam", n)
+                mine = [it for it in inputs if it[0] == s]
+                # dense outputs: evaluate_map's one buffer (J' lam is zero off the block)
+                fun = ca.Function("kkt_data_block", [x, lam, *(it[1] for it in mine)],
+                                  [ca.densify(ca.mtimes(J.T, lam)), g, ca.dot(lam, g)])
+                # every number's two steps through one buffer, side by side on the
+                # threads (one call each took as long to set up its work memory as to
+                # run: 0.13 s on the load cases; a map of all 40 took 2 s to build)
+                outs = evaluate_map(fun, 2 * len(which), sol.w, sol.lam_g[at:at + n],
+                                    *(steps(it, which) for it in mine), threads=prob.threads)
+                d_grad, d_rows, d_lag = _central(outs, h[which])
+                B[:, which] += d_grad
+                Gt[at:at + n, which] = d_rows
+                dL[which] += d_lag.ravel()
+        at += n
+    g = ca.vertcat(*rest)
+    lam = ca.MX.sym("lam", g.numel())
+    rows = np.concatenate(rest_at) if rest_at else np.zeros(0, int)
+    fun = ca.Function("kkt_data_rest", [x, c, lam, *(it[1] for it in inputs)],
+                      [ca.densify(ca.gradient(f, x) + ca.mtimes(ca.jacobian(g, x).T, lam)),
+                       g, f + ca.dot(lam, g)])
+    every = list(range(nth))
+    outs = evaluate_map(fun, 2 * nth, sol.w, cval, sol.lam_g[rows],
+                        *(steps(it, every) for it in inputs), threads=prob.threads)
+    d_grad, d_rows, d_lag = _central(outs, h)
+    B += d_grad
+    Gt[rows] = d_rows
+    dL += d_lag.ravel()
+    return B, Gt, dL
+
+
+def _central(outs: list[np.ndarray], h: np.ndarray) -> list[np.ndarray]:
+    """Central differences of outputs whose columns are every step +h, then every -h."""
+    m = len(h)
+    return [(a[:, :m] - a[:, m:]) / (2 * h) for a in outs]
+
+
 def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict[str, float],
                   f_norm: dict[str, float], params: list[Parameter] | None = None
                   ) -> dict[str, Any]:
@@ -261,48 +355,8 @@ def sensitivities(prob: DesignProblem, sol: Solution, cfg: Config, weights: dict
     nth = len(params)
     dd = data_derivatives(prob, cfg, params)
     h = np.array([DATA_STEP * max(abs(par.value), par.per) for par in params])
-    # each datum that a number moves (a mass moves no road input, a scenario's speed no
-    # other scenario's) is an input, and each number's two steps give it in numpy: as
-    # ``base + D theta`` in the graph, that product took three quarters of each
-    # evaluation (0.46 against 0.10 s for the rows on the ride study)
-    data, inputs, moved = [], [], []
-    for s, b in enumerate(prob.blocks):
-        block = []
-        for k, base in enumerate(b.data()):
-            dirs = [np.reshape(dd[j][s][k], base.shape, order="F") for j in range(nth)]
-            if any(np.any(d) for d in dirs):
-                sym = ca.MX.sym(f"data_{s}_{k}", *base.shape)
-                inputs.append(sym)
-                base = np.array(base, dtype=float)
-                # the map's instances side by side: every number +h, then every one -h
-                moved.append(np.hstack([base + sign * hj * d for sign in (1, -1)
-                                        for hj, d in zip(h, dirs, strict=True)]))
-                base = sym
-            block.append(base)
-        data.append(tuple(block))
-    ex = prob.expressions(data)
-    x, c, f = ex["x"], ex["p"], ex["f"]
-    # the rows and their Jacobian with the data moved, the intervals' part from their own
-    # (compiled) Jacobians: grad L = grad f + J' lam without CasADi's reverse sweep
-    # through the whole NLP (the load-case study's sensitivities: 27 s with it, 22 s)
-    g, J = constraint_jacobian(prob.blocks, ex, prob.threads, data)
-    lam = ca.MX.sym("lam", g.numel())
-    # along each number's direction of the data, the change of the gradient, the rows and
-    # L: central differences of these exact functions (they are smooth in the data; a
-    # symbolic Jacobian in the data would cost as much as building the NLP again)
-    fun = ca.Function("kkt_data", [x, c, lam, *inputs],
-                      [ca.gradient(f, x) + ca.mtimes(J.T, lam), g, f + ca.dot(lam, g)])
     cval = prob.coefficients(weights, f_norm).ravel(order="F")
-    # every number's two steps through one buffer, side by side on the threads (one call
-    # each took as long to set up its work memory as to run: 0.13 s on the load cases;
-    # a map of all 40 took 2 s to build)
-    if nth:
-        grad, rows, lag = evaluate_map(fun, 2 * nth, sol.w, cval, sol.lam_g, *moved,
-                                       threads=prob.threads)
-    else:
-        grad, rows, lag = np.zeros((prob.n_var, 0)), np.zeros((g.numel(), 0)), np.zeros((1, 0))
-    B, Gt, dL = ((a[:, :nth] - a[:, nth:]) / (2 * h) for a in (grad, rows, lag))
-    dL = dL.ravel()
+    B, Gt, dL = _data_directions(prob, sol, cval, dd, h)
     # the Hessian and the Jacobian at the solution: the solver's own (built for IPOPT)
     hess = prob.solver.get_function("nlp_hess_l")(sol.w, cval, 1.0, sol.lam_g)  # upper
     jac = prob.solver.get_function("nlp_jac_g")(sol.w, cval)[1]
