@@ -6,11 +6,12 @@ whole NLP treat the mapped intervals as one operation and colour the full matric
 Hessian evaluation is several directional sweeps through every interval. Here each
 interval's Jacobian and Hessian are differentiated once, symbolically (SX, common
 subexpressions shared between the directions), evaluated for all intervals side by side
-on threads and scattered into the sparse matrices by a fixed 0/1 assembly matrix. The
-rest of the NLP (metric values of the first and last nodes, ties, aggregates) is small
-and keeps CasADi's own derivatives. The result is the same matrix to rounding (tested
-against CasADi's), 2.5-4x faster to evaluate; compiled (once its kernels are in the
-cache, :mod:`~halfcar_opt.numerics.compiled`) another 3.5-4.8x.
+on threads and scattered into the sparse matrices (:func:`_scatter`: each place sums its
+entries, in their order). The rest of the NLP (metric values of the first and last
+nodes, ties, aggregates) is small and keeps CasADi's own derivatives. The result is the
+same matrix to rounding (tested against CasADi's), 2.5-4x faster to evaluate; compiled
+(once its kernels are in the cache, :mod:`~halfcar_opt.numerics.compiled`) another
+3.5-4.8x.
 """
 
 from __future__ import annotations
