@@ -203,13 +203,11 @@ def _nonzeros(M: ca.MX) -> ca.MX:
     return M.nz[:]
 
 
-def _assembled(blocks: list[ShootingBlock], ex: dict, threads: int, lam_g: ca.MX | None,
-               rest: ca.MX, data: list[tuple] | None
-               ) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX, list[bool]]:
+def _assembled(blocks: list[ShootingBlock], ex: dict, threads: int, lam_g: ca.MX,
+               rest: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX, list[bool]]:
     """``g``, ``dg/dx``, the intervals' part of the Lagrangian Hessian (upper triangle),
     ``rest`` plus the Lagrangian ``lam_g'g`` of the other rows, and per block whether its
-    intervals' derivatives run compiled; ``data`` per block (default the blocks' own).
-    ``lam_g`` ``None``: no Hessian and no Lagrangian (``g`` and ``dg/dx`` only)."""
+    intervals' derivatives run compiled."""
     x = ex["x"]
     n_x = x.numel()
     rows, jacs, hess, fast, at = [], [], ca.MX(n_x, n_x), [], 0
@@ -218,29 +216,17 @@ def _assembled(blocks: list[ShootingBlock], ex: dict, threads: int, lam_g: ca.MX
         n = piece.numel()
         if s is not None:  # block s's interval rows
             gi, Ji, Hi, ok = interval_parts(blocks[s], ex["nodes"][s], int(starts[s]), n_x,
-                                            None if lam_g is None else lam_g[at:at + n],
-                                            threads, None if data is None else data[s])
+                                            lam_g[at:at + n], threads)
             rows.append(gi)
             jacs.append(Ji)
-            if Hi is not None:
-                hess += Hi
+            hess += Hi
             fast.append(ok)
         else:
             rows.append(piece)
             jacs.append(ca.jacobian(piece, x))
-            if lam_g is not None:
-                rest += ca.dot(lam_g[at:at + n], piece)
+            rest += ca.dot(lam_g[at:at + n], piece)
         at += n
     return ca.vertcat(*rows), ca.vertcat(*jacs), hess, rest, fast
-
-
-def constraint_jacobian(blocks: list[ShootingBlock], ex: dict, threads: int,
-                        data: list[tuple] | None = None) -> tuple[ca.MX, ca.MX]:
-    """``g`` and ``dg/dx`` of the NLP's expressions ``ex`` as IPOPT's ``jac_g`` has
-    them, with ``data`` (per block ``(U, H, v)``, may be expressions) in place of the
-    blocks' own: the intervals' parts from their (compiled) Jacobians."""
-    g, J, *_ = _assembled(blocks, ex, threads, None, ca.MX(0), data)
-    return g, J
 
 
 def rest_hessian(rest: ca.MX, x: ca.MX, calls: list[ExactCall]) -> ca.MX:
@@ -283,7 +269,7 @@ def derivative_functions(blocks: list[ShootingBlock], ex: dict, threads: int
     are, else ``None``, and the blocks' node matrices ``nodes``)."""
     x, p, f, g = ex["x"], ex["p"], ex["f"], ex["g"]
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
-    rows, jac, hess, rest, fast = _assembled(blocks, ex, threads, lam_g, lam_f * f, None)
+    rows, jac, hess, rest, fast = _assembled(blocks, ex, threads, lam_g, lam_f * f)
     hess += ca.triu(rest_hessian(rest, x, ex["exact"]))  # everything but the intervals
     if fast:
         USED["nlp_compiled" if all(fast) else "nlp_interpreted"] += 1
