@@ -334,7 +334,10 @@ def main() -> None:
             print(f"{label:26s}{w:9.2f}{p['Kf']:8.0f}{p['Kr']:8.0f}{p['Cf']:7.0f}"
                   f"{p['Cr']:7.0f}{J:10.6f}{100 * (J / J_o - 1):8.3f}{d:8.4f}"
                   f"{w / ours_t:8.1f}  {note}")
-        whole = whole_process(model)
+        # the machine's speed moves within minutes: the median of the repeats (one run
+        # of 7.9 s where the next five took 4.8-8.4 s, median 5.0 s)
+        wholes = [whole_process(model) for _ in range(args.repeat)]
+        whole = statistics.median(wholes)
         cold = cold_ours(model)
         print(f"ours, median of {args.repeat}: {med['total']:.2f} s in all, of which NLP build "
               f"{med['build']:.2f} s + solve {med['solve']:.2f} s; "
@@ -344,7 +347,8 @@ def main() -> None:
         print(f"cold (fresh process, build + solve): {cold:.2f} s; warm: {med['total']:.2f} s")
         a_t = [statistics.median(r[1]) for r in rows if r[0].startswith("(a)")]
         print(f"whole 'halfcar-opt {CONFIG[model].name}' process (import, step choice, build, "
-              f"solve, check, figures, files): {whole:.2f} s"
+              f"solve, check, figures, files): median of {len(wholes)} {whole:.2f} s "
+              f"({', '.join(f'{w:.2f}' for w in wholes)})"
               + (f"; (a) / whole process = {a_t[0] / whole:.1f}x" if a_t else ""))
         print(f"{'dt ms':>6s}{'steps':>8s}{'NLP vars':>10s}{'build s':>9s}{'solve s':>9s}"
               f"{'iters':>7s}{'ms/iter':>9s}{'us/iter/step':>14s}")
