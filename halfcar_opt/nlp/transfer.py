@@ -102,10 +102,10 @@ def interval_multipliers(old: ShootingBlock, new: ShootingBlock, lam: np.ndarray
     t_o, t_n = _times(old, at_old)[old.full], _times(new, at_new)[new.full]
     lam_o = lam[so[old.full][:, None] + nw + np.arange(len(k_old))] / sc_old
     rows_n = sn[new.full][:, None] + nw + np.arange(len(k_new))
-    for key in dict.fromkeys(k_new):
-        cn = np.flatnonzero([k == key for k in k_new])
-        co = np.flatnonzero([k == key for k in k_old])
-        if not len(co):
+    old_cols = _columns(k_old)
+    for key, cn in _columns(k_new).items():
+        co = old_cols.get(key)
+        if co is None:
             continue
         tn, rn = t_n[:, cn].ravel(), rows_n[:, cn].ravel()
         order = np.argsort(tn, kind="stable")
@@ -118,6 +118,14 @@ def interval_multipliers(old: ShootingBlock, new: ShootingBlock, lam: np.ndarray
             near = np.where(np.abs(tn[i - 1] - to) <= np.abs(tn[i] - to), i - 1, i)
         np.add.at(out, rn[near], lo * sc_new[cn[0]])  # an impulse keeps its size
     return out
+
+
+def _columns(keys: list[tuple]) -> dict[tuple, np.ndarray]:
+    """The path rows of each key (:func:`path_rows`), in their order."""
+    out: dict[tuple, list[int]] = {}
+    for i, k in enumerate(keys):
+        out.setdefault(k, []).append(i)
+    return {k: np.array(v) for k, v in out.items()}
 
 
 def multipliers(new: DesignProblem, old: DesignProblem, sol: Solution
