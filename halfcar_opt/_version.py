@@ -1,8 +1,4 @@
-"""The installed package's version (read once, with nothing else of the package loaded)."""
+"""The package's version: the one place it is written (``pyproject.toml`` reads it from
+here), so that no process pays for :mod:`importlib.metadata` (about 35 ms) to learn it."""
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("halfcar-opt")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0+unknown"
+__version__ = "0.2.0"

@@ -19,9 +19,9 @@ from halfcar_opt import api
 from halfcar_opt.config.config import Config, ConfigError
 from halfcar_opt.names import design_names
 from halfcar_opt.output.bundle import check_destination, provenance, write_bundle
-from halfcar_opt.output.drawing import Drawer, Job, render
+from halfcar_opt.output.drawing import Drawer, Job, drawing
 from halfcar_opt.output.pareto_bundle import write_pareto
-from halfcar_opt.output.report import write_report
+from halfcar_opt.output.report import page_template, write_report
 from halfcar_opt.output.study_bundle import write_optimization, write_runs
 from halfcar_opt.output.terminal import (
     StatusLine,
@@ -68,8 +68,9 @@ def _write(dest: Path, meta: dict, fill: Callable[[Path, list[Job]], None],
     def inner(d: Path) -> None:
         figures: list[Job] = []
         fill(d, figures)
-        render(figures, drawer)
-        write_report(d)  # from the files just written: what `halfcar-opt report` rebuilds
+        with drawing(figures, drawer):
+            page = page_template()  # compiled while the figures are drawn
+        write_report(d, page)  # from the files just written: what `halfcar-opt report` rebuilds
 
     write_bundle(dest, inner, meta)
 

@@ -73,7 +73,10 @@ def largest_stable_step(model: HalfCarModel, designs: Iterable[np.ndarray]
     eigenvalue (1/s) that sets it."""
     best, which = np.inf, 0j
     for lam, _ in _modes(model, designs):
-        h = rk4_stable_radius(lam / abs(lam)) / abs(lam)
+        d = lam / abs(lam)
+        # a mode's conjugate has the same radius, bit for bit (R has real coefficients):
+        # one search per pair
+        h = rk4_stable_radius(d.conjugate() if d.imag < 0 else d) / abs(lam)
         if h < best:
             best, which = h, lam
     return best, which

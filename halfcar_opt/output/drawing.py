@@ -15,7 +15,7 @@ import multiprocessing
 import multiprocessing.process
 import os
 import signal
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from multiprocessing.connection import Connection
 from pathlib import Path
 from types import TracebackType
@@ -143,6 +143,8 @@ class Drawer:
 
     def __init__(self, processes: int | None = None) -> None:
         n = min(processes or 2, os.cpu_count() or 1)
+        self.pending: list[Job] = []  # submitted, not yet waited for
+        self.sent = False  # ... and sent to the server
         self.server: multiprocessing.process.BaseProcess | None = None
         if n > 1 and "fork" in multiprocessing.get_all_start_methods():
             ctx = multiprocessing.get_context("fork")
@@ -159,14 +161,27 @@ class Drawer:
                 signal.pthread_sigmask(signal.SIG_SETMASK, before)
             theirs.close()
 
-    def draw(self, jobs: list[Job]) -> None:
-        """Draw and save every figure of ``jobs``; a failure in any is raised here."""
+    def submit(self, jobs: list[Job]) -> None:
+        """Start drawing ``jobs`` on the drawers and return at once; :meth:`wait` ends it
+        (one list of jobs at a time)."""
         # the dearest first, so that no process is left drawing one of them alone at the end
-        jobs = sorted(jobs, key=lambda job: not job[2].stem.startswith(DEAR))
+        self.pending = sorted(jobs, key=lambda job: not job[2].stem.startswith(DEAR))
+        self.sent = False
         if self.server is not None and len(jobs) > 1:
+            try:
+                self.conn.send(self.pending)
+                self.sent = True
+            except OSError:  # the server is gone: drawn here by wait
+                self.close(abort=True)
+
+    def wait(self) -> None:
+        """Wait for the figures of :meth:`submit` (drawn here if no drawer answers); a
+        failure in any is raised here."""
+        jobs, self.pending = self.pending, []
+        if self.sent:
+            self.sent = False
             lost = object()  # no answer: the server is gone or stuck
             try:
-                self.conn.send(jobs)
                 # a forked child can in rare cases inherit a lock another thread held:
                 # never wait on it for long, draw here instead
                 answered = self.conn.poll(RENDER_TIMEOUT + 2 * len(jobs))
@@ -180,6 +195,11 @@ class Drawer:
             self.close(abort=True)
         for job in jobs:
             _render(job)
+
+    def draw(self, jobs: list[Job]) -> None:
+        """Draw and save every figure of ``jobs``; a failure in any is raised here."""
+        self.submit(jobs)
+        self.wait()
 
     def close(self, abort: bool = False) -> None:
         """End the processes: once idle, or at once with ``abort``."""
@@ -205,11 +225,25 @@ class Drawer:
         self.close(abort=kind is not None)
 
 
-def render(jobs: list[Job], drawer: Drawer | None = None) -> None:
-    """Draw every figure of ``jobs`` on ``drawer``'s processes, or on a drawer forked
-    now for them (:class:`Drawer`)."""
-    if drawer is not None:
-        drawer.draw(jobs)
+@contextlib.contextmanager
+def drawing(jobs: list[Job], drawer: Drawer | None = None) -> Iterator[None]:
+    """Draw every figure of ``jobs`` while the body runs, on ``drawer``'s processes or on
+    a drawer forked now for them (:class:`Drawer`): submitted on entry, waited for on
+    exit. A body that raises ends the drawers (nothing half-drawn is waited for)."""
+    if drawer is None:
+        with Drawer(min(2, len(jobs)) or 1) as here, drawing(jobs, here):
+            yield
         return
-    with Drawer(min(2, len(jobs)) or 1) as here:
-        here.draw(jobs)
+    drawer.submit(jobs)
+    try:
+        yield
+    except BaseException:
+        drawer.close(abort=True)
+        raise
+    drawer.wait()
+
+
+def render(jobs: list[Job], drawer: Drawer | None = None) -> None:
+    """Draw every figure of ``jobs`` (:func:`drawing` with nothing to do meanwhile)."""
+    with drawing(jobs, drawer):
+        pass

@@ -14,13 +14,16 @@ from __future__ import annotations
 import csv
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from halfcar_opt.config.schema import ConfigError
 from halfcar_opt.names import DESIGN_UNITS, design_names, is_metric, metric_info
 from halfcar_opt.output.bundle import MANIFEST, read_manifest, write_json
 from halfcar_opt.output.result_plots import SHOWN
 from halfcar_opt.study.views import ride_rules
+
+if TYPE_CHECKING:  # imported where a page is written
+    import jinja2
 
 #: Captions of the figures by file name (a name not listed gets its own stem).
 CAPTIONS: dict[str, str] = {
@@ -198,15 +201,22 @@ def report_context(folder: Path) -> dict:
     }
 
 
-def render_report(folder: Path) -> str:
-    """The page's HTML for the bundle in ``folder``."""
+def page_template() -> jinja2.Template:
+    """The page's template, compiled (jinja2's parse and code generation: 0.1 s, which a
+    run spends while its figures are drawn)."""
     import jinja2  # only where a page is written
 
     env = jinja2.Environment(loader=jinja2.PackageLoader("halfcar_opt.output", "templates"),
                              autoescape=True, undefined=jinja2.StrictUndefined,
                              trim_blocks=True, lstrip_blocks=True)
     env.filters["num"] = _num
-    return env.get_template("report.html.j2").render(**report_context(folder))
+    return env.get_template("report.html.j2")
+
+
+def render_report(folder: Path, page: jinja2.Template | None = None) -> str:
+    """The page's HTML for the bundle in ``folder`` (``page``: :func:`page_template`'s,
+    compiled now if not given)."""
+    return (page or page_template()).render(**report_context(folder))
 
 
 def _num(x: Any, digits: int = 5) -> str:
@@ -220,10 +230,11 @@ def _num(x: Any, digits: int = 5) -> str:
     return str(x)
 
 
-def write_report(folder: Path) -> Path:
-    """Write ``report.html`` into the bundle ``folder`` and return its path."""
+def write_report(folder: Path, page: jinja2.Template | None = None) -> Path:
+    """Write ``report.html`` into the bundle ``folder`` and return its path (``page``: as
+    :func:`render_report`)."""
     path = Path(folder) / "report.html"
-    path.write_text(render_report(folder), encoding="utf-8")
+    path.write_text(render_report(folder, page), encoding="utf-8")
     return path
 
 
