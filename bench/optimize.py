@@ -22,7 +22,9 @@ cache, ours builds its functions in every process) against warm runs.
 from __future__ import annotations
 
 import argparse
+import compileall
 import dataclasses
+import importlib.util
 import math
 import statistics
 import subprocess
@@ -37,6 +39,7 @@ from affine import AffineRK4
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
+import halfcar_opt
 from halfcar_opt.config.config import Config, ConfigError, load_config
 from halfcar_opt.output.bundle import provenance
 from halfcar_opt.output.drawing import render
@@ -270,6 +273,20 @@ def affine(cfg: Config):
     return AffineRK4(with_dt(cfg, 1e-3)).metrics
 
 
+def compiled_package() -> str:
+    """Make sure the package's bytecode exists, as a regular ``pip install`` leaves it, and
+    say what was done. An editable install run with ``PYTHONDONTWRITEBYTECODE=1`` (this
+    machine's environment sets it) has none and compiles every module's source again in
+    each process: 0.2-0.3 s of a paper run, measured."""
+    pkg = Path(halfcar_opt.__file__).parent
+    stale = [p for p in pkg.rglob("*.py")
+             if not Path(importlib.util.cache_from_source(str(p))).is_file()]
+    if stale:
+        compileall.compile_dir(pkg, quiet=1)
+    return f"the package's bytecode: {len(stale)} modules compiled now" if stale else \
+        "the package's bytecode: present"
+
+
 def whole_process(model: str) -> float:
     """Wall time of one ``halfcar-opt CONFIG`` process without a Pareto sweep (s)."""
     tmp = Path(tempfile.mkdtemp())
@@ -336,6 +353,7 @@ def main() -> None:
                   f"{w / ours_t:8.1f}  {note}")
         # the machine's speed moves within minutes: the median of the repeats (one run
         # of 7.9 s where the next five took 4.8-8.4 s, median 5.0 s)
+        print(compiled_package())
         wholes = [whole_process(model) for _ in range(args.repeat)]
         whole = statistics.median(wholes)
         cold = cold_ours(model)
