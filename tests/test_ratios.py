@@ -61,8 +61,14 @@ def test_the_optimal_ratios_match_a_polished_grid_search(ratios):
     g = np.linspace(1.0, 4.0, 5)
     grid = np.array([[J(np.array([a, b])) for b in g] for a in g])
     i, j = np.unravel_index(grid.argmin(), grid.shape)
-    ref = minimize(J, [g[i], g[j]], method="Nelder-Mead", bounds=[(1.0, 4.0)] * 2,
-                   options={"xatol": 2e-4, "fatol": 1e-9})
+    # the simplex starts at half the grid's spacing around its best node (106 of the
+    # exact simulator's runs where scipy's default simplex and fatol 1e-9 took 173, to the
+    # same ratios within 1e-5)
+    x0 = np.array([g[i], g[j]])
+    step = np.where(x0 < 2.5, 0.375, -0.375)  # into the box
+    ref = minimize(J, x0, method="Nelder-Mead", bounds=[(1.0, 4.0)] * 2,
+                   options={"xatol": 1e-3, "fatol": 1e-8, "initial_simplex":
+                            [x0, x0 + [step[0], 0.0], x0 + [0.0, step[1]]]})
     # the ratios are interior here, and the optimum is where the front's and the rear's
     # deflection peaks trade (a kink of J in Rr): the NLP's epigraph finds it exactly, the
     # polished search to its simplex size
