@@ -67,8 +67,8 @@ def test_the_optimal_ratios_match_a_polished_grid_search(ratios):
     x0 = np.array([g[i], g[j]])
     step = np.where(x0 < 2.5, 0.375, -0.375)  # into the box
     ref = minimize(J, x0, method="Nelder-Mead", bounds=[(1.0, 4.0)] * 2,
-                   options={"xatol": 1e-3, "fatol": 1e-8, "initial_simplex":
-                            [x0, x0 + [step[0], 0.0], x0 + [0.0, step[1]]]})
+                   options={"xatol": 1e-3, "fatol": 1e-8,
+                            "initial_simplex": x0 + np.vstack([np.zeros(2), np.diag(step)])})
     # the ratios are interior here, and the optimum is where the front's and the rear's
     # deflection peaks trade (a kink of J in Rr): the NLP's epigraph finds it exactly, the
     # polished search to its simplex size
