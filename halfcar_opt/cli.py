@@ -130,7 +130,9 @@ def main(argv: list[str] | None = None) -> int:
                 )
 
                 commands = {"run": app.run, "simulate": app.simulate, "pareto": app.pareto}
-                return commands[command](cfg, args.pop("out"), drawer=drawer, **args)
+                code = commands[command](cfg, args.pop("out"), drawer=drawer, **args)
+            app.compile_note(path, args.get("quiet", False))
+            return code
         except ConfigError as exc:  # the config, an option, the output folder
             print(f"halfcar-opt: error: {exc}", file=sys.stderr)
             return 2

@@ -18,6 +18,7 @@ from pathlib import Path
 from halfcar_opt import api
 from halfcar_opt.config.config import Config, ConfigError
 from halfcar_opt.names import design_names
+from halfcar_opt.numerics import compiled
 from halfcar_opt.output.bundle import check_destination, provenance, write_bundle
 from halfcar_opt.output.drawing import Drawer, Job, drawing
 from halfcar_opt.output.pareto_bundle import write_pareto
@@ -204,6 +205,18 @@ def pareto(cfg: Config, out: Path | None, quiet: bool = False, workers: int | No
         say(quiet, line)
     say(quiet, f"wrote {dest} ({time.perf_counter() - t0:.0f} s)")
     return 0
+
+
+def compile_note(config: str, quiet: bool = False) -> None:
+    """After a command: name the kernels it ran interpreted that the background compiler
+    has not finished (:func:`~halfcar_opt.numerics.compiled.pending`), which the next run
+    would run interpreted again, and the command that compiles them now."""
+    left = compiled.pending()
+    if left:
+        say(quiet, f"note: {len(left)} kernel{'s' * (len(left) > 1)} ran interpreted and "
+            f"{'are' if len(left) > 1 else 'is'} not compiled yet "
+            f"({', '.join(left)}): this run was slower than a compiled one; "
+            f"'halfcar-opt warm {config}' compiles them now, for every later run")
 
 
 def warm(cfg: Config, quiet: bool = False) -> int:

@@ -237,3 +237,32 @@ def test_no_compiler_process_outlives_the_run(tmp_path):
         time.sleep(0.01)
     assert _dead(pid), "the compiler's child outlived the run"
     assert not (tmp_path / "k.so").exists()
+
+
+def test_a_run_names_the_kernels_it_left_uncompiled_and_how_to_compile_them(tmp_path):
+    # a compiler that never finishes (as one starved on a busy machine): the run ends
+    # with its kernels interpreted and not in the cache, and says so once, with the
+    # command that compiles them; the names are those its summary gives
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from conftest import CONFIGS
+
+    cc = tmp_path / "cc"
+    cc.write_text("#!/bin/sh\nsleep 60\n")
+    cc.chmod(0o755)
+    env = {**os.environ, "HALFCAR_OPT_CACHE": str(tmp_path / "cache"), "CC": str(cc)}
+    cfg = str(CONFIGS / "sldemo.yaml")
+    out = subprocess.run([sys.executable, "-m", "halfcar_opt.cli", "simulate", cfg, "--out",
+                          str(tmp_path / "b")], capture_output=True, text=True, env=env,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    notes = [x for x in out.stdout.splitlines() if x.startswith("note: ")]
+    assert len(notes) == 1 and f"'halfcar-opt warm {cfg}' compiles them now" in notes[0]
+    named = set(notes[0].split("(", 1)[1].split(")", 1)[0].split(", "))
+    why = json.loads((tmp_path / "b" / "baseline" / "metrics.json").read_text())[
+        "kernels"]["interpreted_because"]
+    assert named and named == set(why.rsplit(": ", 1)[1].split(", "))
+    assert not list((tmp_path / "cache").glob("*.so"))

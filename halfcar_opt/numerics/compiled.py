@@ -290,6 +290,18 @@ def compile_queued(say: Callable[[str], None] | None = None) -> dict[str, int]:
     return counts
 
 
+def pending() -> list[str]:
+    """The kernels this process ran interpreted because they were not compiled yet, and
+    that are still not in the cache: the background compiler did not finish them before
+    the run's end (it runs at the lowest priority, and a run's end stops it), so the next
+    run would run them interpreted again. ``halfcar-opt warm`` compiles them."""
+    with _lock:
+        kernels = [(fun.name(), target) for fun, target in _keys.values()]
+        waited = set(_waited)
+    return sorted({n for n, t in kernels
+                   if n in waited and not t.exists() and not _large(t).exists()})
+
+
 def report() -> dict[str, object]:
     """What the simulators and the NLP's derivatives ran on, and why anything ran
     interpreted, for result files."""
