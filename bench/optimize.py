@@ -277,7 +277,7 @@ def compiled_package() -> str:
     """Make sure the package's bytecode exists, as a regular ``pip install`` leaves it, and
     say what was done. An editable install run with ``PYTHONDONTWRITEBYTECODE=1`` (this
     machine's environment sets it) has none and compiles every module's source again in
-    each process: 0.2-0.3 s of a paper run, measured."""
+    each process: 2.47 s a paper run against 2.04 s, measured."""
     pkg = Path(halfcar_opt.__file__).parent
     stale = [p for p in pkg.rglob("*.py")
              if not Path(importlib.util.cache_from_source(str(p))).is_file()]

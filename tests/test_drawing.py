@@ -57,17 +57,18 @@ def test_drawn_by_the_drawer_byte_for_byte_as_here(tmp_path):
         assert (tmp_path / f"fig{k}.png").read_bytes() == (tmp_path / "here.png").read_bytes()
 
 
-def test_the_body_runs_while_the_figures_are_drawn(tmp_path):
+def test_drawing_waits_on_exit_and_a_failing_body_ends_the_drawers(tmp_path):
     jobs = [(_figure, (k,), tmp_path / f"fig{k}.png") for k in range(3)]
     with drawing.Drawer() as d:
         with drawing.drawing(jobs, d):
-            meanwhile = sorted(p.name for p in tmp_path.iterdir())  # the body's work
+            pass  # a run's other work goes here while the drawers draw
         assert sorted(p.name for p in tmp_path.iterdir()) == [j[2].name for j in jobs]
         with pytest.raises(RuntimeError, match="body"), drawing.drawing(jobs, d):
             raise RuntimeError("the body failed")
         assert d.server is None  # ended, not waited for
-        d.draw(jobs[:2])  # and what comes next is drawn here
-    assert set(meanwhile) <= {j[2].name for j in jobs}
+        (tmp_path / "fig0.png").unlink()
+        d.draw(jobs[:1])  # and what comes next is drawn here
+        assert (tmp_path / "fig0.png").is_file()
 
 
 def test_a_figure_that_fails_raises_in_the_caller(tmp_path):

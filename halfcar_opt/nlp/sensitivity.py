@@ -280,15 +280,14 @@ def _data_directions(prob: DesignProblem, sol: Solution, cval: np.ndarray,
             rest.append(piece)
             rest_at.append(np.arange(at, at + n))
         else:
-            which = [j for j in range(nth) if any(it[0] == s and np.any(it[3][j])
-                                                  for it in inputs)]
+            mine = [it for it in inputs if it[0] == s]  # this block's moved data
+            which = [j for j in range(nth) if any(np.any(it[3][j]) for it in mine)]
             if which:
                 # the interval rows and their Jacobian from the intervals' own (compiled)
                 # Jacobians: J' lam without CasADi's reverse sweep through the NLP
                 g, J, *_ = interval_parts(prob.blocks[s], ex["nodes"][s], int(starts[s]),
                                           n_x, None, prob.threads, data[s])
                 lam = ca.MX.sym("lam", n)
-                mine = [it for it in inputs if it[0] == s]
                 # dense outputs: evaluate_map's one buffer (J' lam is zero off the block)
                 fun = ca.Function("kkt_data_block", [x, lam, *(it[1] for it in mine)],
                                   [ca.densify(ca.mtimes(J.T, lam)), g, ca.dot(lam, g)])

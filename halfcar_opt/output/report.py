@@ -216,7 +216,7 @@ def page_template() -> jinja2.Template:
 def render_report(folder: Path, page: jinja2.Template | None = None) -> str:
     """The page's HTML for the bundle in ``folder`` (``page``: :func:`page_template`'s,
     compiled now if not given)."""
-    return (page or page_template()).render(**report_context(folder))
+    return (page if page is not None else page_template()).render(**report_context(folder))
 
 
 def _num(x: Any, digits: int = 5) -> str:
