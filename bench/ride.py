@@ -1,7 +1,7 @@
 """Benchmark: the ride study's optimum against issue 17's target, with IPOPT's barrier
 parameter oracles side by side, in one run.
 
-    python bench/ride.py [--repeat 3] [--oracles probing,quality-function]
+    python bench/ride.py [--repeat 3] [--oracles probing,quality-function] [--whole]
 
 The study is ``configs/avalon_ride.yaml`` (three load cases, the driver's ISO 2631-1
 filters in the NLP, exact stationary statistics on the two random roads) without its
@@ -12,6 +12,10 @@ with its screen), once per oracle. The shipped config takes ``probing``;
 iterations, the function evaluations' share, J and the design; the ratio to the target
 (issue 17: the optimum in at most 15 s).
 
+With ``--whole``, the whole ``halfcar-opt configs/avalon_ride.yaml`` process is timed
+too (its sweep, sensitivities, exact re-simulations, figures and files; the sweep starts
+beside the optimum), against the target of the whole run (at most 60 s).
+
 The kernels compile in the background on a first run: run it twice, and quote the
 second.
 """
@@ -20,6 +24,9 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -30,6 +37,8 @@ from halfcar_opt.study.study import Study
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET = 15.0
+#: Issue 17's target for the whole run, with its sweep (s).
+TARGET_WHOLE = 60.0
 
 
 def config(oracle: str):
@@ -54,10 +63,22 @@ def run(oracle: str) -> dict:
             "solve": sol.stats["solve_s"]}
 
 
+def whole() -> float:
+    """One whole ``halfcar-opt configs/avalon_ride.yaml`` process, into a throwaway folder
+    (s)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "halfcar_opt.cli", "run",
+                        str(ROOT / "configs" / "avalon_ride.yaml"), "--out",
+                        str(Path(tmp) / "out"), "--quiet"], check=True)
+        return time.perf_counter() - t0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--oracles", default="probing,quality-function")
+    ap.add_argument("--whole", action="store_true", help="time the whole run too")
     args = ap.parse_args()
     oracles = args.oracles.split(",")
     runs: dict[str, list[dict]] = {o: [] for o in oracles}
@@ -80,6 +101,12 @@ def main() -> None:
     if len(oracles) > 1:
         a, b = oracles[:2]
         print(f"ratio {b} / {a}: {med[b] / med[a]:.2f}")
+    if args.whole:
+        times = [whole() for _ in range(args.repeat)]
+        t = statistics.median(times)
+        print(f"the whole run (halfcar-opt configs/avalon_ride.yaml): median {t:.1f} s of "
+              f"{', '.join(f'{x:.1f}' for x in times)}; {t / TARGET_WHOLE:.2f}x the target "
+              f"of {TARGET_WHOLE:g} s ({'met' if t <= TARGET_WHOLE else 'missed'})")
 
 
 if __name__ == "__main__":

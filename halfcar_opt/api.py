@@ -19,36 +19,25 @@ command line (:mod:`halfcar_opt.commands`) writes its bundles from these same ob
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import multiprocessing.process
 import sys
-import tempfile
-import time
 from collections.abc import Callable
-from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
-import numpy as np
-
 from halfcar_opt.config.config import Config, ConfigError, ParetoConfig, load_config, validate
-from halfcar_opt.errors import SweepError
 from halfcar_opt.names import RATIO_NAMES
 from halfcar_opt.numerics import compiled
 from halfcar_opt.numerics.checks import check_step
 from halfcar_opt.study import optimum
-from halfcar_opt.study.pareto import make_front
+from halfcar_opt.study.background import GUARD, Sweep
 from halfcar_opt.study.results import DesignRun, Optimization, ParetoRun, Simulation, design_run
 from halfcar_opt.study.scenario import design_vector
 from halfcar_opt.study.study import Study
-from halfcar_opt.study.sweep import PointSolver, run_sweep
+from halfcar_opt.study.sweep import PointSolver
 
 __all__ = ["ConfigError", "DesignRun", "Optimization", "ParetoRun", "Simulation", "Study",
            "load_config", "optimize", "pareto", "simulate", "warm"]
-
-
-GUARD = ("put the script's calls under `if __name__ == \"__main__\":` (worker processes "
-         "of a sweep re-import the script that starts them), or sweep with workers=1")
 
 
 def _not_in_a_starting_worker() -> None:
@@ -179,6 +168,18 @@ def pareto(cfg: Config | str | Path, journal: str | Path | None = None, *, worke
         A study of the config already built (its steps are kept: a refined study sweeps
         on its refined grids).
     """
+    return start_pareto(cfg, journal, workers=workers, dask=dask, resume=resume,
+                        quiet=quiet, study=study).result()
+
+
+def start_pareto(cfg: Config | str | Path, journal: str | Path | None = None, *,
+                 workers: int = 1, dask: str | None = None, resume: bool = False,
+                 quiet: bool = True, study: Study | None = None, beside: bool = False
+                 ) -> Sweep:
+    """:func:`pareto` as a handle (:class:`~halfcar_opt.study.background.Sweep`): with
+    ``beside`` (and more than one worker) the sweep starts now in a thread, and this
+    thread may meanwhile solve the same study's optimum; ``.result()`` waits for the
+    front, ``.cancel()`` stops it. The parameters are :func:`pareto`'s."""
     if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
         raise ConfigError("workers", f"must be an integer >= 1, got {workers!r}")
     study = _study(cfg, study)
@@ -186,25 +187,8 @@ def pareto(cfg: Config | str | Path, journal: str | Path | None = None, *, worke
         study = Study(with_default_sweep(study.cfg), study.threads, steps=study.steps)
     # every worker solves on this study's grids: their steps are given, not chosen again
     local = PointSolver(study, study.pinned())
-    t0 = time.perf_counter()
-    place = (contextlib.nullcontext(str(Path(journal).parent)) if journal is not None
-             else tempfile.TemporaryDirectory())  # a journal of the caller's, or a throwaway
-    with place as tmp:
-        path = Path(journal) if journal is not None else Path(tmp) / "journal.jsonl"
-        try:
-            res = run_sweep(local, path, workers=workers, dask=dask, resume=resume,
-                            quiet=quiet)
-        except BrokenProcessPool:
-            raise SweepError(f"the sweep's worker processes died: {GUARD}") from None
-    pc = study.cfg.pareto
-    obj = tuple(pc.objectives)
-    ref = None if pc.reference is None else [pc.reference[k] for k in obj]
-    front = make_front(res.records, obj, np.array([res.utopia[k] for k in obj]),
-                       np.array([res.nadir[k] for k in obj]), ref)
-    return ParetoRun(objectives=obj, X=front.X, F=front.F, records=res.records, front=front,
-                     baseline=design_run(local.study, local.base),
-                     wall_s=time.perf_counter() - t0, utopia=res.utopia, nadir=res.nadir,
-                     anchors=res.anchors, config=study.cfg)
+    return Sweep(local, None if journal is None else Path(journal), workers=workers,
+                 dask=dask, resume=resume, quiet=quiet, beside=beside)
 
 
 def warm(cfg: Config | str | Path, say: Callable[[str], None] | None = None) -> dict:

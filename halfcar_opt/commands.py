@@ -35,6 +35,7 @@ from halfcar_opt.output.terminal import (
     warn,
 )
 from halfcar_opt.study import optimum
+from halfcar_opt.study.background import Sweep
 from halfcar_opt.study.results import Optimization, ParetoRun
 from halfcar_opt.study.study import Study
 
@@ -122,26 +123,54 @@ def _run(cfg: Config, out: Path | None, quiet: bool, csv_every: int, workers: in
             f"{sc.grid.N} RK4 steps of {sc.dt * 1e3:g} ms; optimising {free}")
     status.done()
     say(quiet, f"{cfg.name}: {cfg.model} model, {what} ...")
-    o, study = optimum.solve(study, phase=status.phase)  # the optimum's (refined) steps
+    journal = journal_path(dest)
+    workers = workers or os.cpu_count() or 1
+
+    def sweep(on: Study, beside: bool = False) -> Sweep:
+        return api.start_pareto(cfg, journal, workers=workers, dask=dask, resume=resume,
+                                quiet=quiet, study=on, beside=beside)
+
+    # a car without switching parts rarely has its step refined at the optimum: its sweep
+    # starts now, beside the optimum, on the grids the optimum is solved on
+    early = (sweep(study, beside=True) if cfg.pareto is not None and not study.switching
+             else None)
+    try:
+        o, solved = optimum.solve(study, phase=status.phase)  # the optimum's (refined) steps
+    except BaseException:
+        if early is not None:
+            early.cancel()
+        raise
     status.done()
     warn(o.warnings)
+    if early is not None and (solved is not study or not o.success):
+        early.cancel(discard=True)  # not the optimum's grids (or no optimum): not swept
+        early = None
     meta = _meta(cfg, "run")
-    swept: ParetoRun | None = None
-    journal = journal_path(dest)
-    if cfg.pareto is not None and o.success:  # the sweep solves on the optimum's steps
-        swept = api.pareto(cfg, journal, workers=workers or os.cpu_count() or 1, dask=dask,
-                           resume=resume, quiet=quiet, study=study)
+    swept: list[ParetoRun] = []
+    # the sweep solves on the optimum's steps; the optimum's figures are drawn meanwhile
+    running = (early or sweep(solved)) if cfg.pareto is not None and o.success else None
 
     def fill(d: Path, figures: list[Job]) -> None:
         write_optimization(d, o, meta, csv_every, figures)
-        if swept is not None:
-            (d / "pareto").mkdir()
-            write_pareto(d / "pareto", swept, journal, meta, figures)
+        if running is None:
+            return
+        with drawing(figures[:], drawer):
+            running.show()
+            swept.append(running.result())
+        figures.clear()
+        (d / "pareto").mkdir()
+        write_pareto(d / "pareto", swept[0], journal, meta, figures)
 
-    status.phase("writing the bundle and drawing its figures")
-    _write(dest, meta, fill, drawer)
+    if running is None:
+        status.phase("writing the bundle and drawing its figures")
+    try:
+        _write(dest, meta, fill, drawer)
+    except BaseException:
+        if running is not None:  # a bundle that failed before it waited for the sweep
+            running.cancel()
+        raise
     status.done()
-    if swept is not None:
+    if swept:
         journal.unlink(missing_ok=True)  # the bundle holds its copy
     _tables(o, quiet)
     sol = o.solution
@@ -152,8 +181,8 @@ def _run(cfg: Config, out: Path | None, quiet: bool, csv_every: int, workers: in
                   key=lambda e: max(abs(v) / o.design[k] for k, v in e["design"].items()))
         moved = ", ".join(f"{k} {v:+.4g}" for k, v in top["design"].items())
         say(quiet, f"moves the optimum most: {top['name']} {top['per_label']}: {moved}")
-    if swept is not None:
-        for line in front_lines(swept):
+    if swept:
+        for line in front_lines(swept[0]):
             say(quiet, line)
     say(quiet, f"wrote {dest}")
     if not o.success:

@@ -133,6 +133,33 @@ def test_ctrl_c_to_the_process_group_stops_workers_with_one_clean_line(tmp_path)
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_ctrl_c_while_a_run_sweeps_beside_its_optimum_stops_all_and_resumes(tmp_path):
+    # a car without switching parts: 'run' starts the sweep's workers beside the optimum
+    cfg = _config(tmp_path, "bes", dt=0.01)
+    out, journal = tmp_path / "bes", tmp_path / "bes.journal.jsonl"
+    cmd = [*CLI, str(cfg), "--workers", "2", "--quiet", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    t0 = time.time()
+    while len(kids := _children(proc.pid)) < 2 + DRAWING:  # the sweep's workers are up
+        assert proc.poll() is None and time.time() - t0 < 120, proc.communicate()
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert err.strip().splitlines() == ["halfcar-opt: interrupted; finished bundles are "
+                                        "intact (a sweep continues with --resume)"], err
+    assert _wait_dead(kids) == []
+    assert not out.exists()
+    assert all(r["success"] for r in _journal_lines(journal)[1:])
+    done = subprocess.run([*cmd, "--resume"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    pj = json.loads((out / "pareto" / "pareto.json").read_text())
+    assert pj["points"]["total"] == pj["points"]["success"] == 10  # 8 points + 2 anchors
+    assert not journal.exists()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_sigterm_exits_130(tmp_path):
     cfg = _config(tmp_path, "term")
     journal = tmp_path / "term.journal.jsonl"

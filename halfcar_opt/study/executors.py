@@ -7,6 +7,8 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing
 import os
+import signal
+import threading
 
 from halfcar_opt.errors import SweepError
 from halfcar_opt.interrupt import worker_init
@@ -45,6 +47,15 @@ class WorkerPool(cf.ProcessPoolExecutor):
                     os.environ.pop(k, None)
                 else:
                     os.environ[k] = v
+
+    def submit(self, fn, /, *args, **kwargs) -> cf.Future:
+        # the workers it spawns start with SIGINT blocked: a Ctrl-C to the process group
+        # while they import is the parent's to act on (worker_init then ignores it)
+        before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            return super().submit(fn, *args, **kwargs)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, before)
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False,
                  abort: bool = False) -> None:
@@ -95,8 +106,24 @@ def executor(workers: int, dask: str | None) -> cf.Executor:
     return WorkerPool(workers) if workers > 1 else SerialExecutor()
 
 
-def first_done(pending: set[cf.Future]) -> set[cf.Future]:
-    """The futures of ``pending`` that are done, after waiting for the first."""
-    return cf.wait(pending, return_when=cf.FIRST_COMPLETED).done
+#: How often a wait for a sweep's solves looks whether it was told to stop (s).
+STOP_POLL = 0.2
+
+
+def first_done(pending: set[cf.Future], stop: threading.Event | None = None
+               ) -> set[cf.Future]:
+    """The futures of ``pending`` that are done, after waiting for the first.
+
+    Raises ``KeyboardInterrupt`` once ``stop`` is set: a sweep that runs in a thread
+    beside other work (:mod:`~halfcar_opt.study.background`) is stopped so, as the main
+    thread is by a signal, and its clean-up is the same.
+    """
+    while True:
+        if stop is not None and stop.is_set():
+            raise KeyboardInterrupt("the sweep was stopped")
+        done = cf.wait(pending, timeout=None if stop is None else STOP_POLL,
+                       return_when=cf.FIRST_COMPLETED).done
+        if done:
+            return done
 
 

@@ -85,6 +85,9 @@ class Progress:
 
     def __init__(self, quiet: bool, workers: int = 1) -> None:
         self.quiet, self.tty, self.workers = quiet, sys.stderr.isatty(), max(1, workers)
+        #: Count, but print nothing: a sweep beside the optimum keeps off the terminal
+        #: line of the optimum's phases until the optimum is done.
+        self.muted = False
         self.start = time.perf_counter()
         self.name, self.total, self.done, self.failed = "", 0, 0, 0
         self.times: list[float] = []
@@ -93,7 +96,7 @@ class Progress:
         """Start phase ``name`` of ``total`` points, ``done`` of them already journalled."""
         self.name, self.total, self.done, self.failed = name, total, done, 0
         self.times = [time.perf_counter()]
-        if done and not self.quiet:
+        if done and not (self.quiet or self.muted):
             print(f"pareto {name}: {done}/{total} points from the journal", file=sys.stderr)
 
     def left(self) -> str:
@@ -111,7 +114,7 @@ class Progress:
         self.failed += not rec["success"]
         now = time.perf_counter()
         self.times.append(now)
-        if self.quiet:
+        if self.quiet or self.muted:
             return
         bar = "#" * int(20 * self.done / max(self.total, 1))
         line = (f"pareto {self.name:7s} [{bar:<20s}] {self.done}/{self.total}, "

@@ -185,8 +185,7 @@ class Study:
     # ---------------------------------------------------------------- what it uses
     @property
     def warnings(self) -> list[str]:
-        """The study's warnings and every scenario's (prefixed with its name where there
-        are load cases)."""
+        """The study's warnings and every scenario's (named, where there are load cases)."""
         return self._warnings + [_in_scenario_warning(w, i, n) if self.relative else w
                                  for i, (n, sc) in enumerate(self.scenarios.items())
                                  for w in sc.warnings]
@@ -211,9 +210,13 @@ class Study:
         w = np.array([spec.weight for spec in self.specs])
         return w / w.sum()
 
+    @property
+    def switching(self) -> bool:
+        """Whether a scenario's car has parts that switch (its NLP is smoothed)."""
+        return any(sc.model.active_switches() for sc in self.scenarios.values())
+
     def pinned(self) -> Config:
-        """The config with every scenario's step given as the one this study uses (a
-        sweep's workers solve on the same grids, refined or not)."""
+        """The config with each scenario's step pinned to this study's (a sweep's)."""
         rep = dataclasses.replace
         if not self.relative:
             return rep(self.cfg, scenario=rep(self.cfg.scenario, dt=self.scenarios[
@@ -305,8 +308,7 @@ class Study:
                 norms = [{k: base.scenarios[n].metrics[k] if metric_info(k).objective
                           else 1.0 for k in b.valued}
                          for n, b in zip(self.names, blocks, strict=True)]
-            rough = any(sc.model.active_switches() for sc in self.scenarios.values())
-            ipopt = {**(ROUGH_IPOPT if rough else {}), **self.cfg.optimize.ipopt}
+            ipopt = {**(ROUGH_IPOPT if self.switching else {}), **self.cfg.optimize.ipopt}
             self._problem = DesignProblem(blocks, ipopt, self.threads,
                                           [spec.weight for spec in self.specs], norms,
                                           self.aggregate, self.progress)
@@ -414,6 +416,5 @@ class Study:
                                                 sc.model).values(), default=0.0)}
 
     def estimate_error(self, design: dict[str, float], label: str) -> dict[str, StepReport]:
-        """Each scenario's discretisation error at ``design``
-        (:meth:`Scenario.estimate_error`)."""
+        """Each scenario's discretisation error at ``design`` (``Scenario.estimate_error``)."""
         return {n: sc.estimate_error(design, label) for n, sc in self.scenarios.items()}

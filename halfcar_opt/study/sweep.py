@@ -13,6 +13,7 @@ import concurrent.futures as cf
 import hashlib
 import json
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -165,7 +166,8 @@ def _nearest_anchor(spec: PointSpec, anchors: list[dict], objectives: tuple[str,
 
 
 def run_sweep(local: PointSolver, journal_path: Path, *, workers: int = 1,
-              dask: str | None = None, resume: bool = False, quiet: bool = False
+              dask: str | None = None, resume: bool = False, quiet: bool = False,
+              progress: Progress | None = None, stop: threading.Event | None = None
               ) -> SweepResult:
     """Compute the anchors, then the sweep's chains; journal every point as it finishes.
 
@@ -182,13 +184,18 @@ def run_sweep(local: PointSolver, journal_path: Path, *, workers: int = 1,
         A Dask scheduler address, or ``local`` for a LocalCluster of ``workers``.
     resume : bool
         Reuse the journal's finished points and compute only the missing ones.
+    progress : Progress, optional
+        The progress line (default one of ``quiet``'s).
+    stop : threading.Event, optional
+        Once set, the sweep stops as on an interrupt (its workers terminated, its journal
+        kept): how a sweep in a thread is stopped (:mod:`~halfcar_opt.study.background`).
     """
     cfg = local.cfg
     pc = cfg.pareto
     objectives = tuple(pc.objectives)
     journal = Journal(journal_path, config_key(cfg), resume)
     ex = executor(workers, dask)
-    prog = Progress(quiet, workers if (workers > 1 or dask) else 1)
+    prog = progress or Progress(quiet, workers if (workers > 1 or dask) else 1)
     aborted = True  # until the sweep ends normally: terminate the workers on the way out
     try:
         anchors = anchor_specs(objectives)
@@ -199,7 +206,7 @@ def run_sweep(local: PointSolver, journal_path: Path, *, workers: int = 1,
 
         # anchors are normalised by the vehicle's own metrics; the sweep by the front's range
         norm0 = {k: local.base.metrics[k] for k in objectives}
-        payload = _drive(submit, anchors, norm0, {}, journal, prog, "anchors")
+        payload = _drive(submit, anchors, norm0, {}, journal, prog, "anchors", stop)
         a_recs = [journal.records[a.id] for a in anchors]
         bad = [r for r in a_recs if not r["success"]]
         if bad:
@@ -215,8 +222,8 @@ def run_sweep(local: PointSolver, journal_path: Path, *, workers: int = 1,
         for s in specs[::-1]:  # reversed: the first spec of each chain wins
             a = _nearest_anchor(s, a_recs, objectives, span)
             heads[s.chain] = payload.get(a["id"]) or a["design"]
-        _drive(submit, specs, span, heads, journal, prog, "points")
-        _polish(submit, specs, span, journal, quiet, cfg.scenario.tol)
+        _drive(submit, specs, span, heads, journal, prog, "points", stop)
+        _polish(submit, specs, span, journal, quiet, cfg.scenario.tol, stop)
         aborted = False
     finally:
         if isinstance(ex, SerialExecutor):
@@ -248,7 +255,8 @@ POLISH_ROUNDS = 3
 
 
 def _polish(submit: Callable, specs: list[PointSpec], norm: dict[str, float],
-            journal: Journal, quiet: bool, rtol: float) -> None:
+            journal: Journal, quiet: bool, rtol: float, stop: threading.Event | None = None
+            ) -> None:
     """Re-solve a point from any solved point that is feasible for it and better in its own
     objective (a failed point: from the best feasible one). Each solve is local, and a
     weighted sum over a nearly straight front has minima at both ends that score almost
@@ -288,6 +296,8 @@ def _polish(submit: Callable, specs: list[PointSpec], norm: dict[str, float],
                            submit(spec, norm, journal.records[best]["design"])))
         improved = False
         for spec, mine, best, fut in round_:
+            if stop is not None:  # a sweep in a thread: stoppable while it waits
+                first_done({fut}, stop)
             new, _ = fut.result()
             if _own_value(new, spec, norm, rtol) < mine:
                 new["polished_from"] = best
@@ -301,8 +311,8 @@ def _polish(submit: Callable, specs: list[PointSpec], norm: dict[str, float],
 
 
 def _drive(submit: Callable, specs: list[PointSpec], norm: dict[str, float],
-           heads: dict[int, Any], journal: Journal, prog: Progress, phase: str
-           ) -> dict[str, Any]:
+           heads: dict[int, Any], journal: Journal, prog: Progress, phase: str,
+           stop: threading.Event | None = None) -> dict[str, Any]:
     """Run ``specs`` chain by chain, in parallel across chains, journalling each point.
 
     Returns the warm-start data of the points solved here (not those of the journal).
@@ -340,7 +350,7 @@ def _drive(submit: Callable, specs: list[PointSpec], norm: dict[str, float],
     for c in list(todo):
         launch(c)
     while pending:
-        for fut in first_done(set(pending)):
+        for fut in first_done(set(pending), stop):
             c, sid = pending.pop(fut)
             rec, nxt = fut.result()
             payload[sid] = nxt

@@ -1,0 +1,94 @@
+"""A sweep beside the optimum (:mod:`halfcar_opt.study.background`): the same front as a
+sweep after it, stopped cleanly, and swept again when the optimum moves to other grids."""
+
+import json
+import multiprocessing
+import time
+
+import pytest
+from test_pareto import assert_same_records, sweep_config
+
+from halfcar_opt import api, commands
+from halfcar_opt.study import optimum
+from halfcar_opt.study.study import Study
+from halfcar_opt.study.sweep import PointSolver, run_sweep
+
+
+@pytest.fixture(scope="module")
+def after(tmp_path_factory):
+    """A sweep of a car without switching parts, solved after its optimum, one worker."""
+    cfg = sweep_config(("a_rms", "d_max"), points=4)
+    return cfg, run_sweep(PointSolver(Study(cfg)), tmp_path_factory.mktemp("j") / "j.jsonl",
+                          quiet=True)
+
+
+def _lines(path):
+    if not path.exists():  # not yet started
+        return []
+    return [json.loads(x) for x in path.read_text().splitlines() if x.strip()]
+
+
+def test_a_sweep_beside_the_optimum_gives_the_front_swept_after_it(after, tmp_path):
+    cfg, serial = after
+    study = Study(cfg)
+    assert not study.switching  # the run command starts such a sweep beside its optimum
+    sweep = api.start_pareto(cfg, tmp_path / "j.jsonl", workers=2, study=study, beside=True)
+    o, solved = optimum.solve(study, sensitivity=False)  # in this thread, meanwhile
+    assert o.success and solved is study
+    assert_same_records(serial.records, sweep.result().records)
+
+
+def test_a_cancelled_sweep_stops_its_workers_and_discards_only_its_own_journal(tmp_path):
+    cfg = sweep_config(("a_rms", "d_max"), points=4, dt=0.005)  # solves of some length
+    path = tmp_path / "j.jsonl"
+    sweep = api.start_pareto(cfg, path, workers=2, beside=True)
+    t0 = time.time()
+    while len(_lines(path)) < 2:  # the head and a finished point
+        assert time.time() - t0 < 120 and sweep._thread.is_alive(), sweep._exc
+        time.sleep(0.05)
+    workers = multiprocessing.active_children()
+    assert len(workers) >= 2
+    sweep.cancel()
+    assert not sweep._thread.is_alive()
+    assert not any(p.is_alive() for p in workers)
+    assert isinstance(sweep._exc, KeyboardInterrupt)  # stopped as an interrupt stops it
+    recs = _lines(path)[1:]
+    assert recs and all(r["success"] for r in recs)  # only finished points
+    # a resumed journal is the user's: kept; one this sweep started: discarded
+    resumed = api.start_pareto(cfg, path, workers=2, resume=True, beside=True)
+    resumed.cancel(discard=True)
+    assert len(_lines(path)) >= 1 + len(recs)
+    fresh = api.start_pareto(cfg, path, workers=2, beside=True)
+    fresh.cancel(discard=True)
+    assert not path.exists()
+
+
+def test_a_run_whose_optimum_moves_to_other_grids_sweeps_again_on_them(
+        after, tmp_path, monkeypatch, capsys):
+    cfg, serial = after
+    real = optimum.solve
+    early = []
+
+    def moved(study, **kw):  # what a refinement returns: another study (here equal)
+        o, _ = real(study, **kw)
+        early.append(study)
+        return o, Study(study.pinned())
+
+    started, real_start = [], api.start_pareto
+
+    def start(*args, **kw):
+        started.append((kw["beside"], real_start(*args, **kw)))
+        return started[-1][1]
+
+    monkeypatch.setattr(commands.optimum, "solve", moved)
+    monkeypatch.setattr(commands.api, "start_pareto", start)
+    out = tmp_path / "run"
+    assert commands.run(cfg, out, quiet=True, workers=2) == 0
+    # the optimum was solved beside the first sweep, which was stopped; the second ran
+    # on the study the optimum returned, after it
+    assert len(early) == 1 and [b for b, _ in started] == [True, False]
+    assert started[0][1].stop.is_set() and not started[1][1].stop.is_set()
+    # its journal went with it: the second sweep started one of its own, unwarned
+    assert "interrupted sweep" not in capsys.readouterr().err
+    assert_same_records(serial.records, _lines(out / "pareto" / "pareto_points.jsonl")[1:])
+    assert not (tmp_path / "run.journal.jsonl").exists()
