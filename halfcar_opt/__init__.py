@@ -42,7 +42,7 @@ _EXPORTS = {
     "Optimization": "halfcar_opt.api", "ParetoRun": "halfcar_opt.api",
     "Simulation": "halfcar_opt.api", "DesignRun": "halfcar_opt.api", "Study": "halfcar_opt.api",
     "optimize": "halfcar_opt.api", "pareto": "halfcar_opt.api", "simulate": "halfcar_opt.api",
-    "warm": "halfcar_opt.api",
+    "warm": "halfcar_opt.api", "start_pareto": "halfcar_opt.api",
     "Config": "halfcar_opt.config.config", "PayloadItem": "halfcar_opt.config.config",
     "RoadConfig": "halfcar_opt.config.config", "ScenarioSpec": "halfcar_opt.config.config",
     "SeatConfig": "halfcar_opt.config.config", "load_config": "halfcar_opt.config.config",

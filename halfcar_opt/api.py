@@ -37,7 +37,7 @@ from halfcar_opt.study.study import Study
 from halfcar_opt.study.sweep import PointSolver
 
 __all__ = ["ConfigError", "DesignRun", "Optimization", "ParetoRun", "Simulation", "Study",
-           "load_config", "optimize", "pareto", "simulate", "warm"]
+           "load_config", "optimize", "pareto", "simulate", "start_pareto", "warm"]
 
 
 def _not_in_a_starting_worker() -> None:

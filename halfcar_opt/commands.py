@@ -132,8 +132,10 @@ def _run(cfg: Config, out: Path | None, quiet: bool, csv_every: int, workers: in
 
     # a car without switching parts rarely has its step refined at the optimum: its sweep
     # starts now, beside the optimum, on the grids the optimum is solved on
-    early = (sweep(study, beside=True) if cfg.pareto is not None and not study.switching
-             else None)
+    early = None
+    if cfg.pareto is not None and not study.switching:
+        study.threads = 1  # the cores are the sweep's workers': no threads of its own
+        early = sweep(study, beside=True)
     try:
         o, solved = optimum.solve(study, phase=status.phase)  # the optimum's (refined) steps
     except BaseException:

@@ -3,12 +3,16 @@ sweep after it, stopped cleanly, and swept again when the optimum moves to other
 
 import json
 import multiprocessing
+import subprocess
+import sys
 import time
 
 import pytest
+import yaml
 from test_pareto import assert_same_records, sweep_config
 
 from halfcar_opt import api, commands
+from halfcar_opt.config.config import config_to_dict
 from halfcar_opt.study import optimum
 from halfcar_opt.study.study import Study
 from halfcar_opt.study.sweep import PointSolver, run_sweep
@@ -36,6 +40,22 @@ def test_a_sweep_beside_the_optimum_gives_the_front_swept_after_it(after, tmp_pa
     o, solved = optimum.solve(study, sensitivity=False)  # in this thread, meanwhile
     assert o.success and solved is study
     assert_same_records(serial.records, sweep.result().records)
+
+
+def test_workers_forked_from_the_command_give_the_front_of_their_own_set_up(after, tmp_path):
+    # the command line forks its workers with its own study and NLP (a process with one
+    # thread); a script's pool here, beside pytest's threads, spawns workers that build
+    # their own: the same points either way
+    cfg, serial = after
+    path = tmp_path / "sweep.yaml"
+    path.write_text(yaml.safe_dump(config_to_dict(cfg)))
+    got = subprocess.run([sys.executable, "-m", "halfcar_opt.cli", "pareto", str(path),
+                          "--workers", "2", "--quiet", "--out", str(tmp_path / "p")],
+                         capture_output=True, text=True)
+    assert got.returncode == 0, got.stderr
+    # bit for bit: the same NLP, whichever process built it
+    assert_same_records(serial.records, _lines(tmp_path / "p" / "pareto_points.jsonl")[1:],
+                        rtol=0)
 
 
 def test_a_cancelled_sweep_stops_its_workers_and_discards_only_its_own_journal(tmp_path):

@@ -21,9 +21,11 @@ from halfcar_opt.study.study import Study
 
 SCRIPT = """\
 import dataclasses
+import threading
 import halfcar_opt as hc
 from halfcar_opt.config.config import ParetoConfig
 
+{thread}
 {guard}
     cfg = hc.load_config({config!r})
     cfg = dataclasses.replace(cfg, pareto=ParetoConfig(objectives=("a_rms", "d_max"),
@@ -33,18 +35,36 @@ from halfcar_opt.config.config import ParetoConfig
 """
 
 
-def test_an_unguarded_script_that_starts_sweep_workers_stops_at_once(tmp_path):
-    # the README's API block saved as a script without its guard: the workers re-import
-    # it, run its studies again and cannot start their own; that must stop at once,
-    # saying why (the guarded block itself runs in test_the_readme_api_block_runs_...)
+#: A thread of the script's own (a GUI's, a server's): the sweep's workers are then
+#: spawned, not forked (:class:`~halfcar_opt.study.executors.WorkerPool`).
+THREAD = "threading.Thread(target=threading.Event().wait, daemon=True).start()"
+
+
+def test_an_unguarded_script_that_spawns_sweep_workers_stops_at_once(tmp_path):
+    # the README's API block saved as a script without its guard, in a process with a
+    # thread of its own: the spawned workers re-import it, run its studies again and
+    # cannot start their own; that must stop at once, saying why (the guarded block
+    # itself runs in test_the_readme_api_block_runs_...)
     path = tmp_path / "script.py"
-    path.write_text(SCRIPT.format(guard="if True:", config=str(CONFIGS / "avalon_paper.yaml")))
+    path.write_text(SCRIPT.format(thread=THREAD, guard="if True:",
+                                  config=str(CONFIGS / "avalon_paper.yaml")))
     r = subprocess.run([sys.executable, str(path)], capture_output=True, text=True,
                        cwd=tmp_path, timeout=300)
     assert r.returncode == 1
     assert "SweepError" in r.stderr and '__name__ == "__main__"' in r.stderr
     assert r.stdout.count("a_rms") == 1  # the workers stopped before any study
     assert "BrokenProcessPool" not in r.stderr
+
+
+def test_an_unguarded_script_with_one_thread_forks_its_workers_and_runs(tmp_path):
+    # forked workers inherit the script's study and import nothing: no guard needed
+    path = tmp_path / "script.py"
+    path.write_text(SCRIPT.format(thread="", guard="if True:",
+                                  config=str(CONFIGS / "avalon_paper.yaml")))
+    r = subprocess.run([sys.executable, str(path)], capture_output=True, text=True,
+                       cwd=tmp_path, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.count("a_rms") == 1 and "hypervolume" in r.stdout
 
 
 @pytest.mark.parametrize("Kf", [1e7, 1e9])

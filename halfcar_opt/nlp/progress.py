@@ -21,6 +21,10 @@ class SolveProgress(ca.Callback):
         Takes one line (no newline); the caller decides where and how it shows.
     """
 
+    #: Report nothing: set in a sweep's worker forked from the command, whose solvers
+    #: would otherwise write to the command's terminal line.
+    silent = False
+
     def __init__(self, nx: int, ng: int, write: Callable[[str], None]) -> None:
         ca.Callback.__init__(self)
         self.nx, self.ng, self.write = nx, ng, write
@@ -56,6 +60,8 @@ class SolveProgress(ca.Callback):
         return ca.Sparsity(0, 0)
 
     def eval(self, arg: list) -> list:
+        if SolveProgress.silent:
+            return [0]
         g = np.array(arg[ca.nlpsol_out().index("g")]).ravel()
         f = float(arg[ca.nlpsol_out().index("f")])
         inf = float(max(np.max(self.lbg - g, initial=0.0), np.max(g - self.ubg, initial=0.0)))

@@ -24,7 +24,7 @@ from halfcar_opt.errors import SweepError
 from halfcar_opt.study.journal import Progress
 from halfcar_opt.study.pareto import make_front
 from halfcar_opt.study.results import ParetoRun, design_run
-from halfcar_opt.study.sweep import PointSolver, SweepResult, run_sweep
+from halfcar_opt.study.sweep import PointSolver, SweepResult, run_sweep, sweep_executor
 
 #: What to do when a sweep's worker processes die while they start.
 GUARD = ("put the script's calls under `if __name__ == \"__main__\":` (worker processes "
@@ -68,6 +68,8 @@ class Sweep:
         self._exc: BaseException | None = None
         self._thread: threading.Thread | None = None
         if beside and parallel:
+            # the workers are forked here, before the thread starts and this one solves
+            self._run_args["ex"] = sweep_executor(local, workers, dask)
             self._thread = threading.Thread(target=self._run, name="halfcar-opt sweep",
                                             daemon=True)
             self._thread.start()

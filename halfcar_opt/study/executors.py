@@ -9,6 +9,7 @@ import multiprocessing
 import os
 import signal
 import threading
+from collections.abc import Callable
 
 from halfcar_opt.errors import SweepError
 from halfcar_opt.interrupt import worker_init
@@ -29,13 +30,28 @@ class SerialExecutor(cf.Executor):
 
 
 class WorkerPool(cf.ProcessPoolExecutor):
-    """Worker processes (spawned, BLAS pinned to one thread each).
+    """Worker processes: forked with ``seed``, else spawned (BLAS pinned to one thread).
+
+    With ``seed`` (a callable, run in each worker after it starts) the workers are forked
+    from this process, where it can fork safely (a start method of the platform, and no
+    other thread of Python's: a thread that holds a lock at the fork leaves it held in
+    the child). They are forked at once, here, and inherit what this process has built
+    (a sweep's study and NLP: no set-up of their own). Otherwise, or without ``seed``,
+    they are spawned on demand and build their own.
 
     Workers ignore SIGINT and exit when this process dies (:func:`worker_init`);
     ``shutdown(abort=True)`` terminates them rather than letting them finish their solve.
     """
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int, seed: Callable[[], None] | None = None) -> None:
+        #: Whether the workers were forked, seeded (else spawned).
+        self.forked = (seed is not None and threading.active_count() == 1
+                       and "fork" in multiprocessing.get_all_start_methods())
+        if self.forked:
+            super().__init__(workers, mp_context=multiprocessing.get_context("fork"),
+                             initializer=_seeded, initargs=(os.getpid(), seed))
+            self.submit(int)  # the first task forks every worker, now, in this thread
+            return
         saved = {k: os.environ.get(k) for k in BLAS_ENV}
         os.environ.update(dict.fromkeys(BLAS_ENV, "1"))  # inherited by the spawned workers
         try:
@@ -99,11 +115,18 @@ class DaskExecutor(cf.Executor):
             self.cluster.close()
 
 
-def executor(workers: int, dask: str | None) -> cf.Executor:
-    """The executor a sweep runs on: Dask, worker processes, or this process."""
+def _seeded(parent: int, seed: Callable[[], None]) -> None:
+    worker_init(parent)
+    seed()
+
+
+def executor(workers: int, dask: str | None, seed: Callable[[], None] | None = None
+             ) -> cf.Executor:
+    """The executor a sweep runs on: Dask, worker processes (forked with ``seed`` where
+    they can be: :class:`WorkerPool`), or this process."""
     if dask:
         return DaskExecutor(dask, workers)
-    return WorkerPool(workers) if workers > 1 else SerialExecutor()
+    return WorkerPool(workers, seed) if workers > 1 else SerialExecutor()
 
 
 #: How often a wait for a sweep's solves looks whether it was told to stop (s).

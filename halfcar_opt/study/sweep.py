@@ -10,6 +10,7 @@ do the same solves from the same starts, and give the same front.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import functools
 import hashlib
 import json
 import sys
@@ -26,6 +27,7 @@ from halfcar_opt.config.config import Config, config_to_dict
 from halfcar_opt.errors import SweepError
 from halfcar_opt.model.metrics import objective_value
 from halfcar_opt.nlp.problem import DesignProblem
+from halfcar_opt.nlp.progress import SolveProgress
 from halfcar_opt.study.executors import SerialExecutor, executor, first_done
 from halfcar_opt.study.journal import Journal, Progress
 from halfcar_opt.study.pareto import (
@@ -124,6 +126,20 @@ def _solve_remote(cfg: Config, spec: PointSpec, ranges: dict[str, float], warm: 
     return _WORKER[key].solve(spec, ranges, warm)
 
 
+def _adopt(key: str, local: PointSolver) -> None:
+    """In a worker forked from the sweep's process: serve the sweep on the solver that
+    process built (its study, baseline and NLP, inherited), silently."""
+    SolveProgress.silent = True  # its solvers report to the parent's terminal line
+    _WORKER.clear()
+    _WORKER[key] = local
+
+
+def sweep_executor(local: PointSolver, workers: int, dask: str | None) -> cf.Executor:
+    """The executor of ``local``'s sweep (:func:`~halfcar_opt.study.executors.executor`):
+    its worker processes forked with ``local`` where they can be, else spawned."""
+    return executor(workers, dask, functools.partial(_adopt, config_key(local.cfg), local))
+
+
 #: The sweep plan's version, in every journal's key: a journal of an older plan (2:
 #: lexicographic anchors; 3: a 2-objective sweep's chains of equal lengths) holds other
 #: points and is not resumed.
@@ -167,8 +183,8 @@ def _nearest_anchor(spec: PointSpec, anchors: list[dict], objectives: tuple[str,
 
 def run_sweep(local: PointSolver, journal_path: Path, *, workers: int = 1,
               dask: str | None = None, resume: bool = False, quiet: bool = False,
-              progress: Progress | None = None, stop: threading.Event | None = None
-              ) -> SweepResult:
+              progress: Progress | None = None, stop: threading.Event | None = None,
+              ex: cf.Executor | None = None) -> SweepResult:
     """Compute the anchors, then the sweep's chains; journal every point as it finishes.
 
     Parameters
@@ -189,12 +205,15 @@ def run_sweep(local: PointSolver, journal_path: Path, *, workers: int = 1,
     stop : threading.Event, optional
         Once set, the sweep stops as on an interrupt (its workers terminated, its journal
         kept): how a sweep in a thread is stopped (:mod:`~halfcar_opt.study.background`).
+    ex : Executor, optional
+        Where the points are solved (default :func:`sweep_executor`'s, made here); the
+        sweep shuts it down.
     """
     cfg = local.cfg
     pc = cfg.pareto
     objectives = tuple(pc.objectives)
     journal = Journal(journal_path, config_key(cfg), resume)
-    ex = executor(workers, dask)
+    ex = ex or sweep_executor(local, workers, dask)
     prog = progress or Progress(quiet, workers if (workers > 1 or dask) else 1)
     aborted = True  # until the sweep ends normally: terminate the workers on the way out
     try:
