@@ -8,6 +8,7 @@ import concurrent.futures as cf
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 from collections.abc import Callable
 
@@ -33,9 +34,9 @@ class WorkerPool(cf.ProcessPoolExecutor):
     """Worker processes: forked with ``seed``, else spawned (BLAS pinned to one thread).
 
     With ``seed`` (a callable, run in each worker after it starts) the workers are forked
-    from this process, where it can fork safely (a start method of the platform, and no
-    other thread of Python's: a thread that holds a lock at the fork leaves it held in
-    the child). They are forked at once, here, and inherit what this process has built
+    from this process, where it can fork safely (Linux: macOS's system libraries do not
+    survive a fork, which is why Python spawns there; and no other thread of Python's: a
+    thread that holds a lock at the fork leaves it held in the child). They are forked at once, here, and inherit what this process has built
     (a sweep's study and NLP: no set-up of their own). Otherwise, or without ``seed``,
     they are spawned on demand and build their own.
 
@@ -46,7 +47,7 @@ class WorkerPool(cf.ProcessPoolExecutor):
     def __init__(self, workers: int, seed: Callable[[], None] | None = None) -> None:
         #: Whether the workers were forked, seeded (else spawned).
         self.forked = (seed is not None and threading.active_count() == 1
-                       and "fork" in multiprocessing.get_all_start_methods())
+                       and sys.platform.startswith("linux"))
         if self.forked:
             super().__init__(workers, mp_context=multiprocessing.get_context("fork"),
                              initializer=_seeded, initargs=(os.getpid(), seed))
