@@ -36,9 +36,10 @@ class WorkerPool(cf.ProcessPoolExecutor):
     With ``seed`` (a callable, run in each worker after it starts) the workers are forked
     from this process, where it can fork safely (Linux: macOS's system libraries do not
     survive a fork, which is why Python spawns there; and no other thread of Python's: a
-    thread that holds a lock at the fork leaves it held in the child). They are forked at once, here, and inherit what this process has built
-    (a sweep's study and NLP: no set-up of their own). Otherwise, or without ``seed``,
-    they are spawned on demand and build their own.
+    thread that holds a lock at the fork leaves it held in the child). They are forked
+    at once, here, and inherit what this process has built (a sweep's study and NLP: no
+    set-up of their own). Otherwise, or without ``seed``, they are spawned on demand and
+    build their own.
 
     Workers ignore SIGINT and exit when this process dies (:func:`worker_init`);
     ``shutdown(abort=True)`` terminates them rather than letting them finish their solve.
