@@ -112,3 +112,37 @@ def test_a_run_whose_optimum_moves_to_other_grids_sweeps_again_on_them(
     assert "interrupted sweep" not in capsys.readouterr().err
     assert_same_records(serial.records, _lines(out / "pareto" / "pareto_points.jsonl")[1:])
     assert not (tmp_path / "run.journal.jsonl").exists()
+
+
+LEFT = """\
+import json, multiprocessing, sys
+from halfcar_opt import api
+from halfcar_opt.config.config import load_config
+from halfcar_opt.errors import SweepError
+
+cfg = load_config(sys.argv[1])
+path = sys.argv[2]
+open(path, "w").write(json.dumps({"tool": "halfcar-opt", "sweep": "another"}) + "\\n")
+sweep = api.start_pareto(cfg, path, workers=2, resume=True, beside=True)
+forked = sweep._run_args["ex"].forked
+try:
+    sweep.result()
+except SweepError as exc:
+    print("refused:", exc)
+print("forked", forked, "left", len(multiprocessing.active_children()))
+"""
+
+
+def test_a_sweep_beside_that_cannot_resume_its_journal_leaves_no_worker(after, tmp_path):
+    # its workers are forked before its thread opens the journal; a journal of another
+    # sweep stops it there, and the workers go with it (a one-thread process: forked)
+    cfg, _ = after
+    path = tmp_path / "sweep.yaml"
+    path.write_text(yaml.safe_dump(config_to_dict(cfg)))
+    script = tmp_path / "left.py"
+    script.write_text(LEFT)
+    got = subprocess.run([sys.executable, str(script), str(path), str(tmp_path / "j.jsonl")],
+                         capture_output=True, text=True, timeout=300)
+    assert got.returncode == 0, got.stderr
+    assert "refused:" in got.stdout and "journal of another sweep" in got.stdout
+    assert "forked True left 0" in got.stdout, got.stdout

@@ -212,7 +212,12 @@ def run_sweep(local: PointSolver, journal_path: Path, *, workers: int = 1,
     cfg = local.cfg
     pc = cfg.pareto
     objectives = tuple(pc.objectives)
-    journal = Journal(journal_path, config_key(cfg), resume)
+    try:
+        journal = Journal(journal_path, config_key(cfg), resume)
+    except BaseException:
+        if ex is not None:  # handed in, its workers already started: not left running
+            _close(ex, abort=True)
+        raise
     ex = ex or sweep_executor(local, workers, dask)
     prog = progress or Progress(quiet, workers if (workers > 1 or dask) else 1)
     aborted = True  # until the sweep ends normally: terminate the workers on the way out
@@ -245,13 +250,18 @@ def run_sweep(local: PointSolver, journal_path: Path, *, workers: int = 1,
         _polish(submit, specs, span, journal, quiet, cfg.scenario.tol, stop)
         aborted = False
     finally:
-        if isinstance(ex, SerialExecutor):
-            ex.shutdown()
-        else:
-            ex.shutdown(wait=True, cancel_futures=True, abort=aborted)
+        _close(ex, aborted)
         journal.close()
     recs = [journal.records[s.id] for s in anchors + specs]
     return SweepResult(recs, [a.id for a in anchors], utopia, nadir)
+
+
+def _close(ex: cf.Executor, abort: bool) -> None:
+    """Shut ``ex`` down: its workers terminated with ``abort``, else once idle."""
+    if isinstance(ex, SerialExecutor):
+        ex.shutdown()
+    else:
+        ex.shutdown(wait=True, cancel_futures=True, abort=abort)
 
 
 def anchor_level(journal: Journal, name: str, frac: float) -> float:
