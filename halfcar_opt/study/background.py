@@ -69,10 +69,14 @@ class Sweep:
         self._thread: threading.Thread | None = None
         if beside and parallel:
             # the workers are forked here, before the thread starts and this one solves
-            self._run_args["ex"] = sweep_executor(local, workers, dask)
-            self._thread = threading.Thread(target=self._run, name="halfcar-opt sweep",
-                                            daemon=True)
-            self._thread.start()
+            self._run_args["ex"] = ex = sweep_executor(local, workers, dask)
+            try:
+                self._thread = threading.Thread(target=self._run, name="halfcar-opt sweep",
+                                                daemon=True)
+                self._thread.start()
+            except BaseException:  # an interrupt here: no worker is left without a sweep
+                ex.shutdown(wait=True, cancel_futures=True, abort=True)
+                raise
 
     def _run(self) -> None:
         try:

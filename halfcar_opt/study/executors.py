@@ -52,7 +52,11 @@ class WorkerPool(cf.ProcessPoolExecutor):
         if self.forked:
             super().__init__(workers, mp_context=multiprocessing.get_context("fork"),
                              initializer=_seeded, initargs=(os.getpid(), seed))
-            self.submit(int)  # the first task forks every worker, now, in this thread
+            try:
+                self.submit(int)  # the first task forks every worker, now, in this thread
+            except BaseException:  # an interrupt that waited for the fork: none left
+                self.shutdown(wait=True, cancel_futures=True, abort=True)
+                raise
             return
         saved = {k: os.environ.get(k) for k in BLAS_ENV}
         os.environ.update(dict.fromkeys(BLAS_ENV, "1"))  # inherited by the spawned workers
