@@ -3,6 +3,7 @@ sweep after it, stopped cleanly, and swept again when the optimum moves to other
 
 import json
 import multiprocessing
+import os
 import subprocess
 import sys
 import time
@@ -24,6 +25,12 @@ def after(tmp_path_factory):
     cfg = sweep_config(("a_rms", "d_max"), points=4)
     return cfg, run_sweep(PointSolver(Study(cfg)), tmp_path_factory.mktemp("j") / "j.jsonl",
                           quiet=True)
+
+
+#: A process that runs no thread but its own: without the kernel cache, no background
+#: compiler (a cold cache, as on a new machine, has one running, and a process with
+#: another thread spawns its workers instead of forking them).
+ONE_THREAD = {**os.environ, "HALFCAR_OPT_CACHE": "off"}
 
 
 def _lines(path):
@@ -51,7 +58,7 @@ def test_workers_forked_from_the_command_give_the_front_of_their_own_set_up(afte
     path.write_text(yaml.safe_dump(config_to_dict(cfg)))
     got = subprocess.run([sys.executable, "-m", "halfcar_opt.cli", "pareto", str(path),
                           "--workers", "2", "--quiet", "--out", str(tmp_path / "p")],
-                         capture_output=True, text=True)
+                         capture_output=True, text=True, env=ONE_THREAD)
     assert got.returncode == 0, got.stderr
     # bit for bit: the same NLP, whichever process built it
     assert_same_records(serial.records, _lines(tmp_path / "p" / "pareto_points.jsonl")[1:],
@@ -142,7 +149,7 @@ def test_a_sweep_beside_that_cannot_resume_its_journal_leaves_no_worker(after, t
     script = tmp_path / "left.py"
     script.write_text(LEFT)
     got = subprocess.run([sys.executable, str(script), str(path), str(tmp_path / "j.jsonl")],
-                         capture_output=True, text=True, timeout=300)
+                         capture_output=True, text=True, timeout=300, env=ONE_THREAD)
     assert got.returncode == 0, got.stderr
     assert "refused:" in got.stdout and "journal of another sweep" in got.stdout
     assert "forked True left 0" in got.stdout, got.stdout

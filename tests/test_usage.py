@@ -5,6 +5,7 @@ command line's small refusals."""
 
 import copy
 import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -57,12 +58,15 @@ def test_an_unguarded_script_that_spawns_sweep_workers_stops_at_once(tmp_path):
 
 
 def test_an_unguarded_script_with_one_thread_forks_its_workers_and_runs(tmp_path):
-    # forked workers inherit the script's study and import nothing: no guard needed
+    # forked workers inherit the script's study and import nothing: no guard needed. One
+    # thread: without the kernel cache no background compiler runs (with a cold cache it
+    # does, and the workers are spawned: the guard is needed, as the README says)
     path = tmp_path / "script.py"
     path.write_text(SCRIPT.format(thread="", guard="if True:",
                                   config=str(CONFIGS / "avalon_paper.yaml")))
     r = subprocess.run([sys.executable, str(path)], capture_output=True, text=True,
-                       cwd=tmp_path, timeout=300)
+                       cwd=tmp_path, timeout=300,
+                       env={**os.environ, "HALFCAR_OPT_CACHE": "off"})
     assert r.returncode == 0, r.stderr
     assert r.stdout.count("a_rms") == 1 and "hypervolume" in r.stdout
 
