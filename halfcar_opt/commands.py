@@ -130,49 +130,45 @@ def _run(cfg: Config, out: Path | None, quiet: bool, csv_every: int, workers: in
         return api.start_pareto(cfg, journal, workers=workers, dask=dask, resume=resume,
                                 quiet=quiet, study=on, beside=beside)
 
-    # a car without switching parts rarely has its step refined at the optimum: its sweep
-    # starts now, beside the optimum, on the grids the optimum is solved on
-    early = None
-    if cfg.pareto is not None and not study.switching:
-        study.threads = 1  # the cores are the sweep's workers': no threads of its own
-        early = sweep(study, beside=True)
-    try:
-        o, solved = optimum.solve(study, phase=status.phase)  # the optimum's (refined) steps
-    except BaseException:
-        if early is not None:
-            early.cancel()
-        raise
-    status.done()
-    warn(o.warnings)
-    if early is not None and (solved is not study or not o.success):
-        early.cancel(discard=True)  # not the optimum's grids (or no optimum): not swept
-        early = None
-    meta = _meta(cfg, "run")
-    swept: list[ParetoRun] = []
-    # the sweep solves on the optimum's steps; the optimum's figures are drawn meanwhile
-    running = (early or sweep(solved)) if cfg.pareto is not None and o.success else None
+    running: Sweep | None = None  # the sweep, while it may still be running
+    swept: ParetoRun | None = None
 
     def fill(d: Path, figures: list[Job]) -> None:
+        nonlocal swept
         write_optimization(d, o, meta, csv_every, figures)
         if running is None:
             return
-        with drawing(figures[:], drawer):
+        with drawing(figures[:], drawer):  # the optimum's figures, while the sweep ends
             running.show()
-            swept.append(running.result())
+            swept = running.result()
         figures.clear()
         (d / "pareto").mkdir()
-        write_pareto(d / "pareto", swept[0], journal, meta, figures)
+        write_pareto(d / "pareto", swept, journal, meta, figures)
 
-    if running is None:
-        status.phase("writing the bundle and drawing its figures")
-    try:
+    try:  # whatever stops the run stops its sweep (its journal keeps the finished points)
+        # a car without switching parts rarely has its step refined at the optimum: its
+        # sweep starts now, beside the optimum, on the grids the optimum is solved on
+        if cfg.pareto is not None and not study.switching:
+            study.threads = 1  # the cores are the sweep's workers': no threads of its own
+            running = sweep(study, beside=True)
+        o, solved = optimum.solve(study, phase=status.phase)  # the optimum's (refined) steps
+        status.done()
+        warn(o.warnings)
+        if running is not None and (solved is not study or not o.success):
+            running.cancel(discard=True)  # not the optimum's grids (or no optimum): not swept
+            running = None
+        meta = _meta(cfg, "run")
+        if running is None and cfg.pareto is not None and o.success:
+            running = sweep(solved)  # the sweep solves on the optimum's steps
+        if running is None:
+            status.phase("writing the bundle and drawing its figures")
         _write(dest, meta, fill, drawer)
     except BaseException:
-        if running is not None:  # a bundle that failed before it waited for the sweep
+        if running is not None:
             running.cancel()
         raise
     status.done()
-    if swept:
+    if swept is not None:
         journal.unlink(missing_ok=True)  # the bundle holds its copy
     _tables(o, quiet)
     sol = o.solution
@@ -183,8 +179,8 @@ def _run(cfg: Config, out: Path | None, quiet: bool, csv_every: int, workers: in
                   key=lambda e: max(abs(v) / o.design[k] for k, v in e["design"].items()))
         moved = ", ".join(f"{k} {v:+.4g}" for k, v in top["design"].items())
         say(quiet, f"moves the optimum most: {top['name']} {top['per_label']}: {moved}")
-    if swept:
-        for line in front_lines(swept[0]):
+    if swept is not None:
+        for line in front_lines(swept):
             say(quiet, line)
     say(quiet, f"wrote {dest}")
     if not o.success:
