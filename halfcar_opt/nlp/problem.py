@@ -43,6 +43,13 @@ from halfcar_opt.model.metrics import (
     objective_coefficients,
 )
 from halfcar_opt.names import metric_info
+from halfcar_opt.nlp.block import ShootingBlock
+from halfcar_opt.nlp.derivatives import compiled_rows, derivative_functions
+from halfcar_opt.nlp.progress import SolveProgress
+from halfcar_opt.nlp.rows import RowLayout
+from halfcar_opt.nlp.screening import carried_rows
+from halfcar_opt.nlp.solution import Solution
+from halfcar_opt.numerics.integrate import Trajectory
 
 #: Our IPOPT defaults. The variables are scaled to O(1) by construction, so IPOPT's own
 #: gradient scaling is off; bounds are not relaxed, so a returned design meets its
@@ -50,18 +57,15 @@ from halfcar_opt.names import metric_info
 #: <= 0.15 m). ``expect_infeasible_problem`` lets IPOPT prove an impossible request
 #: (``d_max <= 1 mm`` over a 10 cm hump) infeasible in ~25 iterations instead of running
 #: to ``max_iter``; on feasible problems it costs a few iterations at most.
-from halfcar_opt.nlp.block import ShootingBlock
-from halfcar_opt.nlp.derivatives import derivative_functions
-from halfcar_opt.nlp.progress import SolveProgress
-from halfcar_opt.nlp.rows import RowLayout
-from halfcar_opt.nlp.screening import carried_rows
-from halfcar_opt.nlp.solution import Solution
-from halfcar_opt.numerics.integrate import Trajectory
-
+#: ``mumps_mem_percent`` (IPOPT's default 1000: ten times the workspace MUMPS predicts)
+#: is 100: the factorisation is the same, but a KKT matrix of the main job's size spent
+#: about a fifth of its factorising time in the kernel, faulting in the untouched extra
+#: pages anew every iteration (0.26 of 1.39 s on one sweep point); a workspace that runs
+#: short is enlarged by IPOPT and the matrix factorised again.
 DEFAULT_IPOPT: dict[str, Any] = {
     "tol": 1e-9, "constr_viol_tol": 1e-9, "max_iter": 500, "print_level": 0, "sb": "yes",
     "linear_solver": "mumps", "mu_strategy": "adaptive", "nlp_scaling_method": "none",
-    "bound_relax_factor": 0.0, "expect_infeasible_problem": "yes",
+    "bound_relax_factor": 0.0, "expect_infeasible_problem": "yes", "mumps_mem_percent": 100,
 }
 #: Added where the car has parts that switch. On the NLP's fixed grid a switch inside a
 #: step makes ``J(p)`` ripple at the size of the grid's error there (~1e-5): IPOPT may
@@ -73,7 +77,9 @@ ROUGH_IPOPT: dict[str, Any] = {
     "acceptable_compl_inf_tol": 1e-6, "acceptable_dual_inf_tol": 1e-4,
 }
 #: Added for a warm start from a neighbouring solution: start from its primal-dual point
-#: and a small barrier parameter instead of pushing it back into the interior.
+#: instead of pushing it back into the interior. The small ``mu_init`` serves a config
+#: that chooses ``mu_strategy: monotone`` (IPOPT reads it only then); our adaptive
+#: strategy picks its first barrier parameter from the warm point itself.
 WARM_IPOPT: dict[str, Any] = {
     "warm_start_init_point": "yes", "warm_start_bound_push": 1e-9,
     "warm_start_slack_bound_push": 1e-9, "warm_start_mult_bound_push": 1e-9, "mu_init": 1e-6,
@@ -220,7 +226,9 @@ class DesignProblem:
     def _build_nlp(self) -> None:
         ex = self.expressions()
         self._metric_fun = ca.Function("metric_values", [ex["x"]], [ex["vals"]])
-        self._nlp = {k: ex[k] for k in ("x", "p", "f", "g")}
+        # g as IPOPT evaluates it: the interval rows on their compiled kernels
+        self._nlp = {"x": ex["x"], "p": ex["p"], "f": ex["f"],
+                     "g": compiled_rows(self.blocks, ex, self.threads)}
         #: What each row of ``g`` constrains (:class:`~halfcar_opt.nlp.rows.RowLayout`).
         self.rows: RowLayout = ex["layout"]
         self._ipopt = {**DEFAULT_IPOPT, **self.ipopt_options}
@@ -237,6 +245,9 @@ class DesignProblem:
 
     def _make_solver(self, ipopt: dict[str, Any]) -> ca.Function:
         opts = {"ipopt": ipopt, "print_time": False, "error_on_fail": False,
+                # g runs on compiled kernels (no derivatives of their own): IPOPT has
+                # its Jacobian and Hessian from ours, and lam_p is not used
+                "no_nlp_grad": True, "calc_lam_p": False,
                 **self.derivatives}
         if self._watch is not None:
             opts["iteration_callback"] = self._watch
