@@ -137,3 +137,39 @@ def test_a_refinement_starts_from_the_coarse_optimum_primal_dual(monkeypatch):
     new, old, sol = calls[0]
     assert old.blocks[0].grid.N < new.blocks[0].grid.N and sol.success
     assert new is fine.problem() and opt.solution.iterations < sol.iterations
+
+
+def test_a_warm_solve_the_penalty_line_search_fails_is_solved_again_with_the_filter(
+        coarse, monkeypatch):
+    # the warm start's line search (problem.WARM_LINE_SEARCH) made to fail (one
+    # iteration allowed): the solve goes on with the filter from the same warm point,
+    # to the filter's own warm solution, and reports the iterations of both
+    from halfcar_opt.nlp import problem as problem_module
+
+    cfg, prob, sol = coarse
+    st = _study(cfg, 0.005)
+    fine, _, kw = _solved(st)
+    lam_g, lam_x = multipliers(fine, prob, sol)
+    warm_kw = {**kw, "w0": st.initial_guess(fine, sol.design), "lam_g0": lam_g,
+               "lam_x0": lam_x}
+    monkeypatch.setattr(problem_module, "WARM_LINE_SEARCH",
+                        {"line_search_method": "cg-penalty", "max_iter": 1})
+    again, _, _ = _solved(_study(cfg, 0.005))  # a new problem: its warm solvers anew
+    both = again.solve(**warm_kw)
+    filtered = again._warm(False)
+    assert filtered is not again._warm(True)
+    monkeypatch.setattr(problem_module, "WARM_LINE_SEARCH", {})
+    plain, _, _ = _solved(_study(cfg, 0.005))
+    alone = plain.solve(**warm_kw)  # the filter only, from the same point
+    assert both.success and alone.success
+    assert both.iterations == alone.iterations + 1
+    np.testing.assert_array_equal(both.w, alone.w)
+
+
+def test_a_config_that_chooses_its_line_search_keeps_it_for_warm_starts():
+    d = linear_car(config_dict("avalon"))
+    d.pop("pareto", None)
+    d["optimize"]["ipopt"] = {"line_search_method": "filter"}
+    st = _study(config_from_dict(d, name="transfer"), 0.01)
+    prob = st.problem(tuple(st.cfg.optimize.weights))
+    assert prob._warm(True) is prob._warm(False)  # one warm solver: the config's

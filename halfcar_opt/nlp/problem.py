@@ -28,6 +28,7 @@ one build.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from collections.abc import Callable
@@ -45,48 +46,14 @@ from halfcar_opt.model.metrics import (
 from halfcar_opt.names import metric_info
 from halfcar_opt.nlp.block import ShootingBlock
 from halfcar_opt.nlp.derivatives import compiled_rows, derivative_functions
+from halfcar_opt.nlp.ipopt_options import DEFAULT_IPOPT, WARM_IPOPT, WARM_LINE_SEARCH
 from halfcar_opt.nlp.progress import SolveProgress
 from halfcar_opt.nlp.rows import RowLayout
 from halfcar_opt.nlp.screening import carried_rows
 from halfcar_opt.nlp.solution import Solution
 from halfcar_opt.numerics.integrate import Trajectory
 
-#: Our IPOPT defaults. The variables are scaled to O(1) by construction, so IPOPT's own
-#: gradient scaling is off; bounds are not relaxed, so a returned design meets its
-#: limits exactly rather than to 1e-8 (a static deflection of 0.15000000099 m is not
-#: <= 0.15 m). ``expect_infeasible_problem`` lets IPOPT prove an impossible request
-#: (``d_max <= 1 mm`` over a 10 cm hump) infeasible in ~25 iterations instead of running
-#: to ``max_iter``; on feasible problems it costs a few iterations at most.
-#: ``mumps_mem_percent`` (IPOPT's default 1000: ten times the workspace MUMPS predicts)
-#: is 100: the factorisation is the same, but a KKT matrix of the main job's size spent
-#: about a fifth of its factorising time in the kernel, faulting in the untouched extra
-#: pages anew every iteration (0.26 of 1.39 s on one sweep point); a workspace that runs
-#: short is enlarged by IPOPT and the matrix factorised again.
-DEFAULT_IPOPT: dict[str, Any] = {
-    "tol": 1e-9, "constr_viol_tol": 1e-9, "max_iter": 500, "print_level": 0, "sb": "yes",
-    "linear_solver": "mumps", "mu_strategy": "adaptive", "nlp_scaling_method": "none",
-    "bound_relax_factor": 0.0, "expect_infeasible_problem": "yes", "mumps_mem_percent": 100,
-}
-#: Added where the car has parts that switch. On the NLP's fixed grid a switch inside a
-#: step makes ``J(p)`` ripple at the size of the grid's error there (~1e-5): IPOPT may
-#: crawl on the ripples for hundreds of iterations without its 1e-9. These options stop
-#: it once it has stayed within 1e-6 of optimality for 8 iterations, with the limits
-#: still met to 1e-9 (the optimum is then as good as the grid can tell).
-ROUGH_IPOPT: dict[str, Any] = {
-    "acceptable_tol": 1e-6, "acceptable_iter": 8, "acceptable_constr_viol_tol": 1e-9,
-    "acceptable_compl_inf_tol": 1e-6, "acceptable_dual_inf_tol": 1e-4,
-}
-#: Added for a warm start from a neighbouring solution: start from its primal-dual point
-#: instead of pushing it back into the interior. The small ``mu_init`` serves a config
-#: that chooses ``mu_strategy: monotone`` (IPOPT reads it only then); our adaptive
-#: strategy picks its first barrier parameter from the warm point itself.
-WARM_IPOPT: dict[str, Any] = {
-    "warm_start_init_point": "yes", "warm_start_bound_push": 1e-9,
-    "warm_start_slack_bound_push": 1e-9, "warm_start_mult_bound_push": 1e-9, "mu_init": 1e-6,
-}
 ACTIVE_RTOL = 1e-6  # a limit is active where the value is this close to it
-#: Peak and floor rows go on the intervals where a run comes within this fraction of its
-#: peak (or of its deepest dip below the static load); elsewhere a peak would have to
 
 def _intersect(a: tuple[float | None, float | None], b: tuple[float | None, float | None]
                ) -> tuple[float | None, float | None]:
@@ -239,7 +206,7 @@ class DesignProblem:
         #: (:mod:`~halfcar_opt.nlp.derivatives`).
         self.derivatives = derivative_functions(self.blocks, ex, self.threads)
         self.solver = self._make_solver(self._ipopt)
-        self._warm_solver: ca.Function | None = None
+        self._warm_solvers: dict[bool, ca.Function] = {}
         self.n_var, self.n_con = ex["x"].numel(), ex["g"].numel()
         self.n_blocks_var = sum(b.n_var for b in self.blocks)
 
@@ -349,21 +316,36 @@ class DesignProblem:
                 w0 = np.concatenate([w0, [J.max()]])
         args = {"x0": w0, "p": c.ravel(order="F"), "lbx": np.concatenate(lbx),
                 "ubx": np.concatenate(ubx), "lbg": lbg, "ubg": ubg}
-        solver = self.solver
         if lam_g0 is not None and len(lam_g0) != self.n_con:
             lam_g0 = lam_x0 = None  # multipliers of another row set (a rebuild): primal only
-        if lam_g0 is not None:
-            args.update(lam_g0=lam_g0, lam_x0=lam_x0)
-            if self._warm_solver is None:  # built once, on the first warm start
-                self._warm_solver = self._make_solver({**WARM_IPOPT, **self._ipopt})
-            solver = self._warm_solver
+        if lam_g0 is None:
+            return self._run(self.solver, args, blim)
+        args.update(lam_g0=lam_g0, lam_x0=lam_x0)
+        sol = self._run(self._warm(True), args, blim)
+        if sol.success or self._warm(False) is self._warm(True):
+            return sol
+        # the penalty line search failed: the filter's, from the same warm point
+        again = self._run(self._warm(False), args, blim)
+        return dataclasses.replace(again, iterations=sol.iterations + again.iterations,
+                                   solve_s=sol.solve_s + again.solve_s)
+
+    def _warm(self, penalty: bool) -> ca.Function:
+        """The solver of warm starts (each built once, on its first use): with the line
+        search of :data:`WARM_LINE_SEARCH` (``penalty``, unless the config chooses a line
+        search), else with the config's (IPOPT's filter)."""
+        penalty = penalty and "line_search_method" not in self._ipopt
+        if penalty not in self._warm_solvers:
+            self._warm_solvers[penalty] = self._make_solver(
+                {**WARM_IPOPT, **self._ipopt, **(WARM_LINE_SEARCH if penalty else {})})
+        return self._warm_solvers[penalty]
+
+    def _run(self, solver: ca.Function, args: dict, blim: list[dict]) -> Solution:
         t0 = time.perf_counter()
         if self._watch is not None:
-            self._watch.start(lbg, ubg)
+            self._watch.start(args["lbg"], args["ubg"])
         with solver_output():  # an interrupt inside IPOPT is raised, not a failed solve
             res = solver(**args)
-        solve_s = time.perf_counter() - t0
-        return self._solution(solver, res, args, solve_s, blim)
+        return self._solution(solver, res, args, time.perf_counter() - t0, blim)
 
     def values(self, w: np.ndarray) -> list[dict[str, float]]:
         """Per block, the valued metrics at the lifted point ``w``."""

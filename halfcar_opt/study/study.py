@@ -12,11 +12,10 @@ limit on its scenario's metrics.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import operator
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -32,7 +31,8 @@ from halfcar_opt.model.metrics import aggregate, objective_value
 from halfcar_opt.model.parts import parts_of
 from halfcar_opt.model.vehicle import HalfCarModel, build_model
 from halfcar_opt.names import metric_info
-from halfcar_opt.nlp.problem import ROUGH_IPOPT, DesignProblem, Solution
+from halfcar_opt.nlp.ipopt_options import ROUGH_IPOPT
+from halfcar_opt.nlp.problem import DesignProblem, Solution
 from halfcar_opt.nlp.transfer import multipliers
 from halfcar_opt.numerics.accuracy import StepReport, smoothing_check
 from halfcar_opt.numerics.integrate import Trajectory
@@ -217,12 +217,11 @@ class Study:
 
     def pinned(self) -> Config:
         """The config with each scenario's step pinned to this study's (a sweep's)."""
-        rep = dataclasses.replace
         if not self.relative:
-            return rep(self.cfg, scenario=rep(self.cfg.scenario, dt=self.scenarios[
+            return replace(self.cfg, scenario=replace(self.cfg.scenario, dt=self.scenarios[
                 self.names[0]].dt))
-        return rep(self.cfg, scenarios=tuple(rep(sc, dt=self.scenarios[sc.name].dt)
-                                             for sc in self.cfg.scenarios))
+        return replace(self.cfg, scenarios=tuple(replace(sc, dt=self.scenarios[sc.name].dt)
+                                                 for sc in self.cfg.scenarios))
 
     # ---------------------------------------------------------------- evaluations
     def baseline(self) -> Evaluation:
@@ -355,7 +354,7 @@ class Study:
             if not again.success:  # a cold start from the solution's point, as it was
                 again = new.solve(**{**kw, "w0": sol.w, "lam_g0": None, "lam_x0": None})
                 its, secs = its + again.iterations, secs + again.solve_s
-            prob, sol = new, dataclasses.replace(again, screen_rounds=rounds, iterations=its,
+            prob, sol = new, replace(again, screen_rounds=rounds, iterations=its,
                                                  solve_s=secs)
         self._problem = prob
         return sol
@@ -397,7 +396,7 @@ class Study:
         if sol.success:
             return sol
         again = self.solve(self.problem(), **kw)  # from the design alone, as a cold start
-        return dataclasses.replace(again, iterations=sol.iterations + again.iterations,
+        return replace(again, iterations=sol.iterations + again.iterations,
                                    solve_s=sol.solve_s + again.solve_s)
 
     def check_smoothing(self, sol: Solution) -> None:
