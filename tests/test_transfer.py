@@ -28,12 +28,17 @@ def _study(cfg, dt):
     return Study(cfg, steps={cfg.name: StepReport(dt=dt, auto=True, tol=cfg.scenario.tol)})
 
 
-def _solved(st):
+def _problem(st):
     o = st.cfg.optimize
     prob = st.problem(tuple(o.weights))
     kw = {"weights": o.weights, "f_norm": st.baseline().metrics, "limits": {},
           "bounds": o.bounds, "w0": st.initial_guess(prob, o.start or st.cfg.design),
           "scenario_limits": st.scenario_limits}
+    return prob, kw
+
+
+def _solved(st):
+    prob, kw = _problem(st)
     return prob, prob.solve(**kw), kw
 
 
@@ -148,18 +153,18 @@ def test_a_warm_solve_the_penalty_line_search_fails_is_solved_again_with_the_fil
 
     cfg, prob, sol = coarse
     st = _study(cfg, 0.005)
-    fine, _, kw = _solved(st)
+    fine, kw = _problem(st)
     lam_g, lam_x = multipliers(fine, prob, sol)
     warm_kw = {**kw, "w0": st.initial_guess(fine, sol.design), "lam_g0": lam_g,
                "lam_x0": lam_x}
     monkeypatch.setattr(problem_module, "WARM_LINE_SEARCH",
                         {"line_search_method": "cg-penalty", "max_iter": 1})
-    again, _, _ = _solved(_study(cfg, 0.005))  # a new problem: its warm solvers anew
+    again, _ = _problem(_study(cfg, 0.005))  # a new problem: its warm solvers anew
     both = again.solve(**warm_kw)
     filtered = again._warm(False)
     assert filtered is not again._warm(True)
     monkeypatch.setattr(problem_module, "WARM_LINE_SEARCH", {})
-    plain, _, _ = _solved(_study(cfg, 0.005))
+    plain, _ = _problem(_study(cfg, 0.005))
     alone = plain.solve(**warm_kw)  # the filter only, from the same point
     assert both.success and alone.success
     assert both.iterations == alone.iterations + 1
