@@ -17,6 +17,7 @@ from pathlib import Path
 
 from halfcar_opt import api
 from halfcar_opt.config.config import Config, ConfigError
+from halfcar_opt.model.parts import switches
 from halfcar_opt.names import design_names
 from halfcar_opt.numerics import compiled
 from halfcar_opt.output.bundle import check_destination, provenance, write_bundle
@@ -112,8 +113,13 @@ def _run(cfg: Config, out: Path | None, quiet: bool, csv_every: int, workers: in
          dask: str | None, resume: bool, status: StatusLine, drawer: Drawer | None) -> int:
     dest = destination(cfg, out, "run")
     status.phase("building the scenarios and choosing the step")
+    # a car without switching parts rarely has its step refined at the optimum: its
+    # sweep starts beside the optimum, on the grids the optimum is solved on, and the
+    # cores are the sweep's workers' (the study evaluates on one thread)
+    beside = cfg.pareto is not None and not switches(cfg)
     # IPOPT's iterations on a terminal only: the callback costs a little per iteration
-    study = Study(cfg, progress=status.iteration if status.live else None)
+    study = Study(cfg, threads=1 if beside else None,
+                  progress=status.iteration if status.live else None)
     steps = ", ".join(f"{n} {sc.grid.N} x {sc.dt * 1e3:g} ms"
                       for n, sc in study.scenarios.items())
     sc = study.scenarios[study.names[0]]
@@ -146,10 +152,7 @@ def _run(cfg: Config, out: Path | None, quiet: bool, csv_every: int, workers: in
         write_pareto(d / "pareto", swept, journal, meta, figures)
 
     try:  # whatever stops the run stops its sweep (its journal keeps the finished points)
-        # a car without switching parts rarely has its step refined at the optimum: its
-        # sweep starts now, beside the optimum, on the grids the optimum is solved on
-        if cfg.pareto is not None and not study.switching:
-            study.threads = 1  # the cores are the sweep's workers': no threads of its own
+        if beside:
             running = sweep(study, beside=True)
         o, solved = optimum.solve(study, phase=status.phase)  # the optimum's (refined) steps
         status.done()

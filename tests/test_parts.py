@@ -252,3 +252,32 @@ def test_a_random_roads_footprint_in_closed_form_is_the_window_mean(monkeypatch)
                    points=[p for p in (0.0, 30.0) if x - 0.09 < p < x + 0.09],
                    epsabs=1e-15, epsrel=1e-13, limit=200)[0] / 0.18
         assert seen(np.array([x]))[0][0] == pytest.approx(ref, rel=1e-10, abs=1e-14)
+
+
+@pytest.mark.parametrize("name,parts", [
+    ("linear", {}), ("tyre", {"contact": "unilateral"}), ("dampers", {"dampers": DAMPERS}),
+    ("stops", {"bump_stops": STOPS}), ("footprint only", {"contact_length": 0.18}),
+    ("symmetric dampers, a knee without blow-off",
+     {"dampers": {"front": {"rebound_ratio": 1.0, "knee": 0.2, "blowoff": 1.0},
+                  "rear": {"rebound_ratio": 1.0}}})])
+def test_whether_a_config_switches_is_what_its_models_say(name, parts):
+    # the run command decides from the config, before it builds the study, whether the
+    # sweep starts beside the optimum: the same answer as the built models' switches
+    from halfcar_opt.model.parts import switches
+
+    cfg = config_from_dict(car(**parts), name="sw")
+    st = Study(cfg)
+    assert switches(cfg) == st.switching == any(
+        sc.model.active_switches() for sc in st.scenarios.values())
+    assert switches(cfg) == (name not in ("linear", "footprint only",
+                                          "symmetric dampers, a knee without blow-off"))
+
+
+@pytest.mark.parametrize("name", ["avalon_loadcases", "avalon_ride", "avalon_paper"])
+def test_whether_a_shipped_study_switches_is_what_its_models_say(name):
+    from halfcar_opt.model.parts import switches
+
+    cfg = config_from_dict(config_dict(name), name=name)
+    models = [sc.model for sc in Study(cfg).scenarios.values()]
+    assert switches(cfg) == any(m.active_switches() for m in models) == (
+        name == "avalon_loadcases")

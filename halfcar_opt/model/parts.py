@@ -23,7 +23,7 @@ from dataclasses import astuple, dataclass
 import casadi as ca
 import numpy as np
 
-from halfcar_opt.config.config import Config
+from halfcar_opt.config.config import Config, scenario_configs
 
 #: The parts' numbers in the parameter vector, after the vehicle's (SI). ``unil`` is 1
 #: for the unilateral tyre (0: linear), ``delta`` the smoothing width (0: exact).
@@ -126,6 +126,14 @@ def parts_of(cfg: Config) -> Parts:
         stops=tuple((s.gap, s.k1, s.k3) if s is not None else None for s in st),
         contact_length=float(cfg.vehicle.contact_length or 0.0),
         free_ratios=cfg.free_ratios)
+
+
+
+def switches(cfg: Config) -> bool:
+    """Whether the car of any of the config's scenarios has a part that switches (its NLP
+    is smoothed, and its optimum usually refines the step)."""
+    subs = [sub for _, sub in scenario_configs(cfg)] if cfg.scenarios else [cfg]
+    return any(not parts_of(sub).linear for sub in subs)
 
 
 # ----------------------------------------------------------------- smooth switches

@@ -28,7 +28,7 @@ from halfcar_opt.config.config import (
     validate,
 )
 from halfcar_opt.model.metrics import aggregate, objective_value
-from halfcar_opt.model.parts import parts_of
+from halfcar_opt.model.parts import parts_of, switches
 from halfcar_opt.model.vehicle import HalfCarModel, build_model
 from halfcar_opt.names import metric_info
 from halfcar_opt.nlp.ipopt_options import ROUGH_IPOPT
@@ -213,7 +213,7 @@ class Study:
     @property
     def switching(self) -> bool:
         """Whether a scenario's car has parts that switch (its NLP is smoothed)."""
-        return any(sc.model.active_switches() for sc in self.scenarios.values())
+        return switches(self.cfg)
 
     def pinned(self) -> Config:
         """The config with each scenario's step pinned to this study's (a sweep's)."""
