@@ -131,7 +131,7 @@ cfg = load_config(sys.argv[1])
 path = sys.argv[2]
 open(path, "w").write(json.dumps({"tool": "halfcar-opt", "sweep": "another"}) + "\\n")
 sweep = api.start_pareto(cfg, path, workers=2, resume=True, beside=True)
-forked = sweep._run_args["ex"].forked
+forked = sweep.forked
 try:
     sweep.result()
 except SweepError as exc:

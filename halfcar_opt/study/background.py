@@ -85,6 +85,13 @@ class Sweep:
         except BaseException as exc:  # handed to the waiting thread by result()
             self._exc = exc
 
+    @property
+    def forked(self) -> bool:
+        """Whether the sweep's worker processes were forked from this one, with its
+        study and NLP (``False``: spawned, or not started yet: a sweep that is not beside
+        starts its workers in :meth:`result`)."""
+        return bool(getattr(self._run_args.get("ex"), "forked", False))
+
     def show(self) -> None:
         """Print the sweep's progress from now on (the work beside it is done)."""
         self.progress.muted = False
