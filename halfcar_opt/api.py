@@ -50,11 +50,12 @@ def _not_in_a_starting_worker() -> None:
         raise SystemExit(1)
 
 
-def _study(cfg: Config | str | Path, study: Study | None) -> Study:
+def _study(cfg: Config | str | Path, study: Study | None, threads: int | None = None
+           ) -> Study:
     _not_in_a_starting_worker()
     if study is not None:
         return study
-    return Study(load_config(cfg) if isinstance(cfg, str | Path) else validate(cfg))
+    return Study(load_config(cfg) if isinstance(cfg, str | Path) else validate(cfg), threads)
 
 
 def design_of(cfg: Config, design: dict[str, float] | None) -> dict[str, float]:
@@ -172,6 +173,13 @@ def pareto(cfg: Config | str | Path, journal: str | Path | None = None, *, worke
                         quiet=quiet, study=study).result()
 
 
+def sweep_threads(workers: int, dask: str | None) -> int | None:
+    """The threads a sweep's study evaluates on: one where the points are solved on
+    worker processes, each with a core (forked workers with the optimum's two threads
+    each swept the main job in 34.4 s, against 32.4 s), else ``None`` (the default)."""
+    return 1 if workers > 1 or dask is not None else None
+
+
 def start_pareto(cfg: Config | str | Path, journal: str | Path | None = None, *,
                  workers: int = 1, dask: str | None = None, resume: bool = False,
                  quiet: bool = True, study: Study | None = None, beside: bool = False
@@ -182,9 +190,12 @@ def start_pareto(cfg: Config | str | Path, journal: str | Path | None = None, *,
     front, ``.cancel()`` stops it. The parameters are :func:`pareto`'s."""
     if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
         raise ConfigError("workers", f"must be an integer >= 1, got {workers!r}")
-    study = _study(cfg, study)
+    study = _study(cfg, study, sweep_threads(workers, dask))
+    threads = sweep_threads(workers, dask) or study.threads
     if study.cfg.pareto is None:
-        study = Study(with_default_sweep(study.cfg), study.threads, steps=study.steps)
+        study = Study(with_default_sweep(study.cfg), threads, steps=study.steps)
+    elif threads != study.threads:
+        study = Study(study.cfg, threads, study.baseline(), steps=study.steps)
     # every worker solves on this study's grids: their steps are given, not chosen again
     local = PointSolver(study, study.pinned())
     return Sweep(local, None if journal is None else Path(journal), workers=workers,

@@ -222,11 +222,12 @@ def pareto(cfg: Config, out: Path | None, quiet: bool = False, workers: int | No
     figures on ``drawer``, as :func:`run`)."""
     dest = destination(cfg, out, "pareto")
     t0 = time.perf_counter()
-    study = Study(api.with_default_sweep(cfg))
+    workers = workers or os.cpu_count() or 1
+    study = Study(api.with_default_sweep(cfg), api.sweep_threads(workers, dask))
     warn(study.warnings)
     journal = journal_path(dest)
-    prun = api.pareto(study.cfg, journal, workers=workers or os.cpu_count() or 1, dask=dask,
-                      resume=resume, quiet=quiet, study=study)
+    prun = api.pareto(study.cfg, journal, workers=workers, dask=dask, resume=resume,
+                      quiet=quiet, study=study)
     meta = _meta(study.cfg, "pareto")
     _write(dest, meta, lambda d, figures: write_pareto(d, prun, journal, meta, figures),
            drawer)

@@ -153,3 +153,21 @@ def test_a_sweep_beside_that_cannot_resume_its_journal_leaves_no_worker(after, t
     assert got.returncode == 0, got.stderr
     assert "refused:" in got.stdout and "journal of another sweep" in got.stdout
     assert "forked True left 0" in got.stdout, got.stdout
+
+
+def test_a_sweep_on_worker_processes_solves_on_one_thread_each(after):
+    # each worker has a core: the study the workers inherit evaluates on one thread
+    # (on the same grids as the study handed in); a sweep in this process keeps it
+    cfg, _ = after
+    study = Study(cfg)  # the default: the NLP evaluates on two threads
+    on_workers = api.start_pareto(cfg, workers=2, study=study)
+    here = api.start_pareto(cfg, workers=1, study=study)
+    try:
+        local = on_workers.local
+        assert local.study.threads == 1 and local.prob.threads == 1
+        assert local.study.steps == study.steps and local.base is study.baseline()
+        assert here.local.study is study
+        assert here.local.prob.threads == min(2, os.cpu_count() or 1)
+    finally:
+        on_workers.cancel()
+        here.cancel()
