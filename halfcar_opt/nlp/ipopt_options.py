@@ -42,7 +42,7 @@ WARM_IPOPT: dict[str, Any] = {
 #: The line search of a warm start (unless the config chooses one). IPOPT's filter jams
 #: on a warm point that breaks a moved limit slightly: on configs/avalon.yaml's sweep a
 #: point 1.2e-4 outside its new limit took 51 iterations, each cut to a step of 2^-7 by
-#: the filter, where the Chen-Goldfarb penalty function takes 7 (the sweep's warm points
+#: the filter, where the Chen-Goldfarb penalty function takes 7 (the sweep's 25 points
 #: 309 -> 247 iterations, the same front to 3e-9). IPOPT supports only the filter
 #: officially: a warm solve that fails with this one is solved again with the filter.
 WARM_LINE_SEARCH: dict[str, Any] = {"line_search_method": "cg-penalty"}

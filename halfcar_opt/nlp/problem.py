@@ -74,7 +74,7 @@ class DesignProblem:
         One per scenario; the first carries the design bounds, the others' design copies
         are tied to it.
     ipopt : dict, optional
-        IPOPT options over :data:`DEFAULT_IPOPT`.
+        IPOPT options over :data:`~halfcar_opt.nlp.ipopt_options.DEFAULT_IPOPT`.
     threads : int
         Threads that evaluate the intervals (default: up to 2 cores); 1 in worker
         processes that already run in parallel.
@@ -331,8 +331,8 @@ class DesignProblem:
 
     def _warm(self, penalty: bool) -> ca.Function:
         """The solver of warm starts (each built once, on its first use): with the line
-        search of :data:`WARM_LINE_SEARCH` (``penalty``, unless the config chooses a line
-        search), else with the config's (IPOPT's filter)."""
+        search of :data:`~halfcar_opt.nlp.ipopt_options.WARM_LINE_SEARCH` (``penalty``,
+        unless the config chooses a line search), else with the config's (the filter)."""
         penalty = penalty and "line_search_method" not in self._ipopt
         if penalty not in self._warm_solvers:
             self._warm_solvers[penalty] = self._make_solver(
