@@ -1,7 +1,7 @@
 """Benchmark: our RK4 multiple-shooting + IPOPT solve of the Avalon design problem against
 what a practitioner would write instead, all in one run.
 
-    python bench/optimize.py [--models rigid,tyre] [--repeat 3] [--skip-ivp]
+    python bench/optimize.py [--models rigid,tyre] [--repeat 3] [--skip-ivp] [--main-job]
 
 (a) the typical scipy loop: SLSQP, every evaluation a ``solve_ivp`` run (RK45, rtol 1e-6,
     max_step 5 ms so the 0.216 s hump is not stepped over) of a plain-float RHS,
@@ -16,7 +16,9 @@ what a practitioner would write instead, all in one run.
 Every optimum is re-scored by the independent adaptive reference (reference:
 DOP853, rtol 1e-11). Prints medians, ratios, where our time goes, our time per step per
 IPOPT iteration on four grids, and a cold run (a fresh process: there is no compile
-cache, ours builds its functions in every process) against warm runs.
+cache, ours builds its functions in every process) against warm runs. With
+``--main-job``: the README's main job too (``halfcar-opt configs/avalon.yaml``, its sweep
+included, a whole process), against one typical scipy optimisation, (a) of the first model.
 """
 
 from __future__ import annotations
@@ -299,6 +301,16 @@ def whole_process(model: str) -> float:
     return time.perf_counter() - t0
 
 
+def main_job() -> float:
+    """Wall time of the README's main job, one whole ``halfcar-opt configs/avalon.yaml``
+    process with its Pareto sweep, into a temporary folder (s)."""
+    tmp = Path(tempfile.mkdtemp())
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "halfcar_opt.cli", str(CONFIG["tyre"]),
+                    "--out", str(tmp / "out"), "--quiet"], check=True)
+    return time.perf_counter() - t0
+
+
 def cold_ours(model: str) -> float:
     """Build + solve of ours in a fresh process: everything built from nothing."""
     code = ("import time, halfcar_opt as hc; from halfcar_opt.study.study import Study; "
@@ -315,7 +327,10 @@ def main() -> None:
     ap.add_argument("--models", default="rigid,tyre")
     ap.add_argument("--repeat", type=int, default=3, help="runs of ours and (b) (median)")
     ap.add_argument("--skip-ivp", action="store_true", help="skip the slow (a)")
+    ap.add_argument("--main-job", action="store_true",
+                    help="time the README's main job too, against (a)")
     args = ap.parse_args()
+    typical: list[float] = []  # (a)'s wall times, of each model
     for model in args.models.split(","):
         cfg = load_config(CONFIG[model])
         ref = Reference(cfg)
@@ -364,6 +379,7 @@ def main() -> None:
               f"re-simulating and writing the bundle {med['write']:.2f} s")
         print(f"cold (fresh process, build + solve): {cold:.2f} s; warm: {med['total']:.2f} s")
         a_t = [statistics.median(r[1]) for r in rows if r[0].startswith("(a)")]
+        typical += a_t
         print(f"whole 'halfcar-opt {CONFIG[model].name}' process (import, step choice, build, "
               f"solve, check, figures, files): median of {len(wholes)} {whole:.2f} s "
               f"({', '.join(f'{w:.2f}' for w in wholes)})"
@@ -385,6 +401,15 @@ def main() -> None:
             print(f"{dt * 1e3:6.1f}{N:8d}{prob.n_var:10d}{b:9.2f}{s.solve_s:9.2f}"
                   f"{s.iterations:7d}{1e3 * s.solve_s / s.iterations:9.1f}"
                   f"{1e6 * s.solve_s / s.iterations / N:14.2f}")
+
+    if args.main_job:
+        jobs = [main_job() for _ in range(args.repeat)]
+        job = statistics.median(jobs)
+        print(f"\nthe README's main job (halfcar-opt configs/avalon.yaml, its sweep "
+              f"included): median of {len(jobs)} {job:.1f} s "
+              f"({', '.join(f'{w:.1f}' for w in jobs)})"
+              + (f"; {job / typical[0]:.2f}x one typical scipy optimisation ((a), "
+                 f"{typical[0]:.1f} s; the target: at most 1.0x)" if typical else ""))
 
 
 if __name__ == "__main__":
