@@ -190,8 +190,9 @@ def start_pareto(cfg: Config | str | Path, journal: str | Path | None = None, *,
     front, ``.cancel()`` stops it. The parameters are :func:`pareto`'s."""
     if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
         raise ConfigError("workers", f"must be an integer >= 1, got {workers!r}")
-    study = _study(cfg, study, sweep_threads(workers, dask))
-    threads = sweep_threads(workers, dask) or study.threads
+    threads = sweep_threads(workers, dask)
+    study = _study(cfg, study, threads)
+    threads = threads or study.threads
     if study.cfg.pareto is None:
         study = Study(with_default_sweep(study.cfg), threads, steps=study.steps)
     elif threads != study.threads:

@@ -132,9 +132,9 @@ def _run(cfg: Config, out: Path | None, quiet: bool, csv_every: int, workers: in
     journal = journal_path(dest)
     workers = workers or os.cpu_count() or 1
 
-    def sweep(on: Study, beside: bool = False) -> Sweep:
+    def sweep(on: Study, now: bool = False) -> Sweep:  # now: in a thread, beside the optimum
         return api.start_pareto(cfg, journal, workers=workers, dask=dask, resume=resume,
-                                quiet=quiet, study=on, beside=beside)
+                                quiet=quiet, study=on, beside=now)
 
     running: Sweep | None = None  # the sweep, while it may still be running
     swept: ParetoRun | None = None
@@ -153,7 +153,7 @@ def _run(cfg: Config, out: Path | None, quiet: bool, csv_every: int, workers: in
 
     try:  # whatever stops the run stops its sweep (its journal keeps the finished points)
         if beside:
-            running = sweep(study, beside=True)
+            running = sweep(study, now=True)
         o, solved = optimum.solve(study, phase=status.phase)  # the optimum's (refined) steps
         status.done()
         warn(o.warnings)

@@ -266,9 +266,8 @@ def test_whether_a_config_switches_is_what_its_models_say(name, parts):
     from halfcar_opt.model.parts import switches
 
     cfg = config_from_dict(car(**parts), name="sw")
-    st = Study(cfg)
-    assert switches(cfg) == st.switching == any(
-        sc.model.active_switches() for sc in st.scenarios.values())
+    models = [sc.model for sc in Study(cfg).scenarios.values()]
+    assert switches(cfg) == any(m.active_switches() for m in models)
     assert switches(cfg) == (name not in ("linear", "footprint only",
                                           "symmetric dampers, a knee without blow-off"))
 

@@ -159,10 +159,8 @@ def test_a_warm_solve_the_penalty_line_search_fails_is_solved_again_with_the_fil
                "lam_x0": lam_x}
     monkeypatch.setattr(problem_module, "WARM_LINE_SEARCH",
                         {"line_search_method": "cg-penalty", "max_iter": 1})
-    again, _ = _problem(_study(cfg, 0.005))  # a new problem: its warm solvers anew
-    both = again.solve(**warm_kw)
-    filtered = again._warm(False)
-    assert filtered is not again._warm(True)
+    both = fine.solve(**warm_kw)  # its warm solvers are built now, on the first
+    assert fine._warm(False) is not fine._warm(True)
     monkeypatch.setattr(problem_module, "WARM_LINE_SEARCH", {})
     plain, _ = _problem(_study(cfg, 0.005))
     alone = plain.solve(**warm_kw)  # the filter only, from the same point

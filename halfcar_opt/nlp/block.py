@@ -12,18 +12,14 @@ import casadi as ca
 import numpy as np
 
 from halfcar_opt.config.config import VehicleConfig
-from halfcar_opt.model.metrics import (
-    DESIGN,
-    design_metrics,
-    metric_set,
-    sample_signals,
-)
+from halfcar_opt.model.metrics import DESIGN, design_metrics, metric_set, sample_signals
 from halfcar_opt.model.modes import ZETA_METRICS
 from halfcar_opt.model.vehicle import NU, NV, HalfCarModel, design_params
 from halfcar_opt.names import N_DESIGN, design_names
 from halfcar_opt.nlp.rows import NodeLayout
 from halfcar_opt.nlp.screening import interval_values
 from halfcar_opt.numerics.calls import evaluate
+from halfcar_opt.numerics.compiled import compiled
 from halfcar_opt.numerics.integrate import INTERIOR, Grid, Trajectory, interior_signals, rk4_step
 from halfcar_opt.numerics.stationary import ExactCall, Stationary
 
@@ -295,22 +291,25 @@ class ShootingBlock:
         v = self.model.numbers_of(vehicle)
         return np.append(v, speed) if self.stationary is not None else v
 
-    def rows(self, W: ca.MX, threads: int, data: tuple | None = None, kernels: bool = True
-             ) -> tuple[ca.MX, dict[str, ca.MX], ExactCall | None]:
+    def rows(self, W: ca.MX, threads: int, data: tuple | None = None, kernels: bool = True,
+             fast: bool = False) -> tuple[ca.MX, dict[str, ca.MX], ExactCall | None]:
         """The block's constraint rows (gaps and path rows, interval by interval: first
         the intervals with rows, :attr:`full`, then the others, :attr:`bare`), its
         metric values, of the node matrix ``W`` (nw, K+1), and the call of the exact
         statistics' design kernels (``kernels``, numeric data) in them, else ``None``.
 
         ``data`` = ``(U, H, v)`` replaces the fixed data (symbols, for sensitivities).
+        ``fast``: the interval functions on their compiled kernels, where cached (the
+        same bits, values only: no derivatives; IPOPT's ``g`` at every trial point).
         """
         data = self.data() if data is None else data
+        funs = self.interval_functions
+        with_rows, gaps = tuple(map(compiled, funs)) if fast and self.timed else funs
         out = []
         if len(self.full):  # gaps and path rows of an interval together (close in the KKT)
-            out.append(ca.vec(ca.vertcat(*self.mapped(self._interval, self.full, W, threads,
-                                                      data))))
+            out.append(ca.vec(ca.vertcat(*self.mapped(with_rows, self.full, W, threads, data))))
         if len(self.bare):
-            out.append(ca.vec(self.mapped(self._gaps_only, self.bare, W, threads, data)[0]))
+            out.append(ca.vec(self.mapped(gaps, self.bare, W, threads, data)[0]))
         rows = ca.vertcat(*out) if out else ca.MX(0, 1)
         return (rows, *self._metric_exprs(W[:, 0], W[:, self.K], data[2], kernels))
 

@@ -260,29 +260,6 @@ def rest_hessian(rest: ca.MX, x: ca.MX, calls: list[ExactCall]) -> ca.MX:
     return ca.graph_substitute([H], us, means)[0]
 
 
-def compiled_rows(blocks: list[ShootingBlock], ex: dict, threads: int) -> ca.MX:
-    """``g`` of the NLP's expressions ``ex`` with every block's interval rows from the
-    compiled interval functions (where their kernels are in the cache): IPOPT evaluates
-    ``g`` at every trial point, and the interpreter took 13 ms an evaluation on the main
-    job's NLP, about a tenth of an iteration. The rows are :meth:`ShootingBlock.rows`'s,
-    in its order (gaps then path rows, interval by interval; the intervals with rows
-    first); the compiled code does the interpreter's operations, so the same bits."""
-    out = []
-    for s, piece in ex["pieces"]:
-        if s is None:
-            out.append(piece)
-            continue
-        b = blocks[s]
-        with_rows, gaps_only = b.interval_functions
-        if len(b.full):  # an interval's gaps and path rows together
-            res = b.mapped(compiled(with_rows), b.full, ex["nodes"][s], threads, b.data())
-            out.append(ca.vec(ca.vertcat(*res)))
-        if len(b.bare):
-            res = b.mapped(compiled(gaps_only), b.bare, ex["nodes"][s], threads, b.data())
-            out.append(ca.vec(res[0]))
-    return ca.vertcat(*out)
-
-
 def derivative_functions(blocks: list[ShootingBlock], ex: dict, threads: int
                          ) -> dict[str, ca.Function]:
     """IPOPT's ``jac_g`` ``(x, p) -> (g, dg/dx)`` and ``hess_lag`` ``(x, p, lam_f,

@@ -45,7 +45,7 @@ from halfcar_opt.model.metrics import (
 )
 from halfcar_opt.names import metric_info
 from halfcar_opt.nlp.block import ShootingBlock
-from halfcar_opt.nlp.derivatives import compiled_rows, derivative_functions
+from halfcar_opt.nlp.derivatives import derivative_functions
 from halfcar_opt.nlp.ipopt_options import DEFAULT_IPOPT, WARM_IPOPT, WARM_LINE_SEARCH
 from halfcar_opt.nlp.progress import SolveProgress
 from halfcar_opt.nlp.rows import RowLayout
@@ -141,7 +141,8 @@ class DesignProblem:
         return out
 
     # ------------------------------------------------------------------ building
-    def expressions(self, data: list[tuple] | None = None, kernels: bool = True) -> dict:
+    def expressions(self, data: list[tuple] | None = None, kernels: bool = True,
+                    fast: bool = False) -> dict:
         """The NLP as expressions: ``x, p, f, g``, the metric values ``vals`` (per block,
         stacked), the row layout of ``g`` (:class:`~halfcar_opt.nlp.rows.RowLayout`), the
         rows in ``pieces`` as ``g`` stacks them (each ``(s, rows)``: ``s`` the block whose
@@ -149,7 +150,10 @@ class DesignProblem:
         with ``data`` (per block ``(U, H, v)``) in place of the fixed data when given
         (symbols, for sensitivities), and the calls of exact statistics' design kernels
         in ``exact`` (``kernels`` ``False``: none, CasADi's own derivatives throughout,
-        the reference that tests check the NLP's derivatives against)."""
+        the reference that tests check the NLP's derivatives against). ``fast``: the
+        interval rows on their compiled kernels (:meth:`ShootingBlock.rows`), which
+        nothing can differentiate: the ``g`` IPOPT evaluates, whose derivatives are
+        :mod:`~halfcar_opt.nlp.derivatives`'."""
         S, nm = len(self.blocks), len(self.valued)
         Ws = [ca.MX.sym(f"W{i}", b.nw, b.K + 1) for i, b in enumerate(self.blocks)]
         tau = ca.MX.sym("tau", 1 if self.aggregate == "worst_case" else 0)
@@ -157,7 +161,8 @@ class DesignProblem:
         layout = RowLayout()
         rows, vals, exact = [], [], []
         for i, (b, W) in enumerate(zip(self.blocks, Ws, strict=True)):
-            r, v, call = b.rows(W, self.threads, None if data is None else data[i], kernels)
+            r, v, call = b.rows(W, self.threads, None if data is None else data[i], kernels,
+                                fast)
             if call is not None:
                 exact.append(call)
             layout.add("interval", r.numel(), b.name)
@@ -191,11 +196,9 @@ class DesignProblem:
                 "nodes": Ws, "exact": exact}
 
     def _build_nlp(self) -> None:
-        ex = self.expressions()
+        ex = self.expressions(fast=True)  # g on the compiled interval kernels
         self._metric_fun = ca.Function("metric_values", [ex["x"]], [ex["vals"]])
-        # g as IPOPT evaluates it: the interval rows on their compiled kernels
-        self._nlp = {"x": ex["x"], "p": ex["p"], "f": ex["f"],
-                     "g": compiled_rows(self.blocks, ex, self.threads)}
+        self._nlp = {k: ex[k] for k in ("x", "p", "f", "g")}
         #: What each row of ``g`` constrains (:class:`~halfcar_opt.nlp.rows.RowLayout`).
         self.rows: RowLayout = ex["layout"]
         self._ipopt = {**DEFAULT_IPOPT, **self.ipopt_options}

@@ -355,7 +355,7 @@ class Study:
                 again = new.solve(**{**kw, "w0": sol.w, "lam_g0": None, "lam_x0": None})
                 its, secs = its + again.iterations, secs + again.solve_s
             prob, sol = new, replace(again, screen_rounds=rounds, iterations=its,
-                                                 solve_s=secs)
+                                     solve_s=secs)
         self._problem = prob
         return sol
 
@@ -397,7 +397,7 @@ class Study:
             return sol
         again = self.solve(self.problem(), **kw)  # from the design alone, as a cold start
         return replace(again, iterations=sol.iterations + again.iterations,
-                                   solve_s=sol.solve_s + again.solve_s)
+                       solve_s=sol.solve_s + again.solve_s)
 
     def check_smoothing(self, sol: Solution) -> None:
         """Record in each scenario's step report how far the smoothed NLP's metrics at
