@@ -16,11 +16,18 @@ from typing import Any
 #: is 100: the factorisation is the same, but a KKT matrix of the main job's size spent
 #: about a fifth of its factorising time in the kernel, faulting in the untouched extra
 #: pages anew every iteration (0.26 of 1.39 s on one sweep point); a workspace that runs
-#: short is enlarged by IPOPT and the matrix factorised again.
+#: short is enlarged by IPOPT and the matrix factorised again. ``mumps_pivot_order`` 0
+#: (approximate minimum degree) instead of IPOPT's automatic choice: the same pivots'
+#: quality on our banded shooting KKT matrices, a cheaper symbolic analysis and less
+#: fill. On configs/avalon_loadcases.yaml (89k variables) the refined solve's analysis
+#: took 2.5 s with the automatic order and 0.27 s with AMD (its solve 5.1 -> 2.6 s), the
+#: first solve's linear algebra 4.7 -> 3.7 s; on the main job's sweep 5 % less time an
+#: iteration; on the ride study no change.
 DEFAULT_IPOPT: dict[str, Any] = {
     "tol": 1e-9, "constr_viol_tol": 1e-9, "max_iter": 500, "print_level": 0, "sb": "yes",
     "linear_solver": "mumps", "mu_strategy": "adaptive", "nlp_scaling_method": "none",
     "bound_relax_factor": 0.0, "expect_infeasible_problem": "yes", "mumps_mem_percent": 100,
+    "mumps_pivot_order": 0,
 }
 #: Added where the car has parts that switch. On the NLP's fixed grid a switch inside a
 #: step makes ``J(p)`` ripple at the size of the grid's error there (~1e-5): IPOPT may
