@@ -78,6 +78,10 @@ class MetricInfo:
         A ``ratio``'s numerator and denominator metrics.
     wheels : bool
         Needs the tyre model's wheels (a wheel-hop mode).
+    stiff : bool
+        Falls as the springs and dampers stiffen (suspension travel): a sweep's anchor
+        that minimises it starts at the bounds' stiff corner
+        (:func:`~halfcar_opt.study.pareto.anchor_start`), where its minimum lies or near.
     """
 
     unit: str
@@ -91,6 +95,7 @@ class MetricInfo:
     at_seat: bool = False
     of: tuple[str, str] = ("", "")
     wheels: bool = False
+    stiff: bool = False
 
     def axis(self, name: str) -> str:
         """An axis label with name and unit: ``body acceleration RMS a_rms [m/s^2]``."""
@@ -113,12 +118,12 @@ METRICS: dict[str, MetricInfo] = {
                         label="dyn. tyre load RMS / static"),
     "d_max": MetricInfo("m", "peak suspension deflection, both axles", "peak",
                         lambda y, W: [y["d_f"], y["d_r"]], continuous=True,
-                        label="peak suspension deflection"),
+                        label="peak suspension deflection", stiff=True),
     "rms_thetadd": MetricInfo("rad/s^2", "RMS body pitch acceleration", "rms",
                               lambda y, W: [y["thetadd"] ** 2], label="pitch acceleration RMS"),
     "rms_defl": MetricInfo("m", "RMS suspension deflection, mean of axles", "rms",
                            lambda y, W: [(y["d_f"] ** 2 + y["d_r"] ** 2) / 2],
-                           label="suspension deflection RMS"),
+                           label="suspension deflection RMS", stiff=True),
     "peak_zdd": MetricInfo("m/s^2", "peak |body heave acceleration|", "peak",
                            lambda y, W: [y["zdd"]], label="peak body acceleration",
                            at_seat=True),

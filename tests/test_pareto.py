@@ -19,6 +19,8 @@ from halfcar_opt.config.config import ConfigError, config_from_dict, config_to_d
 from halfcar_opt.study.pareto import (
     AUGMENT,
     PointSpec,
+    anchor_specs,
+    anchor_start,
     hypervolume,
     knee,
     non_dominated,
@@ -181,6 +183,21 @@ def test_anchors_are_lexicographic_minima(eps2):
         assert lex.success
         np.testing.assert_allclose(design_vector(rec["design"]), design_vector(lex.design),
                                    rtol=1e-5)
+
+
+def test_a_travel_anchor_starts_at_the_stiff_corner_and_the_others_at_the_vehicle():
+    """The suspension-travel metrics fall as the car stiffens: their anchors start with
+    every free spring and damper at its upper bound (a free rebound ratio and any fixed
+    variable stay the vehicle's); every other anchor starts from the vehicle's design."""
+    design = {"Kf": 36400.0, "Kr": 27300.0, "Cf": 3250.0, "Cr": 2600.0, "Rf": 2.5, "Rr": 2.5}
+    bounds = {"Kf": (15e3, 80e3), "Cf": (500.0, 8000.0), "Cr": (400.0, 7000.0),
+              "Rf": (1.0, 4.0)}
+    specs = {s.id: s for s in anchor_specs(("a_rms", "d_max", "l_rms", "rms_defl"))}
+    assert anchor_start(specs["anchor-d_max"], design, bounds) == {
+        **design, "Kf": 80e3, "Cf": 8000.0, "Cr": 7000.0}
+    assert anchor_start(specs["anchor-rms_defl"], design, bounds)["Kr"] == 27300.0
+    assert anchor_start(specs["anchor-a_rms"], design, bounds) is None
+    assert anchor_start(specs["anchor-l_rms"], design, bounds) is None
 
 
 def test_a_chain_starts_from_the_nearest_anchor_that_meets_its_limits():

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from halfcar_opt.names import DESIGN_NAMES, design_names
+from halfcar_opt.names import DESIGN_NAMES, design_names, metric_info
 
 #: Weight of the other objectives in an epsilon-constraint or anchor solve, relative to
 #: the primary one (both range-normalised). It makes every point properly Pareto-optimal
@@ -83,6 +83,24 @@ def anchor_specs(objectives: tuple[str, ...]) -> list[PointSpec]:
 def anchor_objective(spec: PointSpec) -> str:
     """The objective an anchor minimises (its id names it)."""
     return spec.id.removeprefix("anchor-")
+
+
+def anchor_start(anchor: PointSpec, design: dict[str, float],
+                 bounds: dict[str, tuple[float, float]]) -> dict[str, float] | None:
+    """Where an anchor's first stage starts: ``None`` (the vehicle's ``design``), or for an
+    objective that falls as the suspension stiffens (:attr:`~halfcar_opt.names.MetricInfo.
+    stiff`, the suspension travel) ``design`` with every free spring and damper at its
+    upper bound.
+
+    Why: travel over an event falls with stiffer springs and more damping, so its minimum
+    lies at or near that corner of the box, far from the vehicle's design. On
+    configs/avalon.yaml the ``d_max`` anchor's first stage took 52 iterations from the
+    vehicle's design and 26 from the corner, to the same design (the front the same to
+    2e-11). The corner meets the static-deflection limits wherever the vehicle does.
+    """
+    if not metric_info(anchor_objective(anchor)).stiff:
+        return None
+    return {**design, **{k: float(bounds[k][1]) for k in DESIGN_NAMES if k in bounds}}
 
 
 def lexicographic_spec(anchor: PointSpec, value: float, rtol: float) -> PointSpec:

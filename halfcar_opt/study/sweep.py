@@ -34,6 +34,7 @@ from halfcar_opt.study.pareto import (
     PointSpec,
     anchor_objective,
     anchor_specs,
+    anchor_start,
     lexicographic_spec,
     sweep_specs,
     utopia_nadir,
@@ -230,7 +231,8 @@ def run_sweep(local: PointSolver, journal_path: Path, *, workers: int = 1,
 
         # anchors are normalised by the vehicle's own metrics; the sweep by the front's range
         norm0 = {k: local.base.metrics[k] for k in objectives}
-        payload = _drive(submit, anchors, norm0, {}, journal, prog, "anchors", stop)
+        starts = {a.chain: anchor_start(a, cfg.design, cfg.optimize.bounds) for a in anchors}
+        payload = _drive(submit, anchors, norm0, starts, journal, prog, "anchors", stop)
         a_recs = [journal.records[a.id] for a in anchors]
         bad = [r for r in a_recs if not r["success"]]
         if bad:
