@@ -1,6 +1,7 @@
 """Pareto sweeps: front mathematics against brute force and hand values; the Avalon
 sweep's points against their definitions; parallel, Dask and resumed runs against serial."""
 
+import concurrent.futures as cf
 import csv
 import itertools
 import json
@@ -16,6 +17,7 @@ from conftest import CONFIGS, config_dict
 
 from halfcar_opt.cli import main
 from halfcar_opt.config.config import ConfigError, config_from_dict, config_to_dict, load_config
+from halfcar_opt.study.journal import Journal, Progress
 from halfcar_opt.study.pareto import (
     AUGMENT,
     PointSpec,
@@ -28,7 +30,7 @@ from halfcar_opt.study.pareto import (
 )
 from halfcar_opt.study.scenario import design_vector
 from halfcar_opt.study.study import Study
-from halfcar_opt.study.sweep import PointSolver, _nearest_anchor, run_sweep
+from halfcar_opt.study.sweep import PointSolver, _drive, _nearest_anchor, run_sweep
 
 RNG = np.random.default_rng(7)
 
@@ -198,6 +200,50 @@ def test_a_travel_anchor_starts_at_the_stiff_corner_and_the_others_at_the_vehicl
     assert anchor_start(specs["anchor-rms_defl"], design, bounds)["Kr"] == 27300.0
     assert anchor_start(specs["anchor-a_rms"], design, bounds) is None
     assert anchor_start(specs["anchor-l_rms"], design, bounds) is None
+
+
+def drive_starts(tmp_path, fail=(), journalled=()):
+    """The warm start each point of a little plan got from ``_drive``: chain 0 (a, a2),
+    chain 1 (b, started from a) and chain 2 (c, started from b); ``fail`` fail, and
+    ``journalled`` were finished before (a resumed sweep)."""
+    specs = [PointSpec("a", "epsilon", {}, chain=0), PointSpec("a2", "epsilon", {}, chain=0),
+             PointSpec("b", "epsilon", {}, chain=1, start="a"),
+             PointSpec("c", "epsilon", {}, chain=2, start="b")]
+    journal = Journal(tmp_path / "j.jsonl", "key", resume=False)
+    for i in journalled:
+        journal.add({"id": i, "success": True, "design": {"from": f"{i} (journal)"}})
+    got = {}
+
+    def submit(spec, norm, warm):
+        got[spec.id] = warm
+        ok = spec.id not in fail
+        fut = cf.Future()
+        fut.set_result(({"id": spec.id, "success": ok, "design": {"from": spec.id}},
+                        f"{spec.id} solution" if ok else None))
+        return fut
+
+    _drive(submit, specs, {}, {0: "head 0", 1: "head 1", 2: "head 2"}, journal,
+           Progress(quiet=True), "points")
+    journal.close()
+    return got
+
+
+def test_a_row_starts_from_the_solution_of_the_row_below(tmp_path):
+    """A chain whose first point names a ``start`` waits for that point and starts from
+    its solution; from its own head where that point failed; resumed, from the design
+    the journal holds; and the 3-objective plan starts every middle row from the row
+    below (the bottom and top rows from their anchors)."""
+    assert drive_starts(tmp_path / "1") == {"a": "head 0", "a2": "a solution",
+                                             "b": "a solution", "c": "b solution"}
+    assert drive_starts(tmp_path / "2", fail=("a",)) == {
+        "a": "head 0", "a2": {"from": "a"}, "b": "head 1", "c": "b solution"}
+    assert drive_starts(tmp_path / "3", journalled=("a",)) == {
+        "a2": {"from": "a (journal)"}, "b": {"from": "a (journal)"}, "c": "b solution"}
+    obj = ("a_rms", "d_max", "l_rms")
+    specs = sweep_specs("epsilon", obj, 25, dict.fromkeys(obj, 0.0), dict.fromkeys(obj, 1.0))
+    starts = {s.id: s.start for s in specs if s.start is not None}
+    assert starts == {"eps-01-lo": "eps-00-lo", "eps-02-lo": "eps-01-lo",
+                      "eps-03-lo": "eps-02-lo"}
 
 
 def test_a_chain_starts_from_the_nearest_anchor_that_meets_its_limits():

@@ -48,6 +48,10 @@ class PointSpec:
         coincide: the two objectives do not conflict at this level), the point moves the
         row's own limit on ``objective`` to ``1 - fraction`` of the way to the next row's
         level instead, so the budget fills the front between rows rather than repeating.
+    start : str, optional
+        A chain's first point only: the id of a point of another chain whose solution
+        starts it (the chain waits for that point; where it failed, the chain starts
+        from its nearest anchor, as one without ``start`` does).
     """
 
     id: str
@@ -57,6 +61,7 @@ class PointSpec:
     chain: int = 0
     between: tuple[str, str, str, float] | None = None
     collapse: tuple[str, float, float] | None = None
+    start: str | None = None
 
     def resolve(self, values: dict[str, dict[str, float]]) -> PointSpec:
         """The spec with its ``between`` limit placed, from the metrics of earlier points."""
@@ -180,7 +185,11 @@ def sweep_specs(method: str, objectives: tuple[str, ...], points: int,
             # rows of levels of the second objective; within a row the third objective's
             # useful limits lie between its minimum under the row's limit (row end "lo")
             # and its value where the first objective is minimal under it (row end "hi"):
-            # spread there, every limit binds and every point is feasible
+            # spread there, every limit binds and every point is feasible. A row's "lo"
+            # starts from the "lo" of the row below, whose tighter limit on the second
+            # objective makes it a feasible start (configs/avalon.yaml: 12-18 iterations
+            # against 20-24 from the nearest anchor; from the row above, infeasible, 32-68);
+            # the top row starts from its anchor, so that two rows start at once
             n = math.ceil(math.sqrt(points))
             per_row = max(math.ceil(points / n) - 2, 1)
             f2, f3 = others
@@ -190,7 +199,8 @@ def sweep_specs(method: str, objectives: tuple[str, ...], points: int,
                 lim = {f2: float(e2)}
                 nxt = float(levels[c + 1]) if c + 1 < n else float(nadir[f2])
                 lo, hi = f"eps-{c:02d}-lo", f"eps-{c:02d}-hi"
-                specs += [PointSpec(lo, "epsilon", w3, lim, chain=c),
+                below = f"eps-{c - 1:02d}-lo" if 0 < c < n - 1 else None
+                specs += [PointSpec(lo, "epsilon", w3, lim, chain=c, start=below),
                           PointSpec(hi, "epsilon", w, lim, chain=c)]
                 fracs = np.arange(per_row, 0, -1) / (per_row + 1)  # from hi towards lo
                 specs += [PointSpec(f"eps-{c:02d}-{j:02d}", "epsilon", w, lim, chain=c,

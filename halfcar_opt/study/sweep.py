@@ -142,9 +142,10 @@ def sweep_executor(local: PointSolver, workers: int, dask: str | None) -> cf.Exe
 
 
 #: The sweep plan's version, in every journal's key: a journal of an older plan (2:
-#: lexicographic anchors; 3: a 2-objective sweep's chains of equal lengths) holds other
-#: points and is not resumed.
-PLAN = 3
+#: lexicographic anchors; 3: a 2-objective sweep's chains of equal lengths; 4: travel
+#: anchors from the stiff corner, rows started from the row below) holds other points and
+#: is not resumed.
+PLAN = 4
 
 
 def config_key(cfg: Config) -> str:
@@ -345,6 +346,8 @@ def _drive(submit: Callable, specs: list[PointSpec], norm: dict[str, float],
            heads: dict[int, Any], journal: Journal, prog: Progress, phase: str,
            stop: threading.Event | None = None) -> dict[str, Any]:
     """Run ``specs`` chain by chain, in parallel across chains, journalling each point.
+    A chain whose first point has a ``start`` waits for that point and starts from its
+    solution (from ``heads`` where it failed).
 
     Returns the warm-start data of the points solved here (not those of the journal).
     """
@@ -353,6 +356,7 @@ def _drive(submit: Callable, specs: list[PointSpec], norm: dict[str, float],
         chains.setdefault(s.chain, []).append(s)
     todo: dict[int, list[PointSpec]] = {}
     warm: dict[int, Any] = {}
+    waiting: dict[int, str] = {}  # chain -> the point its first one starts from
     for c, pts in chains.items():
         done = [p for p in pts if p.id in journal.records]
         rest = pts[len(done):]
@@ -360,6 +364,13 @@ def _drive(submit: Callable, specs: list[PointSpec], norm: dict[str, float],
             todo[c] = rest
             # resumed: seed from the last finished point of the chain (its design)
             warm[c] = journal.records[done[-1].id]["design"] if done else heads.get(c)
+            first = pts[0].start
+            if not done and first is not None:
+                got = journal.records.get(first)
+                if got is None:
+                    waiting[c] = first
+                elif got["success"]:  # resumed: the finished start's design
+                    warm[c] = got["design"]
     total = len(specs)
     prog.phase(phase, total, total - sum(map(len, todo.values())))
     pending: dict[Any, tuple[int, str]] = {}
@@ -379,14 +390,27 @@ def _drive(submit: Callable, specs: list[PointSpec], norm: dict[str, float],
         pending[submit(spec, norm, warm[c])] = (c, spec.id)
 
     for c in list(todo):
-        launch(c)
-    while pending:
+        if c not in waiting:
+            launch(c)
+    while pending or waiting:
+        if not pending:  # a start that is not among these specs (no plan has one)
+            for c in list(waiting):
+                del waiting[c]
+                launch(c)
+            continue
         for fut in first_done(set(pending), stop):
             c, sid = pending.pop(fut)
             rec, nxt = fut.result()
             payload[sid] = nxt
             journal.add(rec)
             prog.update(rec)
+            # the chains that waited for this point first: the rows' starts are the
+            # sweep's longest path, so they go ahead of this chain's next point
+            for w in [w for w, first in waiting.items() if first == sid]:
+                del waiting[w]
+                if nxt is not None:  # else from its head, as set above
+                    warm[w] = nxt
+                launch(w)
             # a failed point leaves the chain to start its next one from the last design
             warm[c] = nxt if nxt is not None else rec["design"]
             if todo[c]:
