@@ -41,8 +41,12 @@ from pathlib import Path
 
 import casadi as ca
 
-#: The compiler's flags: optimised, but IEEE arithmetic exactly as written.
-FLAGS = ("-O1", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
+#: The compiler's flags: optimised, but IEEE arithmetic exactly as written. ``-O2``, not
+#: ``-O1``: on the main job an IPOPT iteration takes 14 % less time (136-143 ms against
+#: 163 ms, the interval Hessians), with the same bits; its 11 kernels compile in 31 s
+#: instead of 18 s, in the background. No ``-march=native``: 3 % more, for a cache that a
+#: shared home directory may hand to another processor.
+FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
 #: Generated C beyond this many bytes stays interpreted: the compiler's memory grows
 #: faster than the code (0.65 MB: 0.24 GB and 7 s; 7.6 MB, the real car's interval
 #: Hessian: 5.7 GB and 150 s), and a background job must not take the machine's memory.
