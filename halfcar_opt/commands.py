@@ -137,7 +137,18 @@ def _run(cfg: Config, out: Path | None, quiet: bool, csv_every: int, workers: in
                                 quiet=quiet, study=on, beside=now)
 
     running: Sweep | None = None  # the sweep, while it may still be running
+    grids: Study | None = None  # ... and the study whose grids it solves on
     swept: ParetoRun | None = None
+
+    def early(refined: Study) -> None:
+        """A switching car's sweep starts beside its refined optimum, on its grids (a
+        sweep on grids that a further refinement leaves behind is stopped)."""
+        nonlocal running, grids
+        if cfg.pareto is None or beside or (workers < 2 and dask is None):
+            return
+        if running is not None:
+            running.cancel(discard=True)
+        running, grids = sweep(refined, now=True), refined
 
     def fill(d: Path, figures: list[Job]) -> None:
         nonlocal swept
@@ -153,11 +164,11 @@ def _run(cfg: Config, out: Path | None, quiet: bool, csv_every: int, workers: in
 
     try:  # whatever stops the run stops its sweep (its journal keeps the finished points)
         if beside:
-            running = sweep(study, now=True)
-        o, solved = optimum.solve(study, phase=status.phase)  # the optimum's (refined) steps
+            running, grids = sweep(study, now=True), study
+        o, solved = optimum.solve(study, phase=status.phase, refined=early)  # refined steps
         status.done()
         warn(o.warnings)
-        if running is not None and (solved is not study or not o.success):
+        if running is not None and (solved is not grids or not o.success):
             running.cancel(discard=True)  # not the optimum's grids (or no optimum): not swept
             running = None
         meta = _meta(cfg, "run")

@@ -121,6 +121,38 @@ def test_a_run_whose_optimum_moves_to_other_grids_sweeps_again_on_them(
     assert not (tmp_path / "run.journal.jsonl").exists()
 
 
+def test_a_switching_cars_sweep_starts_beside_its_refined_optimum(after, tmp_path, monkeypatch):
+    """A car with switching parts refines its optimum's step: its sweep starts on each
+    refinement's grids as they are built, beside that refinement's solve; one that a
+    further refinement leaves behind is stopped, and the last one gives the front."""
+    cfg, serial = after
+    real = optimum.solve
+    studies = []
+
+    def refining(study, refined=None, **kw):  # two refinements, to equal grids here
+        for _ in range(2):
+            studies.append(Study(study.pinned()))
+            refined(studies[-1])
+        o, _ = real(studies[-1], **kw)
+        return o, studies[-1]
+
+    started, real_start = [], api.start_pareto
+
+    def start(*args, **kw):
+        started.append((kw["beside"], kw["study"], real_start(*args, **kw)))
+        return started[-1][2]
+
+    monkeypatch.setattr(commands, "switches", lambda _: True)  # no sweep before the optimum
+    monkeypatch.setattr(commands.optimum, "solve", refining)
+    monkeypatch.setattr(commands.api, "start_pareto", start)
+    out = tmp_path / "run"
+    assert commands.run(cfg, out, quiet=True, workers=2) == 0
+    assert [(b, st) for b, st, _ in started] == [(True, studies[0]), (True, studies[1])]
+    assert started[0][2].stop.is_set() and not started[1][2].stop.is_set()
+    assert_same_records(serial.records, _lines(out / "pareto" / "pareto_points.jsonl")[1:])
+    assert not (tmp_path / "run.journal.jsonl").exists()
+
+
 LEFT = """\
 import json, multiprocessing, sys
 from halfcar_opt import api

@@ -65,7 +65,8 @@ def _sensitivity(study: Study, sol: Solution) -> dict | None:
 
 
 def solve(study: Study, sensitivity: bool = True,
-          phase: Callable[[str], None] | None = None) -> tuple[Optimization, Study]:
+          phase: Callable[[str], None] | None = None,
+          refined: Callable[[Study], None] | None = None) -> tuple[Optimization, Study]:
     """Solve ``study``'s design problem, refine its steps until the optimum meets ``tol``
     and re-simulate the result in every scenario (the forward simulator is the judge).
 
@@ -74,7 +75,9 @@ def solve(study: Study, sensitivity: bool = True,
     the config's numbers and its active limits come too.
 
     ``phase`` (optional) is told each phase as it starts: solving, checking the step,
-    refining, simulating, sensitivities.
+    refining, simulating, sensitivities. ``refined`` (optional) is handed each
+    refinement's study as it is built, before its optimum is solved: the grids the result
+    is on unless its check refines again (a command starts its sweep there).
 
     Returns the result and the study it was solved on (refined, if its step was).
     """
@@ -108,6 +111,8 @@ def solve(study: Study, sensitivity: bool = True,
             + " (the optimum missed tol)")
         solved = study.problem()  # the problem ``sol`` solved (screened rows and all)
         study = Study(study.cfg, study.threads, steps=steps, progress=study.progress)
+        if refined is not None:
+            refined(study)
         sol = study.optimize(warm=(solved, sol))  # from the previous optimum, primal-dual
         reports = study.estimate_error(sol.design, "optimum")
         study.check_smoothing(sol)
