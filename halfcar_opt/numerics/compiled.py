@@ -6,14 +6,15 @@ thousands of steps, hundreds of times a study, and every IPOPT iteration evaluat
 shooting interval's Jacobian and Hessian (:mod:`~halfcar_opt.nlp.derivatives`).
 CasADi's interpreter takes 3-5x the compiled code's time for them. A run never waits for
 the compiler: a function not yet in the cache is handed to one background thread of the
-lowest priority, which generates its code, compiles it (0.3 s for a simulator kernel,
-7 s for the rigid car's interval Hessian) and leaves it in the cache, while the
-interpreter serves; the simulators and NLPs built after that use the compiled code, and
-so does every later run. Code over :data:`MAX_SOURCE` stays interpreted: the compiler
-would need gigabytes for it (``optimize.shooting_steps: auto`` keeps the interval
-derivatives under it, :func:`~halfcar_opt.nlp.derivatives.compilable_steps`). The compiled
-code does the same floating-point operations in the same order as the interpreter (no
-fast-math, no contraction to fused multiply-adds): a run gives the same bits either way
+lowest priority, which generates its code, compiles it (at -O1 0.3 s for a simulator
+kernel, 7 s for the rigid car's interval Hessian; -O2 takes 1.5-2x that) and leaves it
+in the cache, while the interpreter serves; the simulators and NLPs built after that use
+the compiled code, and so does every later run. Code over :data:`MAX_SOURCE` stays
+interpreted: the compiler would need gigabytes for it (``optimize.shooting_steps: auto``
+keeps the interval derivatives under it,
+:func:`~halfcar_opt.nlp.derivatives.compilable_steps`). The compiled code does the same
+floating-point operations in the same order as the interpreter (no fast-math, no
+contraction to fused multiply-adds): a run gives the same bits either way
 (``tests/test_compiled.py``).
 
 The cache is ``$HALFCAR_OPT_CACHE`` (default ``$XDG_CACHE_HOME/halfcar-opt`` or
@@ -48,8 +49,8 @@ import casadi as ca
 #: shared home directory may hand to another processor.
 FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
 #: Generated C beyond this many bytes stays interpreted: the compiler's memory grows
-#: faster than the code (0.65 MB: 0.24 GB and 7 s; 7.6 MB, the real car's interval
-#: Hessian: 5.7 GB and 150 s), and a background job must not take the machine's memory.
+#: faster than the code (at -O1: 0.65 MB, 0.24 GB and 7 s; 7.6 MB, the real car's
+#: interval Hessian, 5.7 GB and 150 s), and a background job must not take the machine's memory.
 MAX_SOURCE = 1_500_000
 #: Seconds one compile may take before it is abandoned (the interpreter goes on serving).
 TIMEOUT = 900.0
