@@ -150,28 +150,21 @@ def _run(cfg: Config, out: Path | None, quiet: bool, csv_every: int, workers: in
             running.cancel(discard=True)
         running, grids = sweep(refined, now=True), refined
 
-    def sensitivities(d: Path, figures: list[Job]) -> None:
-        nonlocal o
-        o = optimum.with_sensitivity(solved, o)
-        warn(o.warnings[len(seen):])
-        write_summary(d, o, meta, figures)
-
     def fill(d: Path, figures: list[Job]) -> None:
-        nonlocal swept
+        nonlocal swept, o
         write_optimization(d, o, meta, csv_every, figures)
-        if running is None:  # the sensitivities while the optimum's figures are drawn
-            with drawing(figures[:], drawer):
-                extra: list[Job] = []
-                sensitivities(d, extra)
-            figures[:] = extra
-            return
-        sensitivities(d, figures)  # then every figure of the optimum while the sweep ends
+        # the optimum's figures, while its sensitivities are computed and the sweep ends
         with drawing(figures[:], drawer):
-            running.show()
-            swept = running.result()
+            o = optimum.with_sensitivity(solved, o)
+            warn(o.warnings[len(seen):])
+            if running is not None:
+                running.show()
+                swept = running.result()
         figures.clear()
-        (d / "pareto").mkdir()
-        write_pareto(d / "pareto", swept, journal, meta, figures)
+        write_summary(d, o, meta, figures)
+        if swept is not None:
+            (d / "pareto").mkdir()
+            write_pareto(d / "pareto", swept, journal, meta, figures)
 
     try:  # whatever stops the run stops its sweep (its journal keeps the finished points)
         if beside:
