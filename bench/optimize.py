@@ -45,7 +45,7 @@ import halfcar_opt
 from halfcar_opt.config.config import Config, ConfigError, load_config
 from halfcar_opt.output.bundle import provenance
 from halfcar_opt.output.drawing import render
-from halfcar_opt.output.study_bundle import write_optimization, write_summary
+from halfcar_opt.output.study_bundle import write_optimization
 from halfcar_opt.study import optimum
 from halfcar_opt.study.scenario import design_vector
 from halfcar_opt.study.study import Study
@@ -249,7 +249,6 @@ def ours(cfg: Config):
     with tempfile.TemporaryDirectory() as d:
         figures: list = []
         write_optimization(Path(d), o, provenance(cfg), 1, figures)
-        write_summary(Path(d), o, provenance(cfg), figures)
         render(figures)
     write = time.perf_counter() - t1
     t2 = time.perf_counter()

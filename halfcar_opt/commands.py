@@ -24,7 +24,7 @@ from halfcar_opt.output.bundle import check_destination, provenance, write_bundl
 from halfcar_opt.output.drawing import Drawer, Job, drawing
 from halfcar_opt.output.pareto_bundle import write_pareto
 from halfcar_opt.output.report import page_template, write_report
-from halfcar_opt.output.study_bundle import write_optimization, write_runs, write_summary
+from halfcar_opt.output.study_bundle import write_optimization, write_runs
 from halfcar_opt.output.terminal import (
     StatusLine,
     accuracy_line,
@@ -151,29 +151,23 @@ def _run(cfg: Config, out: Path | None, quiet: bool, csv_every: int, workers: in
         running, grids = sweep(refined, now=True), refined
 
     def fill(d: Path, figures: list[Job]) -> None:
-        nonlocal swept, o
+        nonlocal swept
         write_optimization(d, o, meta, csv_every, figures)
-        # the optimum's figures, while its sensitivities are computed and the sweep ends
-        with drawing(figures[:], drawer):
-            o = optimum.with_sensitivity(solved, o)
-            warn(o.warnings[len(seen):])
-            if running is not None:
-                running.show()
-                swept = running.result()
+        if running is None:
+            return
+        with drawing(figures[:], drawer):  # the optimum's figures, while the sweep ends
+            running.show()
+            swept = running.result()
         figures.clear()
-        write_summary(d, o, meta, figures)
-        if swept is not None:
-            (d / "pareto").mkdir()
-            write_pareto(d / "pareto", swept, journal, meta, figures)
+        (d / "pareto").mkdir()
+        write_pareto(d / "pareto", swept, journal, meta, figures)
 
     try:  # whatever stops the run stops its sweep (its journal keeps the finished points)
         if beside:
             running, grids = sweep(study, now=True), study
-        o, solved = optimum.solve(study, sensitivity=False, phase=status.phase,
-                                  refined=early)  # on the refined steps
+        o, solved = optimum.solve(study, phase=status.phase, refined=early)  # refined steps
         status.done()
         warn(o.warnings)
-        seen = o.warnings
         if running is not None and (solved is not grids or not o.success):
             running.cancel(discard=True)  # not the optimum's grids (or no optimum): not swept
             running = None

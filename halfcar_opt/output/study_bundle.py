@@ -263,9 +263,9 @@ def write_sensitivity(folder: Path, sens: dict | None, opt: DesignRun, title: st
 
 def write_optimization(folder: Path, o: Optimization, meta: dict, every: int,
                        figures: list[Job]) -> None:
-    """The main job's bundle but its summary and sensitivities (:func:`write_summary`);
-    its figures join ``figures`` (drawn by the caller)."""
+    """The main job's bundle; its figures join ``figures`` (drawn by the caller)."""
     name = o.config.name
+    write_json(folder / "summary.json", summary(o, meta))
     label = "optimum" if o.success else "last iterate"
     runs = {"baseline": o.baseline, label: o.optimum}
     write_table(folder / "scenarios.csv", scenario_rows(runs))
@@ -292,11 +292,5 @@ def write_optimization(folder: Path, o: Optimization, meta: dict, every: int,
     if o.solution.history["obj"]:
         figures.append((plots.convergence, (o.solution.history, f"{name}: {o.status}"),
                         folder / "convergence.png"))
-
-
-def write_summary(folder: Path, o: Optimization, meta: dict, figures: list[Job]) -> None:
-    """The main job's ``summary.json`` and its sensitivities' table and figure (written
-    last: the sensitivities are computed while the other figures are drawn)."""
-    write_json(folder / "summary.json", summary(o, meta))
-    write_sensitivity(folder, o.sensitivity, o.optimum, f"{o.config.name}: optimum "
+    write_sensitivity(folder, o.sensitivity, o.optimum, f"{name}: optimum "
                       f"{plots.design_label(o.optimum.design)}", figures)

@@ -118,22 +118,12 @@ def solve(study: Study, sensitivity: bool = True,
         study.check_smoothing(sol)
     say("simulating the optimum")
     opt = study.evaluate(sol.design)
-    o = Optimization(
+    if sensitivity and sol.success:
+        say("sensitivities from the KKT system")
+    sens = _sensitivity(study, sol) if sensitivity and sol.success else None
+    return Optimization(
         config=study.cfg, relative=study.relative,
         baseline=design_run(study, study.baseline()), optimum=design_run(study, opt),
         success=sol.success, status=sol.status, active=sol.active,
-        violated=study.violations(opt), solution=sol,
-        problem=problem_size(study.problem()), warnings=list(study.warnings))
-    if sensitivity and sol.success:
-        say("sensitivities from the KKT system")
-    return (with_sensitivity(study, o) if sensitivity else o), study
-
-
-def with_sensitivity(study: Study, o: Optimization) -> Optimization:
-    """``o`` with its sensitivities (none for a failed solve, or a warning where the KKT
-    system is singular), from the study :func:`solve` returned with it. A command computes
-    them while the optimum's figures are drawn."""
-    if not o.success:
-        return o
-    sens = _sensitivity(study, o.solution)
-    return dataclasses.replace(o, sensitivity=sens, warnings=list(study.warnings))
+        violated=study.violations(opt), solution=sol, sensitivity=sens,
+        problem=problem_size(study.problem()), warnings=list(study.warnings)), study
