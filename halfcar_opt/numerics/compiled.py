@@ -7,9 +7,9 @@ shooting interval's Jacobian and Hessian (:mod:`~halfcar_opt.nlp.derivatives`).
 CasADi's interpreter takes 3-5x the compiled code's time for them. A run never waits for
 the compiler: a function not yet in the cache is handed to one background thread of the
 lowest priority, which generates its code, compiles it (at -O1 0.3 s for a simulator
-kernel, 7 s for the rigid car's interval Hessian; -O2 takes 1.5-2x that) and leaves it
-in the cache, while the interpreter serves; the simulators and NLPs built after that use
-the compiled code, and so does every later run. Code over :data:`MAX_SOURCE` stays
+kernel, 7 s for the rigid car's interval Hessian; -O2 would take 1.5-2x that) and leaves
+it in the cache, while the interpreter serves; the simulators and NLPs built after that
+use the compiled code, and so does every later run. Code over :data:`MAX_SOURCE` stays
 interpreted: the compiler would need gigabytes for it (``optimize.shooting_steps: auto``
 keeps the interval derivatives under it,
 :func:`~halfcar_opt.nlp.derivatives.compilable_steps`). The compiled code does the same
@@ -42,12 +42,12 @@ from pathlib import Path
 
 import casadi as ca
 
-#: The compiler's flags: optimised, but IEEE arithmetic exactly as written. ``-O2``, not
-#: ``-O1``: on the main job an IPOPT iteration takes 14 % less time (136-143 ms against
-#: 163 ms, the interval Hessians), with the same bits; its 11 kernels compile in 31 s
-#: instead of 18 s, in the background. No ``-march=native``: 3 % more, for a cache that a
-#: shared home directory may hand to another processor.
-FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
+#: The compiler's flags: optimised, but IEEE arithmetic exactly as written. ``-O1``, not
+#: ``-O2``: ``-O2`` made an IPOPT iteration of the main job 14 % cheaper (136-143 ms
+#: against 163 ms) with the same bits, but compiles 1.5-2x longer (the main job's 11
+#: kernels 31 s against 18 s), and a kernel whose compiling outlasts its process is
+#: never cached: the test suite's short processes then ran interpreted (156 -> 188 s).
+FLAGS = ("-O1", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
 #: Generated C beyond this many bytes stays interpreted: the compiler's memory grows
 #: faster than the code (at -O1: 0.65 MB, 0.24 GB and 7 s; 7.6 MB, the real car's
 #: interval Hessian, 5.7 GB and 150 s), and a background job must not take the machine's memory.
