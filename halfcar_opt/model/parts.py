@@ -128,7 +128,6 @@ def parts_of(cfg: Config) -> Parts:
         free_ratios=cfg.free_ratios)
 
 
-
 def switches(cfg: Config) -> bool:
     """Whether the car of any of the config's scenarios has a part that switches (its NLP
     is smoothed, and its optimum usually refines the step)."""

@@ -357,6 +357,7 @@ def _drive(submit: Callable, specs: list[PointSpec], norm: dict[str, float],
     todo: dict[int, list[PointSpec]] = {}
     warm: dict[int, Any] = {}
     waiting: dict[int, str] = {}  # chain -> the point its first one starts from
+    ids = {s.id for s in specs}
     for c, pts in chains.items():
         done = [p for p in pts if p.id in journal.records]
         rest = pts[len(done):]
@@ -367,9 +368,9 @@ def _drive(submit: Callable, specs: list[PointSpec], norm: dict[str, float],
             first = pts[0].start
             if not done and first is not None:
                 got = journal.records.get(first)
-                if got is None:
+                if got is None and first in ids:
                     waiting[c] = first
-                elif got["success"]:  # resumed: the finished start's design
+                elif got is not None and got["success"]:  # resumed: its design
                     warm[c] = got["design"]
     total = len(specs)
     prog.phase(phase, total, total - sum(map(len, todo.values())))
@@ -392,12 +393,7 @@ def _drive(submit: Callable, specs: list[PointSpec], norm: dict[str, float],
     for c in list(todo):
         if c not in waiting:
             launch(c)
-    while pending or waiting:
-        if not pending:  # a start that is not among these specs (no plan has one)
-            for c in list(waiting):
-                del waiting[c]
-                launch(c)
-            continue
+    while pending:
         for fut in first_done(set(pending), stop):
             c, sid = pending.pop(fut)
             rec, nxt = fut.result()
