@@ -59,6 +59,42 @@ def test_compiled_kernels_give_the_interpreters_bits(tmp_path, monkeypatch):
     assert np.array_equal(ev.x, ev0.x) and np.array_equal(ev.q, ev0.q)
 
 
+def test_a_kernel_is_cached_quick_first_then_at_o2_which_later_functions_load(
+        tmp_path, monkeypatch):
+    # -O1 first, for every kernel asked for, so that a short run leaves them compiled;
+    # then -O2 (an IPOPT iteration 14 % cheaper), and a function built after that loads
+    # it. The compiler's command lines are logged by a stand-in that runs the real one.
+    # The same bits at either level.
+    import casadi as ca
+
+    for jobs in C._jobs:  # what earlier tests in this process left to the background
+        jobs.join()
+    log = tmp_path / "cc.log"
+    cc = tmp_path / "cc"
+    cc.write_text(f'#!/bin/sh\necho "$1" >> {log}\nexec {C.compiler()} "$@"\n')
+    cc.chmod(0o755)
+    monkeypatch.setenv("CC", str(cc))
+    monkeypatch.setenv("HALFCAR_OPT_CACHE", "off")  # the study's set-up compiles nothing
+    sc = _real_seated()[1]
+    monkeypatch.setenv("HALFCAR_OPT_CACHE", str(tmp_path / "cache"))
+    # new objects: this process has never asked for them
+    f, g = (ca.Function.deserialize(k.serialize()) for k in _base_kernels(sc.model)[:2])
+    assert C.compiled(f) is f and C.compiled(g) is g  # queued: the interpreter serves
+    for jobs in C._jobs:
+        jobs.join()
+    assert log.read_text().split() == ["-O1", "-O1", "-O2", "-O2"]
+    assert len(list((tmp_path / "cache").glob("*.so"))) == 4
+    assert C.pending() == []
+    again = ca.Function.deserialize(f.serialize())  # a later build of the same function
+    fast = C.compiled(again)
+    assert fast is not again and C._level[id(again)] == len(C.LEVELS) - 1
+    assert C.report()["kernels_loaded"]["-O2"] >= 1
+    rng = np.random.default_rng(5)
+    args = [rng.uniform(0.5, 1.5, f.sparsity_in(i).shape) for i in range(f.n_in())]
+    for a, b in zip(f.call(args), fast.call(args), strict=True):
+        assert np.isfinite(np.array(a)).all() and np.array_equal(np.array(a), np.array(b))
+
+
 def test_without_a_cache_or_a_compiler_the_interpreter_serves(monkeypatch):
     monkeypatch.setenv("HALFCAR_OPT_CACHE", "off")
     cfg, sc, grid = _real_seated()
@@ -189,7 +225,9 @@ def test_warm_compiles_a_studys_kernels_now_and_a_run_then_uses_them(tmp_path):
     summary = first.stdout.strip().splitlines()[-1]
     n = int(summary.split()[1])
     assert n >= 5 and f"{n} kernels compiled" in summary and "0 failed" in summary
-    assert len(list((tmp_path / "cache").glob("*.so"))) == n
+    # each kernel at the last level only (a run loads that one; the quicker build
+    # first is for runs, which must not wait)
+    assert len(list((tmp_path / "cache").glob(f"*.{C.LEVELS[-1][1:]}.so"))) == n
     second = cli("warm", cfg, "--quiet")
     assert second.returncode == 0
     assert second.stdout.strip().startswith(f"warm: 0 kernels compiled, {n} already")

@@ -5,16 +5,20 @@ The simulators map a few small functions (one RK4 step, the sampled signals) ove
 thousands of steps, hundreds of times a study, and every IPOPT iteration evaluates each
 shooting interval's Jacobian and Hessian (:mod:`~halfcar_opt.nlp.derivatives`).
 CasADi's interpreter takes 3-5x the compiled code's time for them. A run never waits for
-the compiler: a function not yet in the cache is handed to one background thread of the
-lowest priority, which generates its code, compiles it (at -O1 0.3 s for a simulator
-kernel, 7 s for the rigid car's interval Hessian; -O2 would take 1.5-2x that) and leaves
-it in the cache, while the interpreter serves; the simulators and NLPs built after that
-use the compiled code, and so does every later run. Code over :data:`MAX_SOURCE` stays
-interpreted: the compiler would need gigabytes for it (``optimize.shooting_steps: auto``
-keeps the interval derivatives under it,
+the compiler: a function not yet in the cache is handed to a background thread of the
+lowest priority, which generates its code, compiles it at ``-O1`` (0.3 s for a
+simulator kernel, 7 s for the rigid car's interval Hessian) and leaves it in the cache,
+while the interpreter serves; the simulators and NLPs built after that use the compiled
+code, and so does every later run. Once no ``-O1`` build is waiting, a second thread
+compiles each kernel again at ``-O2`` (:data:`LEVELS`: 1.5-2x the compile, an IPOPT
+iteration 14 % cheaper), and from then on runs load that one. The quick build first,
+because a kernel whose compiling outlasts its process is never cached: short runs (a
+test suite's) would otherwise run interpreted, run after run. Code over
+:data:`MAX_SOURCE` stays interpreted: the compiler would need gigabytes for it
+(``optimize.shooting_steps: auto`` keeps the interval derivatives under it,
 :func:`~halfcar_opt.nlp.derivatives.compilable_steps`). The compiled code does the same
-floating-point operations in the same order as the interpreter (no fast-math, no
-contraction to fused multiply-adds): a run gives the same bits either way
+floating-point operations in the same order as the interpreter at either level (no
+fast-math, no contraction to fused multiply-adds): a run gives the same bits either way
 (``tests/test_compiled.py``).
 
 The cache is ``$HALFCAR_OPT_CACHE`` (default ``$XDG_CACHE_HOME/halfcar-opt`` or
@@ -42,12 +46,13 @@ from pathlib import Path
 
 import casadi as ca
 
-#: The compiler's flags: optimised, but IEEE arithmetic exactly as written. ``-O1``, not
-#: ``-O2``: ``-O2`` made an IPOPT iteration of the main job 14 % cheaper (136-143 ms
-#: against 163 ms) with the same bits, but compiles 1.5-2x longer (the main job's 11
-#: kernels 31 s against 18 s), and a kernel whose compiling outlasts its process is
-#: never cached: the test suite's short processes then ran interpreted (156 -> 188 s).
-FLAGS = ("-O1", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
+#: The compiler's flags at every level: IEEE arithmetic exactly as written.
+FLAGS = ("-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
+#: The optimisation levels, in the order each kernel is built; a run loads the last one
+#: in the cache. ``-O2`` makes an IPOPT iteration of the main job 14 % cheaper (the
+#: interval Hessian 31 ms against 51 ms) with the same bits, but compiles 1.5-2x longer
+#: (the main job's 11 kernels 31 s against 18 s), so it comes second.
+LEVELS = ("-O1", "-O2")
 #: Generated C beyond this many bytes stays interpreted: the compiler's memory grows
 #: faster than the code (at -O1: 0.65 MB, 0.24 GB and 7 s; 7.6 MB, the real car's
 #: interval Hessian, 5.7 GB and 150 s), and a background job must not take the machine's memory.
@@ -56,14 +61,16 @@ MAX_SOURCE = 1_500_000
 TIMEOUT = 900.0
 
 _lock = threading.Lock()
-_keys: dict[int, tuple[ca.Function, Path]] = {}  # id -> (function, its cache file)
-_queued: set[int] = set()
+#: id -> (the function, its cache file at each of :data:`LEVELS`)
+_keys: dict[int, tuple[ca.Function, tuple[Path, ...]]] = {}
+_queued: set[tuple[int, int]] = set()  # (id, level) handed to a background thread
 _too_large: set[str] = set()  # kernels this process found too large to compile
 _waited: set[str] = set()  # kernels this process ran interpreted while they compiled
 _loaded: dict[int, ca.Function] = {}
-_found: set[int] = set()  # kernels in the cache when first asked for
-_jobs: queue.Queue = queue.Queue()
-_worker: list[threading.Thread] = []
+_level: dict[int, int] = {}  # id -> the level its loaded kernel was built at
+_found: set[int] = set()  # kernels in the cache at the last level when first asked for
+_jobs: list[queue.Queue] = [queue.Queue() for _ in LEVELS]  # one queue and thread a level
+_worker: dict[int, threading.Thread] = {}
 _procs: set[subprocess.Popen] = set()
 #: What ran: simulator runs and NLP derivative builds, compiled or interpreted.
 USED = {"compiled": 0, "interpreted": 0, "nlp_compiled": 0, "nlp_interpreted": 0}
@@ -99,17 +106,23 @@ def code_size(fun: ca.Function) -> int:
     return len(_source(fun))
 
 
-def _target(folder: Path, fun: ca.Function, basis: ca.Function | None, tag: str) -> Path:
-    """The cache file of ``fun``: named by a hash of CasADi's version, the flags and the
-    serialised function (or of ``basis`` and ``tag``, when ``fun`` is a derivative that
-    CasADi generates deterministically from ``basis``: cheap to hash, where the code of
-    an interval's Hessian takes a second to generate)."""
+def _targets(folder: Path, fun: ca.Function, basis: ca.Function | None,
+             tag: str) -> tuple[Path, ...]:
+    """The cache files of ``fun``, one per level of :data:`LEVELS`: named by a hash of
+    CasADi's version, the flags and the serialised function (or of ``basis`` and ``tag``,
+    when ``fun`` is a derivative that CasADi generates deterministically from ``basis``:
+    cheap to hash, where the code of an interval's Hessian takes a second to generate).
+    The first level's name has no level in it (the caches of runs before there were
+    levels stay valid)."""
     body = (basis or fun).serialize()
-    key = hashlib.sha256("\n".join([ca.__version__, *FLAGS, tag, body]).encode())
-    return folder / f"{fun.name()}-{key.hexdigest()[:20]}.so"
+    out = []
+    for i, level in enumerate(LEVELS):
+        key = hashlib.sha256("\n".join([ca.__version__, level, *FLAGS, tag, body]).encode())
+        out.append(folder / f"{fun.name()}-{key.hexdigest()[:20]}{f'.{level[1:]}' * (i > 0)}.so")
+    return tuple(out)
 
 
-def _build(cc: str, src: str, target: Path) -> None:
+def _build(cc: str, src: str, target: Path, level: str = LEVELS[0]) -> None:
     """Compile ``src`` into ``target`` (once across processes: a lock file per kernel;
     through a private temporary file and an atomic rename, so a half-written library is
     never seen)."""
@@ -131,7 +144,7 @@ def _build(cc: str, src: str, target: Path) -> None:
             # with it; killing the driver alone left cc1 compiling for minutes after
             # the run that started it had ended
             group = {} if sys.platform == "win32" else {"process_group": 0}
-            proc = subprocess.Popen([cc, *FLAGS, str(c), "-o", str(so), "-lm"],
+            proc = subprocess.Popen([cc, level, *FLAGS, str(c), "-o", str(so), "-lm"],
                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                     **group)
             with _lock:
@@ -148,41 +161,45 @@ def _build(cc: str, src: str, target: Path) -> None:
                 os.replace(so, target)
 
 
-def _process(fun: ca.Function, target: Path) -> None:
+def _process(fun: ca.Function, targets: tuple[Path, ...], level: int) -> None:
     cc = compiler()
-    if cc is None or target.exists() or _large(target).exists():
+    target = targets[level]
+    if cc is None or target.exists() or _large(targets).exists():
         return
     src = _source(fun)  # CasADi releases the GIL: the run goes on
     if len(src) > MAX_SOURCE:  # remembered, so that no run generates it again
         target.parent.mkdir(parents=True, exist_ok=True)
-        _large(target).write_text(f"{len(src)} bytes of C\n")
+        _large(targets).write_text(f"{len(src)} bytes of C\n")
         return
-    _build(cc, src, target)
+    _build(cc, src, target, LEVELS[level])
 
 
-def _large(target: Path) -> Path:
-    return target.with_suffix(".too-large")
+def _large(targets: tuple[Path, ...]) -> Path:
+    """The marker of a kernel too large to compile (at any level: it is the code)."""
+    return targets[0].with_suffix(".too-large")
 
 
-def _work() -> None:
+def _work(level: int) -> None:
     if hasattr(os, "setpriority") and sys.platform.startswith("linux"):
         # this thread (and the compilers it starts) only takes what the run leaves idle
         os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
     while True:
-        fun, target = _jobs.get()
+        fun, targets = _jobs[level].get()
         try:
-            _process(fun, target)
-        except Exception:  # a kernel that does not compile stays interpreted
+            for quicker in _jobs[:level]:  # every quicker build waiting goes first
+                quicker.join()
+            _process(fun, targets, level)
+        except Exception:  # a kernel that does not compile stays as it is
             pass
         finally:
-            _jobs.task_done()
+            _jobs[level].task_done()
 
 
 def _forked() -> None:
     # a forked worker has no compiling thread: a fresh lock (the parent's may have been
     # held at the fork), nothing queued; what is loaded stays loaded
     global _lock, _jobs
-    _lock, _jobs = threading.Lock(), queue.Queue()
+    _lock, _jobs = threading.Lock(), [queue.Queue() for _ in LEVELS]
     _queued.clear()
     _waited.clear()
     _worker.clear()
@@ -215,10 +232,10 @@ def _stop() -> None:
 
 def compiled(fun: ca.Function, basis: ca.Function | None = None, tag: str = "",
              wait: bool = False) -> ca.Function:
-    """``fun`` compiled, if its kernel is in the cache; else ``fun`` itself, its
-    compilation queued for the background thread (``wait``: compiled here first).
-    ``basis`` and ``tag`` name a derivative by what it is generated from
-    (:func:`_target`)."""
+    """``fun`` compiled at the last of :data:`LEVELS` in the cache; else ``fun`` itself.
+    The levels above the one loaded are queued for the background threads (``wait``:
+    the first level compiled here first). ``basis`` and ``tag`` name a derivative by
+    what it is generated from (:func:`_targets`)."""
     key = id(fun)
     if key in _loaded:
         return _loaded[key]
@@ -226,40 +243,45 @@ def compiled(fun: ca.Function, basis: ca.Function | None = None, tag: str = "",
     if folder is None or compiler() is None:
         return fun
     if key not in _keys:  # held: the id stays this function's
-        _keys[key] = (fun, _target(folder, fun, basis, tag))
-        if _keys[key][1].exists():
+        _keys[key] = (fun, _targets(folder, fun, basis, tag))
+        if _keys[key][1][-1].exists():
             _found.add(key)
-    target = _keys[key][1]
+    targets = _keys[key][1]
     if wait:
-        _process(fun, target)
-    if _large(target).exists():
+        _process(fun, targets, 0)
+    if _large(targets).exists():
         with _lock:
             _too_large.add(fun.name())
         return fun
-    if not target.exists():
-        with _lock:
+    have = [i for i, t in enumerate(targets) if t.exists()]
+    with _lock:
+        if not have:
             _waited.add(fun.name())  # served by the interpreter while it compiles
-            if key not in _queued:
-                _queued.add(key)
-                _jobs.put((fun, target))
-                if not _worker:
-                    _worker.append(threading.Thread(target=_work, name="halfcar-opt-cc",
-                                                    daemon=True))
-                    _worker[0].start()
-        return fun
-    try:
-        ext = ca.external(fun.name(), str(target))
-    except RuntimeError:  # a damaged file: the interpreter serves
-        return fun
-    _loaded[key] = ext
-    return ext
+        for level in range(have[-1] + 1 if have else 0, len(LEVELS)):
+            if (key, level) not in _queued:
+                _queued.add((key, level))
+                _jobs[level].put((fun, targets))
+                if level not in _worker:
+                    _worker[level] = threading.Thread(
+                        target=_work, args=(level,), name=f"halfcar-opt-cc{LEVELS[level]}",
+                        daemon=True)
+                    _worker[level].start()
+    for level in reversed(have):
+        try:
+            ext = ca.external(fun.name(), str(targets[level]))
+        except RuntimeError:  # a damaged file: the level below, or the interpreter
+            continue
+        _loaded[key], _level[key] = ext, level
+        return ext
+    return fun
 
 
 def compile_queued(say: Callable[[str], None] | None = None) -> dict[str, int]:
-    """Compile every kernel this process has asked for and not found in the cache, here
-    and now (the calling thread, at normal priority), and wait for the one the
-    background thread may be on: ``halfcar-opt warm``. ``say`` is told each kernel
-    compiled here as it is done.
+    """Compile every kernel this process has asked for and not found in the cache at the
+    last of :data:`LEVELS`, here and now (the calling thread, at normal priority), and
+    wait for those the background threads may be on: ``halfcar-opt warm``. The quicker
+    levels are skipped: a run loads the last one. ``say`` is told each kernel compiled
+    here as it is done.
 
     Returns
     -------
@@ -268,54 +290,62 @@ def compile_queued(say: Callable[[str], None] | None = None) -> dict[str, int]:
         ``compiled`` (now), ``too_large`` (over :data:`MAX_SOURCE`, never compiled) and
         ``failed`` (the compiler refused it or took over :data:`TIMEOUT`).
     """
-    while True:
-        try:
-            fun, target = _jobs.get_nowait()
-        except queue.Empty:
-            break
-        t0 = time.perf_counter()
-        try:
-            _process(fun, target)
-        except Exception:  # as in the background: a kernel that does not compile
-            pass
-        finally:
-            _jobs.task_done()
-        if say:
-            what = ("compiled" if target.exists() else
-                    "too large" if _large(target).exists() else "failed")
-            say(f"{fun.name()}: {what} ({time.perf_counter() - t0:.1f} s)")
-    _jobs.join()  # the background thread's last one
+    top = len(LEVELS) - 1
+    for level, jobs in enumerate(_jobs):
+        while True:
+            try:
+                fun, targets = jobs.get_nowait()
+            except queue.Empty:
+                break
+            if level < top:  # the last level's job of the same kernel is queued too
+                jobs.task_done()
+                continue
+            t0 = time.perf_counter()
+            try:
+                _process(fun, targets, top)
+            except Exception:  # as in the background: a kernel that does not compile
+                pass
+            finally:
+                jobs.task_done()
+            if say:
+                what = ("compiled" if targets[top].exists() else
+                        "too large" if _large(targets).exists() else "failed")
+                say(f"{fun.name()}: {what} ({time.perf_counter() - t0:.1f} s)")
+    for jobs in _jobs:
+        jobs.join()  # the background threads' last ones
     with _lock:
-        kernels = [(key, target) for key, (_, target) in _keys.items()]
+        kernels = [(key, targets) for key, (_, targets) in _keys.items()]
         found = set(_found)
     counts = {"cached": 0, "compiled": 0, "too_large": 0, "failed": 0}
-    for key, target in kernels:
-        counts["cached" if key in found else "compiled" if target.exists() else
-               "too_large" if _large(target).exists() else "failed"] += 1
+    for key, targets in kernels:
+        counts["cached" if key in found else "compiled" if targets[top].exists() else
+               "too_large" if _large(targets).exists() else "failed"] += 1
     return counts
 
 
 def pending() -> list[str]:
     """The kernels this process ran interpreted because they were not compiled yet, and
-    that are still not in the cache: the background compiler did not finish them before
-    the run's end (it runs at the lowest priority, and a run's end stops it), so the next
-    run would run them interpreted again. ``halfcar-opt warm`` compiles them."""
+    that are still not in the cache at any level: the background compiler did not
+    finish them before the run's end (it runs at the lowest priority, and a run's end
+    stops it), so the next run would run them interpreted again. ``halfcar-opt warm``
+    compiles them."""
     with _lock:
-        kernels = [(fun.name(), target) for fun, target in _keys.values()]
+        kernels = [(fun.name(), targets) for fun, targets in _keys.values()]
         waited = set(_waited)
-    return sorted({n for n, t in kernels
-                   if n in waited and not t.exists() and not _large(t).exists()})
+    return sorted({n for n, ts in kernels if n in waited and not _large(ts).exists()
+                   and not any(t.exists() for t in ts)})
 
 
 def report() -> dict[str, object]:
-    """What the simulators and the NLP's derivatives ran on, and why anything ran
-    interpreted, for result files."""
+    """What the simulators and the NLP's derivatives ran on, at which optimisation level
+    the kernels loaded were built, and why anything ran interpreted, for result files."""
     folder, cc = cache_dir(), compiler()
     why = ["compilation off (HALFCAR_OPT_CACHE=off)" if folder is None else
            "no C compiler" if cc is None else ""]
     with _lock:
-        kernels = [(fun.name(), target) for fun, target in _keys.values()]
-    large = sorted(_too_large | {n for n, t in kernels if _large(t).exists()})
+        kernels = [(fun.name(), targets) for fun, targets in _keys.values()]
+        levels = [_level[key] for key in _loaded]
+    large = sorted(_too_large | {n for n, ts in kernels if _large(ts).exists()})
     waiting = sorted(_waited - set(large))
     if waiting:
         why.append("not yet in the cache when first asked for (compiled in the background "
@@ -325,5 +355,6 @@ def report() -> dict[str, object]:
     return {"simulator_runs": {k: USED[k] for k in ("compiled", "interpreted")},
             "nlp_derivatives": {"compiled": USED["nlp_compiled"],
                                 "interpreted": USED["nlp_interpreted"]},
+            "kernels_loaded": {lv: levels.count(i) for i, lv in enumerate(LEVELS)},
             "cache": None if folder is None else str(folder), "compiler": cc,
             "interpreted_because": "; ".join(w for w in why if w) or None}
