@@ -59,40 +59,44 @@ def test_compiled_kernels_give_the_interpreters_bits(tmp_path, monkeypatch):
     assert np.array_equal(ev.x, ev0.x) and np.array_equal(ev.q, ev0.q)
 
 
-def test_a_kernel_is_cached_quick_first_then_at_o2_which_later_functions_load(
-        tmp_path, monkeypatch):
+def test_a_kernel_is_cached_quick_first_then_at_o2_which_later_functions_load(tmp_path):
     # -O1 first, for every kernel asked for, so that a short run leaves them compiled;
     # then -O2 (an IPOPT iteration 14 % cheaper), and a function built after that loads
-    # it. The compiler's command lines are logged by a stand-in that runs the real one.
-    # The same bits at either level.
-    import casadi as ca
+    # it, with the same bits. In a fresh process (none of this process's queued
+    # kernels), whose compiler is a stand-in that logs its level and runs the real one.
+    import os
+    import subprocess
+    import sys
 
-    for jobs in C._jobs:  # what earlier tests in this process left to the background
-        jobs.join()
     log = tmp_path / "cc.log"
     cc = tmp_path / "cc"
     cc.write_text(f'#!/bin/sh\necho "$1" >> {log}\nexec {C.compiler()} "$@"\n')
     cc.chmod(0o755)
-    monkeypatch.setenv("CC", str(cc))
-    monkeypatch.setenv("HALFCAR_OPT_CACHE", "off")  # the study's set-up compiles nothing
-    sc = _real_seated()[1]
-    monkeypatch.setenv("HALFCAR_OPT_CACHE", str(tmp_path / "cache"))
-    # new objects: this process has never asked for them
-    f, g = (ca.Function.deserialize(k.serialize()) for k in _base_kernels(sc.model)[:2])
-    assert C.compiled(f) is f and C.compiled(g) is g  # queued: the interpreter serves
-    for jobs in C._jobs:
-        jobs.join()
+    script = """
+import casadi as ca, numpy as np
+from halfcar_opt.numerics import compiled as C
+x = ca.MX.sym("x", 3)
+f = ca.Function("f", [x], [ca.sin(x) * ca.exp(x[0]) + x[1] ** 3])
+g = ca.Function("g", [x], [ca.cos(x) / (1 + x[2] ** 2)])
+assert C.compiled(f) is f and C.compiled(g) is g  # queued: the interpreter serves
+for jobs in C._jobs:
+    jobs.join()
+assert C.pending() == []
+again = ca.Function.deserialize(f.serialize())  # a later build of the same function
+fast = C.compiled(again)
+assert fast is not again and C._level[id(again)] == len(C.LEVELS) - 1
+assert C.report()["kernels_loaded"] == {"-O1": 0, "-O2": 1}
+u = np.random.default_rng(5).uniform(-2, 2, 3)
+assert np.array_equal(np.array(f(u)), np.array(fast(u)))
+print("ok")
+"""
+    env = {**os.environ, "CC": str(cc), "HALFCAR_OPT_CACHE": str(tmp_path / "cache")}
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         env=env, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
     assert log.read_text().split() == ["-O1", "-O1", "-O2", "-O2"]
+    assert len(list((tmp_path / "cache").glob("*.O2.so"))) == 2
     assert len(list((tmp_path / "cache").glob("*.so"))) == 4
-    assert C.pending() == []
-    again = ca.Function.deserialize(f.serialize())  # a later build of the same function
-    fast = C.compiled(again)
-    assert fast is not again and C._level[id(again)] == len(C.LEVELS) - 1
-    assert C.report()["kernels_loaded"]["-O2"] >= 1
-    rng = np.random.default_rng(5)
-    args = [rng.uniform(0.5, 1.5, f.sparsity_in(i).shape) for i in range(f.n_in())]
-    for a, b in zip(f.call(args), fast.call(args), strict=True):
-        assert np.isfinite(np.array(a)).all() and np.array_equal(np.array(a), np.array(b))
 
 
 def test_without_a_cache_or_a_compiler_the_interpreter_serves(monkeypatch):

@@ -183,8 +183,9 @@ def _work(level: int) -> None:
     if hasattr(os, "setpriority") and sys.platform.startswith("linux"):
         # this thread (and the compilers it starts) only takes what the run leaves idle
         os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
+    jobs = _jobs[level]
     while True:
-        fun, targets = _jobs[level].get()
+        fun, targets = jobs.get()
         try:
             for quicker in _jobs[:level]:  # every quicker build waiting goes first
                 quicker.join()
@@ -192,7 +193,7 @@ def _work(level: int) -> None:
         except Exception:  # a kernel that does not compile stays as it is
             pass
         finally:
-            _jobs[level].task_done()
+            jobs.task_done()
 
 
 def _forked() -> None:
