@@ -118,7 +118,8 @@ def _targets(folder: Path, fun: ca.Function, basis: ca.Function | None,
     out = []
     for i, level in enumerate(LEVELS):
         key = hashlib.sha256("\n".join([ca.__version__, level, *FLAGS, tag, body]).encode())
-        out.append(folder / f"{fun.name()}-{key.hexdigest()[:20]}{f'.{level[1:]}' * (i > 0)}.so")
+        suffix = "" if i == 0 else "." + level.lstrip("-")  # name-hash.O2.so
+        out.append(folder / f"{fun.name()}-{key.hexdigest()[:20]}{suffix}.so")
     return tuple(out)
 
 
