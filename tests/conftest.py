@@ -1,6 +1,13 @@
+import os
 from pathlib import Path
 
 import yaml
+
+# The suite's processes (and the commands they start) compile their kernels at -O1 only:
+# the -O2 builds of every kernel they ask for took a fifth of the suite's time (238 s
+# against 194 s), more than they save it (numerics/compiled.py, compile_levels).
+# tests/test_compiled.py turns it on where it tests the -O2 builds.
+os.environ.setdefault("HALFCAR_OPT_O2", "off")
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIGS = REPO / "configs"

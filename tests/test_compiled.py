@@ -73,30 +73,42 @@ def test_a_kernel_is_cached_quick_first_then_at_o2_which_later_functions_load(tm
     cc.write_text(f'#!/bin/sh\necho "$1" >> {log}\nexec {C.compiler()} "$@"\n')
     cc.chmod(0o755)
     script = """
+import sys
 import casadi as ca, numpy as np
 from halfcar_opt.numerics import compiled as C
 x = ca.MX.sym("x", 3)
 f = ca.Function("f", [x], [ca.sin(x) * ca.exp(x[0]) + x[1] ** 3])
 g = ca.Function("g", [x], [ca.cos(x) / (1 + x[2] ** 2)])
-assert C.compiled(f) is f and C.compiled(g) is g  # queued: the interpreter serves
+fresh, level = sys.argv[1] == "fresh", int(sys.argv[2])
+assert (C.compiled(f) is f) == fresh  # not cached: queued, and the interpreter serves
+C.compiled(g)
 for jobs in C._jobs:
     jobs.join()
 assert C.pending() == []
 again = ca.Function.deserialize(f.serialize())  # a later build of the same function
 fast = C.compiled(again)
-assert fast is not again and C._level[id(again)] == len(C.LEVELS) - 1
-assert C.report()["kernels_loaded"] == {"-O1": 0, "-O2": 1}
+assert fast is not again and C._level[id(again)] == level, C._level
 u = np.random.default_rng(5).uniform(-2, 2, 3)
 assert np.array_equal(np.array(f(u)), np.array(fast(u)))
 print("ok")
 """
-    env = {**os.environ, "CC": str(cc), "HALFCAR_OPT_CACHE": str(tmp_path / "cache")}
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                         env=env, timeout=120)
-    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
-    assert log.read_text().split() == ["-O1", "-O1", "-O2", "-O2"]
-    assert len(list((tmp_path / "cache").glob("*.O2.so"))) == 2
-    assert len(list((tmp_path / "cache").glob("*.so"))) == 4
+
+    def run(o2: str, cache: str, *args: str) -> list[str]:
+        log.write_text("")
+        env = {**os.environ, "CC": str(cc), "HALFCAR_OPT_CACHE": str(tmp_path / cache),
+               "HALFCAR_OPT_O2": o2}
+        out = subprocess.run([sys.executable, "-c", script, *args], capture_output=True,
+                             text=True, env=env, timeout=120)
+        assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+        return log.read_text().split()
+
+    assert run("on", "a", "fresh", "1") == ["-O1", "-O1", "-O2", "-O2"]
+    assert len(list((tmp_path / "a").glob("*.O2.so"))) == 2
+    assert len(list((tmp_path / "a").glob("*.so"))) == 4
+    # HALFCAR_OPT_O2=off (the test suite's): -O1 only; what is cached at -O2 still loads
+    assert run("off", "b", "fresh", "0") == ["-O1", "-O1"]
+    assert len(list((tmp_path / "b").glob("*.so"))) == 2
+    assert run("off", "a", "cached", "1") == []
 
 
 def test_without_a_cache_or_a_compiler_the_interpreter_serves(monkeypatch):
@@ -212,7 +224,8 @@ def test_warm_compiles_a_studys_kernels_now_and_a_run_then_uses_them(tmp_path):
     import yaml
     from conftest import CONFIGS
 
-    env = {**os.environ, "HALFCAR_OPT_CACHE": str(tmp_path / "cache")}
+    # the user's default: -O2 on (the suite's processes compile at -O1 only)
+    env = {**os.environ, "HALFCAR_OPT_CACHE": str(tmp_path / "cache"), "HALFCAR_OPT_O2": "on"}
 
     def cli(*args):
         return subprocess.run([sys.executable, "-m", "halfcar_opt.cli", *args],

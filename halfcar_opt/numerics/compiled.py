@@ -23,7 +23,9 @@ fast-math, no contraction to fused multiply-adds): a run gives the same bits eit
 
 The cache is ``$HALFCAR_OPT_CACHE`` (default ``$XDG_CACHE_HOME/halfcar-opt`` or
 ``~/.cache/halfcar-opt``); ``HALFCAR_OPT_CACHE=off``, or no C compiler (``$CC``, ``cc``,
-``gcc``), keeps everything interpreted. Only files named by a hash are written there,
+``gcc``), keeps everything interpreted. ``HALFCAR_OPT_O2=off`` compiles at ``-O1``
+only (:func:`compile_levels`; the test suite sets it) and still loads what is in the
+cache at ``-O2``. Only files named by a hash are written there,
 each through a temporary name and a rename; a lock file per kernel lets concurrent
 processes compile it once.
 """
@@ -85,6 +87,15 @@ def cache_dir() -> Path | None:
         return Path(env).expanduser()
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
     return Path(base) / "halfcar-opt"
+
+
+def compile_levels() -> int:
+    """How many of :data:`LEVELS` this process compiles: all, or the first alone where
+    ``HALFCAR_OPT_O2`` is ``off``. The test suite sets it: the ``-O2`` builds of every
+    kernel its many small runs ask for took a fifth of its time (238 s against 194 s),
+    more than they save it."""
+    env = os.environ.get("HALFCAR_OPT_O2", "").strip().lower()
+    return 1 if env in ("off", "0", "no", "false") else len(LEVELS)
 
 
 def compiler() -> str | None:
@@ -259,7 +270,7 @@ def compiled(fun: ca.Function, basis: ca.Function | None = None, tag: str = "",
     with _lock:
         if not have:
             _waited.add(fun.name())  # served by the interpreter while it compiles
-        for level in range(have[-1] + 1 if have else 0, len(LEVELS)):
+        for level in range(have[-1] + 1 if have else 0, compile_levels()):
             if (key, level) not in _queued:
                 _queued.add((key, level))
                 _jobs[level].put((fun, targets))
@@ -280,10 +291,10 @@ def compiled(fun: ca.Function, basis: ca.Function | None = None, tag: str = "",
 
 def compile_queued(say: Callable[[str], None] | None = None) -> dict[str, int]:
     """Compile every kernel this process has asked for and not found in the cache at the
-    last of :data:`LEVELS`, here and now (the calling thread, at normal priority), and
-    wait for those the background threads may be on: ``halfcar-opt warm``. The quicker
-    levels are skipped: a run loads the last one. ``say`` is told each kernel compiled
-    here as it is done.
+    last level it compiles (:func:`compile_levels`), here and now (the calling thread,
+    at normal priority), and wait for those the background threads may be on:
+    ``halfcar-opt warm``. The quicker levels are skipped: a run loads the last one.
+    ``say`` is told each kernel compiled here as it is done.
 
     Returns
     -------
@@ -292,14 +303,14 @@ def compile_queued(say: Callable[[str], None] | None = None) -> dict[str, int]:
         ``compiled`` (now), ``too_large`` (over :data:`MAX_SOURCE`, never compiled) and
         ``failed`` (the compiler refused it or took over :data:`TIMEOUT`).
     """
-    top = len(LEVELS) - 1
+    top = compile_levels() - 1
     for level, jobs in enumerate(_jobs):
         while True:
             try:
                 fun, targets = jobs.get_nowait()
             except queue.Empty:
                 break
-            if level < top:  # the last level's job of the same kernel is queued too
+            if level != top:  # the last level's job of the same kernel is queued too
                 jobs.task_done()
                 continue
             t0 = time.perf_counter()
