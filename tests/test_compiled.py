@@ -248,6 +248,10 @@ def test_warm_compiles_a_studys_kernels_now_and_a_run_then_uses_them(tmp_path):
     second = cli("warm", cfg, "--quiet")
     assert second.returncode == 0
     assert second.stdout.strip().startswith(f"warm: 0 kernels compiled, {n} already")
+    env["HALFCAR_OPT_O2"] = "off"  # -O1 only: what is cached at -O2 serves, nothing to do
+    third = cli("warm", cfg, "--quiet")
+    assert third.stdout.strip().startswith(f"warm: 0 kernels compiled, {n} already")
+    env["HALFCAR_OPT_O2"] = "on"
     assert cli("run", cfg, "--out", str(tmp_path / "b"), "--quiet").returncode == 0
     kernels = json.loads((tmp_path / "b" / "summary.json").read_text())["kernels"]
     assert kernels["interpreted_because"] is None

@@ -70,7 +70,7 @@ _too_large: set[str] = set()  # kernels this process found too large to compile
 _waited: set[str] = set()  # kernels this process ran interpreted while they compiled
 _loaded: dict[int, ca.Function] = {}
 _level: dict[int, int] = {}  # id -> the level its loaded kernel was built at
-_found: set[int] = set()  # kernels in the cache at the last level when first asked for
+_found: dict[int, list[int]] = {}  # id -> the levels in the cache when first asked for
 _jobs: list[queue.Queue] = [queue.Queue() for _ in LEVELS]  # one queue and thread a level
 _worker: dict[int, threading.Thread] = {}
 _procs: set[subprocess.Popen] = set()
@@ -257,8 +257,7 @@ def compiled(fun: ca.Function, basis: ca.Function | None = None, tag: str = "",
         return fun
     if key not in _keys:  # held: the id stays this function's
         _keys[key] = (fun, _targets(folder, fun, basis, tag))
-        if _keys[key][1][-1].exists():
-            _found.add(key)
+        _found[key] = [i for i, t in enumerate(_keys[key][1]) if t.exists()]
     targets = _keys[key][1]
     if wait:
         _process(fun, targets, 0)
@@ -299,7 +298,8 @@ def compile_queued(say: Callable[[str], None] | None = None) -> dict[str, int]:
     Returns
     -------
     dict
-        Of the kernels asked for: ``cached`` (in the cache when asked for),
+        Of the kernels asked for: ``cached`` (in the cache at that level or above when
+        asked for),
         ``compiled`` (now), ``too_large`` (over :data:`MAX_SOURCE`, never compiled) and
         ``failed`` (the compiler refused it or took over :data:`TIMEOUT`).
     """
@@ -328,10 +328,12 @@ def compile_queued(say: Callable[[str], None] | None = None) -> dict[str, int]:
         jobs.join()  # the background threads' last ones
     with _lock:
         kernels = [(key, targets) for key, (_, targets) in _keys.items()]
-        found = set(_found)
+        # a level at or above the last one compiled here is what a run loads
+        found = {key for key, levels in _found.items() if levels and levels[-1] >= top}
     counts = {"cached": 0, "compiled": 0, "too_large": 0, "failed": 0}
     for key, targets in kernels:
-        counts["cached" if key in found else "compiled" if targets[top].exists() else
+        now = any(t.exists() for t in targets[top:])
+        counts["cached" if key in found else "compiled" if now else
                "too_large" if _large(targets).exists() else "failed"] += 1
     return counts
 
